@@ -1,0 +1,25 @@
+"""Errors a user can act on.
+
+Everything raised here carries a one-line message that names the problem and the fix; the CLI
+prints it without a traceback and exits non-zero.
+"""
+
+
+class PosecomError(ValueError):
+    """Base class of the user-facing errors of posecom."""
+
+
+class MeshError(PosecomError):
+    """A mesh that cannot be used: empty, NaN, no faces, out of reach, intersecting the base."""
+
+
+class ConfigError(PosecomError):
+    """A configuration value (robot spec, plane set, CLI option) that is out of range."""
+
+
+class DataError(PosecomError):
+    """A data file (recorded wraps, session) that is malformed."""
+
+
+class MissingDependencyError(PosecomError, ImportError):
+    """An optional dependency is not installed; the message names the extra to install."""

@@ -1,0 +1,342 @@
+"""The estimated shape: the GPIS zero-mean isosurface and plane uncertainty (paper 3.3, 3.4).
+
+The estimator is duck-typed: any object with ``predict(X, return_std=False)`` returning the
+posterior mean, or ``(mean, std)`` with ``return_std=True``, for ``X`` of shape (k, 3). The GPIS
+mean is negative inside the object and positive outside; all lengths are metres in the world frame
+(z up, table z = 0).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from skimage.measure import marching_cubes
+
+from posecom.region import DEFAULT_REGION, check_region
+from posecom.validation import check_array, check_points, check_unit_vector, check_vector
+
+#: Default grid step (m). 4 mm gives 26 x 26 x 21 = 14 196 grid points over the default region:
+#: a mean-only evaluation with m = 1000 training points is one 14 k x 1 k kernel product (0.2-0.4 s
+#: measured on a shared 2-core machine), marching cubes a few ms, and the surface lies within
+#: 0.1 mm of a 3 cm sphere, resolving centimetre features (the arm is 5 mm wide, sections 2-15 cm).
+#: Each halving costs 8x; pass a smaller ``step`` for figures.
+DEFAULT_GRID_STEP = 0.004
+
+#: Largest grid accepted by :func:`grid_points` (points); beyond it memory and time blow up.
+MAX_GRID_POINTS = 5_000_000
+
+#: Grid values exactly 0 become this (count as outside), so marching cubes is well defined.
+ZERO_NUDGE = 1e-12
+
+#: Rows per ``predict`` call: the k x m kernel block of a chunk stays near 100 MB for m = 1500,
+#: however fine the grid.
+PREDICT_CHUNK = 8192
+
+#: Default margin (m) of :func:`region_for_mesh_bounds`: a few grid steps, so the surface closes.
+DEFAULT_MESH_MARGIN = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class Isosurface:
+    """The zero-mean isosurface of a GPIS on a grid.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (v, 3)
+        Vertex positions in world metres; (0, 3) when the surface is empty.
+    faces : ndarray of int, shape (f, 3)
+        Vertex indices per triangle, wound so normals point outward (toward increasing mean).
+    std : ndarray, shape (v,)
+        Posterior standard deviation at each vertex.
+    grid_mean : ndarray, shape (nx, ny, nz)
+        Posterior mean on the grid (before the zero nudge).
+    region : ndarray, shape (3, 2)
+        Query region, rows (min, max) per axis.
+    step : float
+        Requested grid step (m).
+    spacing : ndarray, shape (3,)
+        Actual grid spacing per axis (m), at most ``step``.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    std: np.ndarray
+    grid_mean: np.ndarray
+    region: np.ndarray
+    step: float
+    spacing: np.ndarray
+
+    @property
+    def empty(self):
+        """bool: True when the mean has no zero crossing in the region (no vertices)."""
+        return self.vertices.shape[0] == 0
+
+
+def _check_step(step, name="step"):
+    step = float(step)
+    if not np.isfinite(step) or step <= 0:
+        raise ValueError(f"Expected {name} > 0 (m), got {step}")
+    return step
+
+
+def grid_points(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
+    """Regular grid over a region, both ends of every axis included.
+
+    Parameters
+    ----------
+    region : array-like, shape (3, 2)
+        Rows (min, max) per axis, metres.
+    step : float
+        Largest grid spacing (m); axis i has ``ceil(extent_i / step) + 1`` points.
+
+    Returns
+    -------
+    points : ndarray, shape (nx * ny * nz, 3)
+        Grid points in C order of ``shape`` (index ``(i, j, k)`` is row ``(i * ny + j) * nz + k``).
+    shape : tuple of int
+        ``(nx, ny, nz)``.
+    """
+    region = check_region(region)
+    step = _check_step(step)
+    extent = region[:, 1] - region[:, 0]
+    # The small slack keeps e.g. 0.1 / 0.004 = 25.000000000000004 from becoming 27 points.
+    counts = np.ceil(extent / step - 1e-9).astype(np.int64) + 1
+    total = int(np.prod(counts))
+    if total > MAX_GRID_POINTS:
+        raise ValueError(f"Expected at most {MAX_GRID_POINTS} grid points, got {total} "
+                         f"(shape {tuple(counts.tolist())}); use a larger step than {step} m")
+    axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(region, counts, strict=True)]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    points = np.stack([m.ravel() for m in mesh], axis=1)
+    return points, tuple(int(n) for n in counts)
+
+
+def region_for_mesh_bounds(bounds, margin=DEFAULT_MESH_MARGIN):
+    """Query region holding a mesh's axis-aligned bounds plus a margin, clipped at the table.
+
+    Parameters
+    ----------
+    bounds : array-like, shape (2, 3)
+        Rows (min corner, max corner), metres, e.g. ``trimesh.Trimesh.bounds``.
+    margin : float
+        Added on every side (m), >= 0; keep it at least one grid step so the surface closes.
+
+    Returns
+    -------
+    region : ndarray, shape (3, 2)
+        Rows (min, max) per axis; the z minimum is never below 0.
+    """
+    bounds = check_array(bounds, (2, 3), "bounds")
+    margin = float(margin)
+    if not np.isfinite(margin) or margin < 0:
+        raise ValueError(f"Expected margin >= 0 (m), got {margin}")
+    if np.any(bounds[1] < bounds[0]):
+        raise ValueError(f"Expected bounds rows (min, max) with min <= max, got {bounds.tolist()}")
+    region = np.stack([bounds[0] - margin, bounds[1] + margin], axis=1)
+    region[2, 0] = max(region[2, 0], 0.0)
+    return check_region(region)
+
+
+def _predict_chunk(estimator, points, return_std):
+    out = estimator.predict(points, return_std=return_std)
+    mean, std = out if return_std else (out, None)
+    k = points.shape[0]
+    mean = np.asarray(mean, dtype=np.float64).reshape(-1)
+    if mean.shape != (k,) or not np.all(np.isfinite(mean)):
+        raise ValueError(f"Expected a finite predicted mean of shape ({k},), got {mean.shape}")
+    if std is None:
+        return mean, None
+    std = np.asarray(std, dtype=np.float64).reshape(-1)
+    if std.shape != (k,) or not np.all(np.isfinite(std)):
+        raise ValueError(f"Expected a finite predicted std of shape ({k},), got {std.shape}")
+    return mean, std
+
+
+def _predict(estimator, points, return_std):
+    """``estimator.predict`` in chunks of ``PREDICT_CHUNK`` rows, outputs checked."""
+    if points.shape[0] == 0:
+        return (np.zeros(0), np.zeros(0)) if return_std else np.zeros(0)
+    parts = [_predict_chunk(estimator, points[i:i + PREDICT_CHUNK], return_std)
+             for i in range(0, points.shape[0], PREDICT_CHUNK)]
+    mean = np.concatenate([m for m, _ in parts])
+    return (mean, np.concatenate([s for _, s in parts])) if return_std else mean
+
+
+def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
+    """Zero-mean isosurface of an estimator over a region, with the posterior std at its vertices.
+
+    Parameters
+    ----------
+    estimator : object
+        Has ``predict(X, return_std=...)``; mean-only calls on the grid, then calls with std on
+        the vertices (``PREDICT_CHUNK`` rows at most per call).
+    region : array-like, shape (3, 2)
+        Query region, rows (min, max) per axis.
+    step : float
+        Largest grid spacing (m).
+
+    Returns
+    -------
+    Isosurface
+        Empty (``empty`` is True, no vertices or faces) when the mean does not change sign on the
+        grid. Grid values exactly 0 count as outside (nudged to ``ZERO_NUDGE``), so a mean that only
+        touches 0 gives an empty surface too.
+    """
+    region = check_region(region)
+    step = _check_step(step)
+    points, shape = grid_points(region, step)
+    spacing = (region[:, 1] - region[:, 0]) / (np.asarray(shape) - 1)
+    grid_mean = _predict(estimator, points, False).reshape(shape)
+    # marching_cubes works in float32: nudge after the cast so no value is exactly the level.
+    volume = grid_mean.astype(np.float32)
+    volume[volume == 0] = np.float32(ZERO_NUDGE)
+    if volume.min() > 0 or volume.max() < 0:
+        return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
+                          grid_mean, region, step, spacing)
+    # With 'descent' skimage winds faces so that right-hand normals point toward increasing values
+    # (its docs speak of a left-hand rule), i.e. outward here; the tests check the signed volume.
+    verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=tuple(spacing),
+                                        gradient_direction="descent", allow_degenerate=False)
+    vertices = verts.astype(np.float64) + region[:, 0]
+    faces = faces.astype(np.int64)
+    _, std = _predict(estimator, vertices, True)
+    return Isosurface(vertices, faces, std, grid_mean, region, step, spacing)
+
+
+def plane_cut(vertices, faces, plane_point, plane_normal, spacing, return_lengths=False):
+    """Points sampled along the intersection of a triangle mesh with a plane.
+
+    Every cut triangle gives one segment, split into ``ceil(length / spacing)`` equal pieces
+    (at least one); the sample is the midpoint of each piece, so short segments are represented
+    and shared segment ends are not counted twice.
+
+    Parameters
+    ----------
+    vertices : array-like, shape (v, 3)
+    faces : array-like of int, shape (f, 3)
+    plane_point : array-like, shape (3,)
+        A point of the plane.
+    plane_normal : array-like, shape (3,)
+        Unit normal of the plane.
+    spacing : float
+        Largest distance (m) between consecutive samples along a segment.
+    return_lengths : bool
+        Also return the length of cut each sample stands for.
+
+    Returns
+    -------
+    points : ndarray, shape (k, 3)
+        On the plane; (0, 3) when the plane does not cut the mesh.
+    lengths : ndarray, shape (k,)
+        Only with ``return_lengths``: arc length (m) of each sample's piece.
+    """
+    vertices = check_points(vertices, "vertices")
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    p0 = check_vector(plane_point, "plane_point")
+    n = check_unit_vector(plane_normal, "plane_normal")
+    spacing = _check_step(spacing, "spacing")
+    if faces.size and (faces.min() < 0 or faces.max() >= vertices.shape[0]):
+        raise ValueError(f"Expected face indices in [0, {vertices.shape[0]}), got out of range")
+    d = (vertices - p0) @ n
+    side = d > 0  # a vertex on the plane (d == 0) counts as below it
+    fs = side[faces]
+    cut = fs.any(axis=1) & ~fs.all(axis=1)
+    tri, fs = faces[cut], fs[cut]
+    # The lone vertex is on the other side from the other two; the cut crosses its two edges.
+    lone = np.argmax(fs != (fs.sum(axis=1, keepdims=True) >= 2), axis=1)
+    rows = np.arange(tri.shape[0])
+    a = tri[rows, lone]
+    ends = []
+    for shift in (1, 2):
+        b = tri[rows, (lone + shift) % 3]
+        t = d[a] / (d[a] - d[b])
+        end = vertices[a] + t[:, None] * (vertices[b] - vertices[a])
+        ends.append(end - ((end - p0) @ n)[:, None] * n)  # remove rounding off the plane
+    start, stop = ends
+    length = np.linalg.norm(stop - start, axis=1)
+    pieces = np.maximum(1, np.ceil(length / spacing - 1e-9)).astype(np.int64)
+    seg = np.repeat(rows, pieces)
+    offset = np.cumsum(pieces) - pieces
+    frac = (np.arange(seg.size) - offset[seg] + 0.5) / pieces[seg]
+    points = start[seg] + frac[:, None] * (stop[seg] - start[seg])
+    if return_lengths:
+        return points, (length / pieces)[seg]
+    return points
+
+
+def _weighted_means(values, weights, counts):
+    """Means of consecutive groups of ``counts`` values, weighted; NaN for empty groups."""
+    group = np.repeat(np.arange(len(counts)), counts)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        weighted = np.bincount(group, values * weights, len(counts)) / np.bincount(
+            group, weights, len(counts))
+        plain = np.bincount(group, values, len(counts)) / counts
+    # All pieces of zero length (the plane only touches the mesh at a vertex): the plain mean.
+    return np.where(np.isfinite(weighted), weighted, plain)
+
+
+def plane_uncertainties(estimator, isosurface, planes, spacing=None):
+    """Uncertainty ``u`` of several planes with one batched ``predict`` (chunked if large).
+
+    Parameters
+    ----------
+    estimator : object
+        Has ``predict(X, return_std=True)``.
+    isosurface : Isosurface
+    planes : sequence of (point, normal)
+        Each a point (3,) and a unit normal (3,).
+    spacing : float, optional
+        Sample spacing along the cuts (m); default the isosurface's grid step.
+
+    Returns
+    -------
+    u : ndarray, shape (len(planes),)
+        As :func:`plane_uncertainty`; NaN where the plane does not cut the isosurface.
+    counts : ndarray of int, shape (len(planes),)
+        Number of cut points per plane (0 where ``u`` is NaN).
+    """
+    spacing = isosurface.step if spacing is None else spacing
+    planes = list(planes)
+    points, lengths, counts = [], [], np.zeros(len(planes), dtype=np.int64)
+    for i, (point, normal) in enumerate(planes):
+        p, w = plane_cut(isosurface.vertices, isosurface.faces, point, normal, spacing,
+                         return_lengths=True)
+        points.append(p)
+        lengths.append(w)
+        counts[i] = p.shape[0]
+    if counts.sum() == 0:
+        return np.full(len(planes), np.nan), counts
+    points = np.concatenate(points)
+    _, std = _predict(estimator, points, True)
+    return _weighted_means(std, np.concatenate(lengths), counts), counts
+
+
+def plane_uncertainty(estimator, isosurface, plane_point, plane_normal, spacing=None):
+    """Uncertainty ``u`` of a plane: mean posterior std along the plane's cut of the isosurface.
+
+    The points of the plane on the isosurface (paper 3.4) are the isosurface mesh cut by the plane,
+    sampled about ``spacing`` apart (:func:`plane_cut`); the std is predicted at those points, and
+    ``u`` is their mean weighted by the arc length each point stands for (the plain mean when the
+    samples are evenly spaced), i.e. the average std along the cut curve.
+
+    Parameters
+    ----------
+    estimator : object
+        Has ``predict(X, return_std=True)``.
+    isosurface : Isosurface
+    plane_point : array-like, shape (3,)
+    plane_normal : array-like, shape (3,)
+        Unit normal.
+    spacing : float, optional
+        Sample spacing along the cut (m); default the isosurface's grid step.
+
+    Returns
+    -------
+    u : float
+        ``nan`` when the plane does not cut the isosurface (or the isosurface is empty): the
+        estimate puts no surface on that plane, so ``u`` is undefined there, neither low nor high.
+        Callers must not compare NaN with ``<`` / ``>``: the active strategy ranks such planes
+        after every plane of finite ``u`` (e.g. sort on ``np.nan_to_num(u, nan=-np.inf)``), and a
+        NaN is not "below the stopping threshold".
+    """
+    u, _ = plane_uncertainties(estimator, isosurface, [(plane_point, plane_normal)], spacing)
+    return float(u[0])

@@ -1,0 +1,66 @@
+"""Figures: a wrap's snapshots over the object's cross-section (like the paper's Fig. 10)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..robot.kinematics import backbone  # noqa: E402
+
+
+def cross_section(mesh, plane):
+    """In-plane polylines (list of (k, 2) arrays) of the mesh cut by the wrapping plane."""
+    section = mesh.section(plane_origin=plane.origin, plane_normal=plane.normal)
+    if section is None:
+        return []
+    return [plane.to_plane(section.vertices[e.points]) for e in section.entities]
+
+
+def plot_wrap(result, mesh, spec, path, snapshots=6):
+    """Save the wrap from its initial to its final configuration, contacts marked.
+
+    Parameters
+    ----------
+    result : WrapResult
+    mesh : trimesh.Trimesh
+        The object in the world frame.
+    spec : RobotSpec
+    path : str or Path
+        PNG file to write.
+    snapshots : int
+        Configurations drawn, evenly spaced along the trajectory (initial and final included).
+    """
+    plane = result.plane
+    fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    for line in cross_section(mesh, plane):
+        ax.fill(line[:, 0], line[:, 1], color="0.85", zorder=0)
+        ax.plot(line[:, 0], line[:, 1], color="0.3", lw=1, zorder=1)
+    traj = result.trajectory
+    picks = np.unique(np.linspace(0, len(traj) - 1, min(snapshots, len(traj))).astype(int))
+    cmap = plt.get_cmap("viridis")
+    for rank, i in enumerate(picks):
+        config = traj[i]
+        sigma = np.linspace(0, config[:, 0].sum(), 300)
+        pts, _, _ = backbone(config, sigma, spec.base)
+        uw = plane.to_plane(pts)
+        final = i == picks[-1]
+        ax.plot(uw[:, 0], uw[:, 1], color=cmap(rank / max(len(picks) - 1, 1)),
+                lw=2.5 if final else 1.0, alpha=1.0 if final else 0.7, zorder=2,
+                label="final" if final else ("initial" if rank == 0 else None))
+    ends = plane.to_plane(backbone(result.final_config, np.cumsum(result.final_config[:, 0]),
+                                   spec.base)[0])
+    ax.plot(ends[:, 0], ends[:, 1], "o", color="k", ms=3, zorder=3)
+    if len(result.contacts):
+        c = plane.to_plane(result.contacts.point)
+        ax.plot(c[:, 0], c[:, 1], ".", color="crimson", ms=5, zorder=4, label="contacts")
+    ax.axhline(0.0, color="0.5", lw=0.8, ls="--")
+    ax.set_aspect("equal")
+    ax.set_xlabel("u along the base axis (m)")
+    ax.set_ylabel("w in the plane (m)")
+    ax.set_title(f"plane {plane.index} ({np.degrees(plane.tilt):.0f} deg) {plane.direction}: "
+                 f"{result.status}, {len(result.contacts)} contacts", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,200 @@
+"""Robot specification (sections, bounds, skin) and its presets; TOML loading.
+
+All values in SI units. ``paper`` holds the paper's literal numbers (section 4): 3 sections,
+width 0.5 cm, s in [2, 15] cm, kappa in [0, 0.1] cm^-1 = [0, 10] m^-1. With kappa <= 10 m^-1 the
+tightest bend has a 10 cm radius, wider than the objects themselves, so the paper preset cannot
+close a wrap around them; ``default`` raises kappa_max to 1 cm^-1 and adds a fourth section
+(see docs/robot.md for the measurements).
+"""
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+
+
+def base_pose(tangent=(1.0, 0.0, 0.0), origin=(0.0, 0.0, 0.0)):
+    """Base frame whose local z is the (horizontal) base tangent and local x lies in the table.
+
+    Local x = z_world x tangent (the table side where alpha = 0 points), local y = tangent x
+    local x (up). With the default tangent +x, local x = +y and local y = +z, so a wrapping
+    plane of tilt alpha bends toward (cos alpha, sin alpha, 0) of the base frame.
+
+    Parameters
+    ----------
+    tangent : array-like, shape (3,)
+        Horizontal direction of the first section at the base.
+    origin : array-like, shape (3,)
+        Base point in the world.
+
+    Returns
+    -------
+    base : ndarray, shape (4, 4)
+    """
+    t = np.asarray(tangent, float)
+    if t.shape != (3,) or not np.all(np.isfinite(t)) or np.linalg.norm(t[:2]) < 1e-9 \
+            or abs(t[2]) > 1e-9 * np.linalg.norm(t):
+        raise ConfigError(f"base_tangent must be a horizontal 3-vector (z = 0), got {tangent}")
+    z = t / np.linalg.norm(t)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    base = np.eye(4)
+    base[:3, 0], base[:3, 1], base[:3, 2], base[:3, 3] = x, y, z, origin
+    return base
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSpec:
+    """A continuum arm of ``n_sections`` constant-curvature sections covered by a tactile skin.
+
+    Parameters
+    ----------
+    n_sections : int
+        Number of sections n.
+    radius : float
+        Arm radius (m): half the section width.
+    s_min, s_max : float
+        Bounds on each section's length (m).
+    kappa_max : float
+        Upper bound on curvature (1/m); the lower bound is 0.
+    phi_min, phi_max : float
+        Bounds on orientation (rad), the paper's [-pi, pi].
+    taxel_spacing : float
+        Distance between taxels along the backbone (m).
+    contact_tolerance : float
+        A taxel touches within radius + tolerance of the surface; closer than radius - tolerance
+        is penetration (m).
+    arm_point_spacing : float
+        Spacing of the arm points sampled on the final wrap's backbone (m).
+    base_tangent : tuple of float
+        Horizontal direction of the arm at its base (the base point is the world origin).
+    name : str
+        Preset name or ``"custom"``.
+    """
+
+    n_sections: int = 4
+    radius: float = 0.0025
+    s_min: float = 0.02
+    s_max: float = 0.15
+    kappa_max: float = 100.0
+    phi_min: float = -math.pi
+    phi_max: float = math.pi
+    taxel_spacing: float = 0.002
+    contact_tolerance: float = 0.0005
+    arm_point_spacing: float = 0.02
+    base_tangent: tuple = (1.0, 0.0, 0.0)
+    name: str = "custom"
+
+    def __post_init__(self):
+        object.__setattr__(self, "base_tangent", tuple(float(v) for v in self.base_tangent))
+        problems = []
+        if not (isinstance(self.n_sections, int) and 1 <= self.n_sections <= 20):
+            problems.append(f"n_sections must be an integer in [1, 20], got {self.n_sections!r}")
+        for key in ("radius", "s_min", "s_max", "kappa_max", "taxel_spacing",
+                    "contact_tolerance", "arm_point_spacing"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                problems.append(f"{key} must be a positive number (SI units), got {value!r}")
+        if problems:
+            raise ConfigError("; ".join(problems))
+        if self.s_min >= self.s_max:
+            problems.append(f"s_min ({self.s_min}) must be below s_max ({self.s_max})")
+        if self.contact_tolerance >= self.radius:
+            problems.append(f"contact_tolerance ({self.contact_tolerance}) must be below the "
+                            f"radius ({self.radius})")
+        if not -math.pi <= self.phi_min < self.phi_max <= math.pi:
+            problems.append("phi bounds must satisfy -pi <= phi_min < phi_max <= pi")
+        if self.taxel_spacing > 2 * self.radius + 0.01:
+            problems.append(f"taxel_spacing ({self.taxel_spacing} m) is too coarse to sense "
+                            "contacts reliably; use at most 2 * radius + 0.01")
+        if problems:
+            raise ConfigError("; ".join(problems))
+        base_pose(self.base_tangent)  # validates the tangent
+
+    @property
+    def base(self):
+        """Base pose (4, 4) in the world."""
+        return base_pose(self.base_tangent)
+
+    @property
+    def reach(self):
+        """Longest arm (m): n * s_max."""
+        return self.n_sections * self.s_max
+
+    def to_dict(self):
+        """JSON-ready dict; includes the base pose as a 4x4 list."""
+        d = dataclasses.asdict(self)
+        d["base_tangent"] = list(self.base_tangent)
+        d["base"] = self.base.tolist()
+        return d
+
+    def replace(self, **changes):
+        """A copy with ``changes`` applied (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+PRESETS = {
+    # The paper's literal numbers (section 4).
+    "paper": RobotSpec(n_sections=3, radius=0.0025, s_min=0.02, s_max=0.15, kappa_max=10.0,
+                       name="paper"),
+    # What closes wraps on the six objects (docs/robot.md): curvature up to 1 cm^-1 and a
+    # fourth section (a cw wrap spends its first section curling up beside the base).
+    "default": RobotSpec(n_sections=4, radius=0.0025, s_min=0.02, s_max=0.15, kappa_max=100.0,
+                         name="default"),
+}
+
+
+def get_preset(name):
+    """The preset ``name`` (``paper`` or ``default``)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ConfigError(f"unknown robot preset {name!r}; choose one of "
+                          f"{', '.join(PRESETS)}") from None
+
+
+_FIELDS = {f.name for f in dataclasses.fields(RobotSpec)}
+
+
+def spec_from_dict(values, source="robot spec"):
+    """Build a RobotSpec from a mapping: an optional ``preset`` key, then overrides.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown key or a value out of range; the message names the key and the source.
+    """
+    values = dict(values)
+    values.pop("base", None)  # written by to_dict; derived from base_tangent
+    preset = values.pop("preset", "default")
+    unknown = sorted(set(values) - _FIELDS)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
+                          f"preset, {', '.join(sorted(_FIELDS))}")
+    values.setdefault("name", "custom" if values else preset)
+    try:
+        return get_preset(preset).replace(**values)
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
+    except TypeError as err:
+        raise ConfigError(f"{source}: {err}") from None
+
+
+def load_spec(path_or_preset):
+    """A preset name, or a TOML file (top-level keys or a ``[robot]`` table)."""
+    if path_or_preset in PRESETS:
+        return PRESETS[path_or_preset]
+    path = Path(path_or_preset)
+    if not path.is_file():
+        raise ConfigError(f"robot config {str(path)!r} is neither a preset "
+                          f"({', '.join(PRESETS)}) nor an existing TOML file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    return spec_from_dict(data.get("robot", data), source=str(path))

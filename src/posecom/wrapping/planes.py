@@ -1,0 +1,160 @@
+"""Wrapping planes: the pencil of planes about the base axis (paper Fig. 4, DESIGN.md).
+
+Every wrapping plane contains the base point and the base tangent, so the arm can lie in it. A
+plane is named by its tilt alpha from the table (alpha = 0 is the table plane, pi/2 the plane
+orthogonal to it) and a wrap on it by a direction: ``ccw`` wraps turn left (toward the object
+side of the plane) from a straight initial arm along the base axis, passing between the base
+axis and the object first; ``cw`` wraps start with the first section curled up on the base side
+and turn right, reaching the top of the cross-section first. In-plane coordinates (u, w):
+u along the base tangent, w along the plane's in-plane direction away from the table edge.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..robot.spec import RobotSpec
+
+DIRECTIONS = ("ccw", "cw")
+
+#: Default tilt range (rad): planes cut the built-in objects between about 1 cm and 6 cm high.
+DEFAULT_TILT_RANGE = (math.radians(10.0), math.radians(50.0))
+DEFAULT_PLANE_COUNT = 6
+
+#: Turning angle of the first section in a ``cw`` initial configuration (rad).
+CW_RISER_ANGLE = math.radians(100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class WrapPlane:
+    """A wrapping plane and the direction of the wrap on it.
+
+    Attributes
+    ----------
+    index : int
+        Index of the plane in its set (planes are numbered by tilt, from the table up).
+    tilt : float
+        Angle alpha from the table plane (rad).
+    direction : str
+        ``ccw`` or ``cw``.
+    base : ndarray, shape (4, 4)
+        Robot base pose; the plane contains its origin and z axis.
+    """
+
+    index: int
+    tilt: float
+    direction: str
+    base: np.ndarray = dataclasses.field(repr=False, compare=False)
+
+    @property
+    def origin(self):
+        """Base point, shape (3,)."""
+        return self.base[:3, 3].copy()
+
+    @property
+    def u_axis(self):
+        """Unit in-plane axis along the base tangent, shape (3,)."""
+        return self.base[:3, 2].copy()
+
+    @property
+    def w_axis(self):
+        """Unit in-plane axis perpendicular to the base tangent, pointing away from the table edge."""
+        return self.base[:3, :3] @ np.array([math.cos(self.tilt), math.sin(self.tilt), 0.0])
+
+    @property
+    def normal(self):
+        """Unit plane normal u x w, shape (3,)."""
+        return self.base[:3, :3] @ np.array([-math.sin(self.tilt), math.cos(self.tilt), 0.0])
+
+    @property
+    def wrap_sign(self):
+        """+1 if the wrap turns left (ccw, positive planar curvature), -1 if right."""
+        return 1.0 if self.direction == "ccw" else -1.0
+
+    @property
+    def name(self):
+        return f"plane {self.index} {self.direction}"
+
+    def to_world(self, uw):
+        """Map in-plane points (k, 2) to world points (k, 3)."""
+        uw = np.asarray(uw, float)
+        return self.origin + uw[..., :1] * self.u_axis + uw[..., 1:2] * self.w_axis
+
+    def to_plane(self, points):
+        """Project world points (k, 3) to in-plane coordinates (k, 2)."""
+        d = np.asarray(points, float) - self.origin
+        return np.stack([d @ self.u_axis, d @ self.w_axis], axis=-1)
+
+    def to_config(self, s, kappa):
+        """Planar (s, signed kappa) to an (n, 3) configuration of (s, kappa >= 0, phi).
+
+        Section 1 bends toward +w when phi = tilt. The section transform rotates each end frame
+        about the plane normal, so later sections stay in the plane when phi_i = phi_1 (same
+        side) or phi_1 + pi (other side); straight sections keep phi_1.
+        """
+        s, kappa = np.asarray(s, float), np.asarray(kappa, float)
+        phi = np.where(kappa < 0, self.tilt - math.pi, self.tilt)
+        phi = np.where(phi <= -math.pi, phi + 2 * math.pi, phi)
+        return np.column_stack([s, np.abs(kappa), phi])
+
+    def from_config(self, config):
+        """Inverse of :meth:`to_config`: (s, signed kappa) from an in-plane configuration."""
+        config = np.asarray(config, float)
+        same_side = np.cos(config[:, 2] - self.tilt) >= 0
+        return config[:, 0].copy(), np.where(same_side, config[:, 1], -config[:, 1])
+
+    def initial_planar(self, spec: RobotSpec):
+        """Initial planar configuration (s, signed kappa) of the wrap.
+
+        ``ccw``: every section straight and ``s_min`` long, along the base axis.
+        ``cw``: the same, but the first section curls up by :data:`CW_RISER_ANGLE` on the base
+        side (as tight as kappa_max allows).
+        """
+        s = np.full(spec.n_sections, spec.s_min)
+        kappa = np.zeros(spec.n_sections)
+        if self.direction == "cw":
+            s[0] = spec.s_min
+            kappa[0] = min(spec.kappa_max, CW_RISER_ANGLE / spec.s_min)
+        return s, kappa
+
+    def initial_config(self, spec: RobotSpec):
+        """Initial configuration, shape (n, 3)."""
+        return self.to_config(*self.initial_planar(spec))
+
+    def to_dict(self):
+        return {"index": self.index, "tilt": self.tilt, "normal": self.normal.tolist(),
+                "direction": self.direction}
+
+
+def wrapping_planes(spec: RobotSpec, count=DEFAULT_PLANE_COUNT, tilt_range=DEFAULT_TILT_RANGE,
+                    directions=DIRECTIONS):
+    """The default wrap set: ``count`` tilts evenly over ``tilt_range``, each in every direction.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    count : int
+        Number of planes (tilts). The default 6 tilts x 2 directions give the paper's 12 wraps.
+    tilt_range : tuple of float
+        (min, max) tilt in rad, within [0, pi/2].
+    directions : sequence of str
+        Subset of ``("ccw", "cw")``.
+
+    Returns
+    -------
+    wraps : list of WrapPlane
+        Ordered by plane index, then direction.
+    """
+    lo, hi = (float(v) for v in tilt_range)
+    if not (isinstance(count, int) and count >= 1):
+        raise ConfigError(f"plane count must be a positive integer, got {count!r}")
+    if not 0.0 <= lo <= hi <= math.pi / 2 or (count > 1 and lo == hi):
+        raise ConfigError(f"tilt range must satisfy 0 <= min < max <= pi/2 (rad), got {tilt_range}")
+    bad = [d for d in directions if d not in DIRECTIONS]
+    if bad or not directions:
+        raise ConfigError(f"directions must be among {DIRECTIONS}, got {list(directions)}")
+    tilts = np.linspace(lo, hi, count) if count > 1 else np.array([0.5 * (lo + hi)])
+    base = spec.base
+    return [WrapPlane(i, float(t), d, base) for i, t in enumerate(tilts) for d in directions]

@@ -1,0 +1,32 @@
+"""Shared fixtures: the robot presets and the built-in objects, built once per session."""
+
+import pytest
+
+from posecom.robot.spec import get_preset
+from posecom.scene.objects import builtin_object
+
+
+@pytest.fixture(scope="session")
+def default_spec():
+    return get_preset("default")
+
+
+@pytest.fixture(scope="session")
+def paper_spec():
+    return get_preset("paper")
+
+
+@pytest.fixture(scope="session")
+def scene_objects():
+    """Built-in objects by name; the bunny only when its optional extra is installed."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            if name == "bunny":
+                pytest.importorskip("pybullet_data", reason='the bunny needs pip install '
+                                    '"posecom[bunny]"')
+            cache[name] = builtin_object(name)
+        return cache[name]
+
+    return get

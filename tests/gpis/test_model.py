@@ -1,0 +1,329 @@
+"""Tests of the GPIS estimator against scikit-learn's GaussianProcessRegressor and by itself."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from posecom.gpis.model import DEFAULT_BOUNDS, GPIS, NotFittedError
+
+sklearn_gp = pytest.importorskip("sklearn.gaussian_process")
+kernels = pytest.importorskip("sklearn.gaussian_process.kernels")
+threadpoolctl = pytest.importorskip("threadpoolctl")
+
+CENTRE = np.array([0.05, 0.05, 0.04])
+RADIUS = 0.03
+OFFSET = 0.005
+
+
+def _unit(rng, n):
+    u = rng.normal(size=(n, 3))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def sphere_set(n=40, n_shell=30, seed=0):
+    """Implicit-surface training set: y = 0 on a sphere, +1 at +d n and on a shell, -1 at -d n."""
+    rng = np.random.default_rng(seed)
+    u, s = _unit(rng, n), _unit(rng, n_shell)
+    X = np.vstack([CENTRE + RADIUS * u, CENTRE + (RADIUS + OFFSET) * u,
+                   CENTRE + (RADIUS - OFFSET) * u, CENTRE + 1.5 * RADIUS * s])
+    y = np.concatenate([np.zeros(n), np.ones(n), -np.ones(n), np.ones(n_shell)])
+    return X, y
+
+
+@pytest.fixture(scope="module")
+def data():
+    return sphere_set()
+
+
+@pytest.fixture(scope="module")
+def fitted(data):
+    return GPIS().fit(*data)
+
+
+def sklearn_gpr(sigma_f, length_scale, sigma_n, white=True, **kwargs):
+    """GaussianProcessRegressor with ConstantKernel * RBF (+ WhiteKernel) and our bounds."""
+    (f_lo, f_hi), (l_lo, l_hi), (n_lo, n_hi) = DEFAULT_BOUNDS
+    kernel = (kernels.ConstantKernel(sigma_f**2, (f_lo**2, f_hi**2))
+              * kernels.RBF(length_scale, (l_lo, l_hi)))
+    if white:
+        kernel = kernel + kernels.WhiteKernel(sigma_n**2, (n_lo**2, n_hi**2))
+        kwargs.setdefault("alpha", 0.0)
+    else:
+        kwargs.setdefault("alpha", sigma_n**2)
+    return sklearn_gp.GaussianProcessRegressor(kernel, normalize_y=False, **kwargs)
+
+
+def sk_fit(gpr, X, y):
+    # sklearn's many small LAPACK calls are slow with OpenBLAS threads on a busy 2-core box
+    with threadpoolctl.threadpool_limits(1, "blas"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ConvergenceWarning at the bounds
+        return gpr.fit(X, y)
+
+
+HYPERS = [(1.0, 0.03, 0.01), (0.3, 0.01, 0.1), (2.0, 0.05, 0.02), (0.1, 0.005, 0.5)]
+
+
+# -- agreement with scikit-learn -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("hyper", HYPERS)
+def test_lml_and_gradient_match_sklearn(data, hyper):
+    X, y = data
+    ours = GPIS(*hyper, optimize=False).fit(X, y)
+    lml, grad = ours.log_marginal_likelihood(np.log(hyper), eval_gradient=True)
+    ref = sk_fit(sklearn_gpr(*hyper, optimizer=None), X, y)
+    ref_lml, ref_grad = ref.log_marginal_likelihood(ref.kernel_.theta, eval_gradient=True)
+    # sklearn's theta is (log sf^2, log l, log sn^2): d/dlog sf = 2 d/dlog sf^2
+    ref_grad = ref_grad * np.array([2.0, 1.0, 2.0])
+    assert lml == pytest.approx(ref_lml, rel=1e-8)
+    assert ours.log_marginal_likelihood_value_ == pytest.approx(ref_lml, rel=1e-8)
+    np.testing.assert_allclose(grad, ref_grad, rtol=1e-8, atol=1e-8 * np.abs(ref_grad).max())
+
+
+@pytest.mark.parametrize("hyper", HYPERS[:2])
+def test_predict_matches_sklearn(data, hyper):
+    X, y = data
+    rng = np.random.default_rng(3)
+    Q = np.vstack([rng.uniform(0.0, 0.1, size=(200, 3)), X[:20] + 1e-3])
+    mean, std = GPIS(*hyper, optimize=False).fit(X, y).predict(Q, return_std=True)
+    sigma_n = hyper[2]
+    # With a WhiteKernel, sklearn's predictive std includes the noise: std_sk^2 = std^2 + sn^2
+    white = sk_fit(sklearn_gpr(*hyper, optimizer=None), X, y)
+    m_w, s_w = white.predict(Q, return_std=True)
+    atol = 1e-10 * np.abs(m_w).max()  # for the means that are ~0
+    np.testing.assert_allclose(mean, m_w, rtol=1e-8, atol=atol)
+    np.testing.assert_allclose(np.sqrt(std**2 + sigma_n**2), s_w, rtol=1e-8)
+    # With the noise as alpha instead, sklearn's std is that of the latent f, like ours
+    latent = sk_fit(sklearn_gpr(*hyper, white=False, optimizer=None), X, y)
+    m_l, s_l = latent.predict(Q, return_std=True)
+    np.testing.assert_allclose(mean, m_l, rtol=1e-8, atol=atol)
+    np.testing.assert_allclose(std, s_l, rtol=1e-8, atol=1e-10)
+
+
+def test_optimum_at_least_as_good_as_sklearn(data, fitted):
+    X, y = data
+    g = GPIS()
+    ref = sk_fit(sklearn_gpr(g.sigma_f, g.length_scale, g.sigma_n, n_restarts_optimizer=3,
+                             random_state=0), X, y)
+    assert fitted.log_marginal_likelihood_value_ >= ref.log_marginal_likelihood_value_ - 1e-6
+    # and the reported value is the LML at the reported hyperparameters
+    assert fitted.log_marginal_likelihood(fitted.theta_) == pytest.approx(
+        fitted.log_marginal_likelihood_value_, rel=1e-12)
+
+
+# -- the optimisation ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("hyper", HYPERS + [(5.0, 0.02, 0.003)])
+def test_gradient_matches_finite_differences(fitted, hyper):
+    theta = np.log(hyper)
+    _, grad = fitted.log_marginal_likelihood(theta, eval_gradient=True)
+    h = 1e-5
+    fd = np.array([(fitted.log_marginal_likelihood(theta + h * e)
+                    - fitted.log_marginal_likelihood(theta - h * e)) / (2 * h)
+                   for e in np.eye(3)])
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
+
+
+def test_optimum_is_stationary_or_at_a_bound(fitted):
+    _, grad = fitted.log_marginal_likelihood(fitted.theta_, eval_gradient=True)
+    log_b = np.log(DEFAULT_BOUNDS)
+    at_lo = np.isclose(fitted.theta_, log_b[:, 0]) & (grad <= 0)
+    at_hi = np.isclose(fitted.theta_, log_b[:, 1]) & (grad >= 0)
+    free = ~(at_lo | at_hi)
+    assert np.all(np.abs(grad[free]) < 1e-2)
+    assert np.all(fitted.theta_ >= log_b[:, 0]) and np.all(fitted.theta_ <= log_b[:, 1])
+
+
+def test_warm_start_reaches_the_same_optimum_faster():
+    X, y = sphere_set(n=60, n_shell=40, seed=1)
+    keep = np.random.default_rng(2).permutation(len(y))[: int(0.9 * len(y))]
+    previous = GPIS().fit(X[keep], y[keep])
+    cold = GPIS(n_restarts=0).fit(X, y)
+    warm = GPIS().fit(X, y, warm_start=previous)
+    assert warm.log_marginal_likelihood_value_ == pytest.approx(
+        cold.log_marginal_likelihood_value_, rel=1e-8)
+    np.testing.assert_allclose(warm.theta_, cold.theta_, atol=1e-3)
+    assert warm.n_fev_ < cold.n_fev_
+    # a tuple of hyperparameters is the same start as the fitted GPIS
+    tup = GPIS().fit(X, y, warm_start=(previous.sigma_f_, previous.length_scale_,
+                                       previous.sigma_n_))
+    assert tup.theta_ == pytest.approx(warm.theta_)
+    assert tup.n_fev_ == warm.n_fev_
+
+
+def test_restarts_are_seeded(data):
+    a = GPIS(n_restarts=2, random_state=5).fit(*data)
+    b = GPIS(n_restarts=2, random_state=5).fit(*data)
+    assert np.array_equal(a.theta_, b.theta_)
+    assert a.n_fev_ == b.n_fev_
+    single = GPIS(n_restarts=0).fit(*data)
+    assert a.n_fev_ > single.n_fev_
+    assert a.log_marginal_likelihood_value_ >= single.log_marginal_likelihood_value_ - 1e-9
+
+
+def test_without_optimize_uses_given_hyperparameters(data):
+    g = GPIS(0.5, 0.02, 0.05, optimize=False).fit(*data)
+    assert (g.sigma_f_, g.length_scale_, g.sigma_n_) == pytest.approx((0.5, 0.02, 0.05))
+    assert g.n_iter_ == 0 and g.n_fev_ == 0
+    # ... also outside the default bounds, which only constrain the optimisation
+    assert GPIS(50.0, 1.0, 1e-4, optimize=False).fit(*data).sigma_f_ == pytest.approx(50.0)
+
+
+def test_initial_guess_outside_bounds_is_clipped(data):
+    g = GPIS(sigma_f=100.0, length_scale=1e-5, n_restarts=0).fit(*data)
+    log_b = np.log(DEFAULT_BOUNDS)
+    assert np.all(g.theta_ >= log_b[:, 0] - 1e-12) and np.all(g.theta_ <= log_b[:, 1] + 1e-12)
+
+
+def test_zero_targets_fit_and_predict_zero(data):
+    X, _ = data
+    g = GPIS().fit(X, np.zeros(len(X)))
+    mean, std = g.predict(X[:10] + 0.001, return_std=True)
+    np.testing.assert_array_equal(mean, 0.0)
+    assert np.all(np.isfinite(std))
+    assert np.isfinite(g.log_marginal_likelihood_value_)
+
+
+def test_duplicate_points_and_tiny_noise_do_not_crash():
+    X, y = sphere_set(n=10, n_shell=5)
+    X, y = np.vstack([X, X]), np.concatenate([y, y])  # K is singular without noise
+    g = GPIS(sigma_n=1e-12, optimize=False).fit(X, y)
+    assert np.isfinite(g.predict(X[:3])).all()
+    lml = g.log_marginal_likelihood(np.log([1.0, 0.03, 1e-12]))
+    assert np.isfinite(lml) or lml == -np.inf
+    bounds = ((0.05, 10.0), (0.003, 0.2), (1e-9, 1.0))
+    g = GPIS(bounds=bounds, n_restarts=1).fit(X, y)
+    assert np.isfinite(g.log_marginal_likelihood_value_)
+
+
+def test_optimizer_backs_off_where_cholesky_fails(data, monkeypatch):
+    """Where K is not positive definite the LML is -inf with a finite gradient; no crash."""
+    from posecom.gpis import model
+
+    factor = model._Likelihood._factor
+    limit = np.log(0.005)
+    monkeypatch.setattr(model._Likelihood, "_factor",
+                        lambda self, theta: None if theta[2] < limit else factor(self, theta))
+    g = GPIS().fit(*data)
+    assert g.sigma_n_ >= 0.005 and np.isfinite(g.log_marginal_likelihood_value_)
+    lml, grad = g.log_marginal_likelihood(np.log([1.0, 0.03, 0.001]), eval_gradient=True)
+    assert lml == -np.inf and np.all(np.isfinite(grad))
+
+
+# -- prediction ------------------------------------------------------------------------------
+
+
+def test_end_to_end_sphere():
+    fitted = GPIS().fit(*sphere_set(n=60, n_shell=40))
+    u = _unit(np.random.default_rng(7), 200)
+    on_surface = fitted.predict(CENTRE + RADIUS * u)
+    outside = fitted.predict(CENTRE + 1.4 * RADIUS * u)
+    assert fitted.predict(CENTRE[None])[0] < 0
+    assert np.all(outside > 0)
+    assert np.max(np.abs(on_surface)) < 0.1
+    assert np.mean(np.abs(on_surface)) < 0.02
+
+
+def test_std_small_at_data_and_sigma_f_far_away(fitted, data):
+    X, _ = data
+    _, std_near = fitted.predict(X, return_std=True)
+    _, std_far = fitted.predict(CENTRE[None] + 1.0, return_std=True)
+    assert np.all(std_near >= 0) and np.all(std_near < 0.05 * fitted.sigma_f_)
+    assert std_far[0] == pytest.approx(fitted.sigma_f_, rel=1e-9)
+
+
+def test_predict_in_chunks_equals_one_by_one(fitted):
+    Q = np.random.default_rng(4).uniform(0.0, 0.1, size=(4096 + 7, 3))
+    mean, std = fitted.predict(Q, return_std=True)
+    idx = [0, 4095, 4096, 4102]
+    m1, s1 = fitted.predict(Q[idx], return_std=True)
+    np.testing.assert_allclose(mean[idx], m1, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(std[idx], s1, rtol=1e-10, atol=1e-12)
+    assert fitted.predict(Q[:0]).shape == (0,)
+
+
+# -- estimator conventions and validation ------------------------------------------------------
+
+
+def test_fit_returns_self_and_sets_fitted_attributes(data):
+    g = GPIS()
+    before = set(vars(g))
+    assert g.fit(*data) is g
+    new = set(vars(g)) - before
+    assert {"X_train_", "y_train_", "sigma_f_", "length_scale_", "sigma_n_", "theta_",
+            "log_marginal_likelihood_value_", "L_", "alpha_", "n_iter_", "n_fev_"} <= new
+    assert all(name.endswith("_") for name in new)
+    m = len(data[1])
+    assert g.L_.shape == (m, m) and np.allclose(g.L_, np.tril(g.L_))
+    assert g.alpha_.shape == (m,)
+    assert g.get_params() == GPIS().get_params()
+    assert "GPIS(" in repr(g)
+
+
+def test_fitted_state_is_consistent(fitted):
+    X, y = fitted.X_train_, fitted.y_train_
+    K = fitted.L_ @ fitted.L_.T
+    np.testing.assert_allclose(K @ fitted.alpha_, y, atol=1e-6)
+    np.testing.assert_allclose(np.diag(K), fitted.sigma_f_**2 + fitted.sigma_n_**2, rtol=1e-12)
+    assert fitted.log_marginal_likelihood() == fitted.log_marginal_likelihood_value_
+    assert X.shape == (len(y), 3)
+
+
+def test_use_before_fit_raises_clear_error():
+    g = GPIS()
+    with pytest.raises(NotFittedError, match="fit"):
+        g.predict(np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="Expected a fitted GPIS"):
+        g.log_marginal_likelihood()
+    with pytest.raises(ValueError, match="Expected a fitted GPIS"):
+        GPIS().fit(np.random.default_rng(0).random((5, 3)), np.zeros(5), warm_start=GPIS())
+
+
+X_OK = np.random.default_rng(0).random((6, 3))
+Y_OK = np.arange(6.0)
+
+
+@pytest.mark.parametrize("X, y", [
+    (np.where(np.eye(6, 3) > 0, np.nan, X_OK), Y_OK),   # NaN in X
+    (X_OK, np.where(Y_OK > 4, np.nan, Y_OK)),            # NaN in y
+    (X_OK[:, :2], Y_OK),                                 # wrong dimension
+    (X_OK, Y_OK[:5]),                                    # length mismatch
+    (X_OK, Y_OK[:, None]),                               # y not 1-D
+    (X_OK[:1], Y_OK[:1]),                                # m < 2
+])
+def test_bad_training_data_raises(X, y):
+    with pytest.raises(ValueError, match="Expected"):
+        GPIS().fit(X, y)
+
+
+@pytest.mark.parametrize("params", [
+    {"bounds": ((10.0, 0.05), (0.003, 0.2), (1e-3, 1.0))},   # reversed
+    {"bounds": ((0.0, 1.0), (0.003, 0.2), (1e-3, 1.0))},     # not positive
+    {"bounds": ((0.05, 10.0), (0.003, 0.2))},                # two pairs
+    {"sigma_f": -1.0},
+    {"length_scale": np.nan},
+    {"sigma_n": 0.0, "optimize": False},
+    {"n_restarts": -1},
+    {"n_restarts": 1.5},
+])
+def test_bad_parameters_raise_in_fit(params):
+    g = GPIS(**params)  # __init__ only stores
+    with pytest.raises(ValueError, match="Expected"):
+        g.fit(X_OK, Y_OK)
+
+
+def test_bad_warm_start_and_queries_raise(fitted):
+    with pytest.raises(ValueError, match="Expected"):
+        GPIS().fit(X_OK, Y_OK, warm_start=(1.0, -0.03, 0.01))
+    with pytest.raises(ValueError, match="Expected"):
+        GPIS().fit(X_OK, Y_OK, warm_start=(1.0, 0.03))
+    with pytest.raises(ValueError, match="Expected"):
+        fitted.predict(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="Expected"):
+        fitted.log_marginal_likelihood(None, eval_gradient=True)
+    with pytest.raises(ValueError, match="Expected"):
+        fitted.log_marginal_likelihood(np.zeros(2))
+    with pytest.raises(ValueError, match="Expected"):
+        GPIS().set_params(sigma=1.0)

@@ -1,0 +1,115 @@
+import numpy as np
+import pytest
+
+import igl
+from posecom.robot.kinematics import backbone
+from posecom.wrapping.planes import wrapping_planes
+from posecom.wrapping.planner import plan_wrap
+
+OBJECTS = ["bottle", "apple", "sphere", "bunny", "pentagon", "vase"]
+
+
+@pytest.fixture(scope="module")
+def all_wraps(scene_objects, default_spec):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            obj = scene_objects(name)
+            cache[name] = (obj, [plan_wrap(obj.distance, default_spec, p)
+                                 for p in wrapping_planes(default_spec)])
+        return cache[name]
+
+    return get
+
+
+def independent_distance(obj, points):
+    """Unsigned distance by libigl's own point-mesh query, not the planner's engine."""
+    d2, _, _ = igl.point_mesh_squared_distance(np.ascontiguousarray(points),
+                                               np.ascontiguousarray(obj.vertices),
+                                               np.ascontiguousarray(obj.faces))
+    return np.sqrt(d2)
+
+
+@pytest.mark.parametrize("name", OBJECTS)
+def test_at_least_ten_of_twelve_wraps_complete(all_wraps, name):
+    _, results = all_wraps(name)
+    statuses = [r.status for r in results]
+    assert statuses.count("complete") >= 10, [(r.plane.name, r.reason) for r in results
+                                             if not r.complete]
+
+
+@pytest.mark.parametrize("name", OBJECTS)
+def test_every_stored_configuration_is_admissible(all_wraps, default_spec, name):
+    obj, results = all_wraps(name)
+    r, tol, h = default_spec.radius, default_spec.contact_tolerance, default_spec.taxel_spacing
+    # Between two taxels h apart that both keep r - tol, a sharp edge can come at most this
+    # close to the backbone (the chord's midpoint): the planner's guarantee off the taxels.
+    between = np.sqrt((r - tol) ** 2 - (h / 2) ** 2)
+    for result in results:
+        for config in result.trajectory:
+            assert np.all(config[:, 0] >= default_spec.s_min - 1e-12)
+            assert np.all(config[:, 0] <= default_spec.s_max + 1e-12)
+            assert np.all(config[:, 1] <= default_spec.kappa_max + 1e-9)
+            length = config[:, 0].sum()
+            taxels = np.append(np.arange(0, length - 0.25 * h, h), length)
+            fine = np.linspace(0, length, int(length / 0.0005) + 2)
+            pts_taxel, _, _ = backbone(config, taxels, default_spec.base)
+            pts_fine, _, _ = backbone(config, fine, default_spec.base)
+            assert independent_distance(obj, pts_taxel).min() >= r - tol - 1e-9
+            assert independent_distance(obj, pts_fine).min() >= between - 1e-9
+            assert pts_fine[:, 2].min() >= -1e-6  # nothing below the table
+
+
+@pytest.mark.parametrize("name", ["sphere", "pentagon"])
+def test_wrap_outputs_are_consistent(all_wraps, default_spec, name):
+    obj, results = all_wraps(name)
+    for result in results:
+        np.testing.assert_allclose(result.trajectory[0], result.initial_config)
+        np.testing.assert_allclose(result.trajectory[-1], result.final_config)
+        np.testing.assert_allclose(result.initial_config,
+                                   result.plane.initial_config(default_spec))
+        c = result.contacts
+        if len(c):
+            # Contacts are on the surface, their normals unit and tangents in the plane.
+            assert independent_distance(obj, c.point).max() < 1e-9
+            np.testing.assert_allclose(np.linalg.norm(c.normal, axis=1), 1, atol=1e-12)
+            np.testing.assert_allclose(c.tangent @ result.plane.normal, 0, atol=1e-9)
+            # The taxel that made each contact is within radius + tolerance of it.
+            sigma = c.taxel * default_spec.taxel_spacing
+            taxel_pts, _, _ = backbone(result.final_config, sigma, default_spec.base)
+            gap = np.linalg.norm(taxel_pts - c.point, axis=1)
+            assert np.all(gap <= default_spec.radius + default_spec.contact_tolerance + 1e-9)
+        # Arm points lie on the final backbone, in the wrapping plane.
+        np.testing.assert_allclose(result.arm_points @ result.plane.normal, 0, atol=1e-12)
+        assert result.time_ms > 0 and result.queries > 0
+
+
+def test_complete_wraps_touch_around_the_cross_section(all_wraps):
+    _, results = all_wraps("sphere")
+    for result in results:
+        if result.complete:
+            n = result.contacts.normal
+            uw = -np.stack([n @ result.plane.u_axis, n @ result.plane.w_axis], axis=1)
+            # Independent of positively_spans: the origin is inside the inward normals' hull.
+            from scipy.spatial import ConvexHull
+
+            hull = ConvexHull(uw / np.linalg.norm(uw, axis=1, keepdims=True))
+            assert np.all(hull.equations[:, 2] < 0)
+
+
+def test_paper_preset_cannot_close_wraps(scene_objects, paper_spec):
+    # With kappa <= 10 1/m the tightest bend has a 10 cm radius: no wrap closes on the sphere.
+    obj = scene_objects("sphere")
+    results = [plan_wrap(obj.distance, paper_spec, p) for p in wrapping_planes(paper_spec)]
+    assert sum(r.complete for r in results) <= 2
+    assert all(r.reason for r in results)
+
+
+def test_wrap_is_deterministic(scene_objects, default_spec):
+    obj = scene_objects("apple")
+    plane = wrapping_planes(default_spec)[5]
+    a, b = plan_wrap(obj.distance, default_spec, plane), plan_wrap(obj.distance, default_spec,
+                                                                  plane)
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    np.testing.assert_array_equal(a.contacts.point, b.contacts.point)
