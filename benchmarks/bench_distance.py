@@ -127,7 +127,7 @@ def main(argv=None):
             tm_cols = f"{'n/a':>12} {'n/a':>13}"
             dd_col = f"{'n/a':>11}"
         print(f"{name:<20} {len(mesh.faces):>7,} {len(points) / t_ours:>11,.0f} {tm_cols} "
-              f"{len(points) / t_near:>12,.0f} {call:>14.1f} {dd_col}")
+              f"{len(points) / t_near:>13,.0f} {call:>14.1f} {dd_col}")
     box = trimesh.creation.box(extents=(0.02, 0.02, 0.02)).apply_translation([0.05, 0.05, 0.01])
     sd = SurfaceDistance(box.vertices, box.faces)
     call = per_call_us(lambda: sd.query(small), calls)

@@ -21,8 +21,10 @@ def check_array(a, shape, name="array"):
         A float64 copy (or view) of ``a``.
     """
     a = np.asarray(a, dtype=np.float64)
-    expected = "(" + ", ".join("n" if d is None else str(d) for d in shape) + ("," if len(shape) == 1 else "") + ")"
-    if a.ndim != len(shape) or any(d is not None and d != s for d, s in zip(shape, a.shape, strict=True)):
+    dims = ", ".join("n" if d is None else str(d) for d in shape)
+    expected = f"({dims}{',' if len(shape) == 1 else ''})"
+    if a.ndim != len(shape) or any(d is not None and d != s
+                                   for d, s in zip(shape, a.shape, strict=True)):
         raise ValueError(f"Expected {name} of shape {expected}, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"Expected finite values in {name}, got NaN or inf")

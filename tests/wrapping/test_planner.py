@@ -1,7 +1,7 @@
+import igl
 import numpy as np
 import pytest
 
-import igl
 from posecom.robot.kinematics import backbone
 from posecom.wrapping.planes import wrapping_planes
 from posecom.wrapping.planner import plan_wrap

@@ -39,7 +39,7 @@ _LBFGS_OPTIONS = {"maxiter": 200, "ftol": 1e-10}
 _GTOL_PER_POINT = 1e-5  # stop when |projected dLML/dtheta| < 1e-5 m
 _FIRST_STEP = 0.01  # largest first step of L-BFGS-B in log-hyperparameter space
 _NOISE = 1e-10  # relative rounding level of the LML, below which changes are not progress
-_MAX_STALL = 5  # evaluations without progress before a start is stopped
+_MAX_STALL = 3  # evaluations without progress before a start is stopped
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
                 "random_state")
 
@@ -317,11 +317,14 @@ class GPIS:
                     lml, grad = lik(theta, eval_gradient=True)
                     # Near the optimum, rounding in log|K| (cond(K) up to ~1e11) makes the
                     # line search fail again and again: stop after _MAX_STALL evaluations
-                    # that do not improve the best LML beyond that noise.
+                    # within that noise of the best LML (a real backtrack is not counted).
                     best = run["best"][0]
                     if lml > best:
                         run["best"] = (lml, theta.copy())
-                    run["stall"] = 0 if lml > best + _NOISE * abs(best) else run["stall"] + 1
+                    if lml > best + _NOISE * abs(best):
+                        run["stall"] = 0
+                    elif lml >= best - _NOISE * abs(best):
+                        run["stall"] += 1
                     if run["stall"] >= _MAX_STALL:
                         raise _Stalled
                 return -lml / scale, -grad / scale

@@ -60,7 +60,7 @@ class WrapPlane:
 
     @property
     def w_axis(self):
-        """Unit in-plane axis perpendicular to the base tangent, pointing away from the table edge."""
+        """Unit in-plane axis perpendicular to the base tangent, away from the table edge."""
         return self.base[:3, :3] @ np.array([math.cos(self.tilt), math.sin(self.tilt), 0.0])
 
     @property

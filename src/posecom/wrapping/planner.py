@@ -36,6 +36,9 @@ from ..tolerances import TABLE_SLACK
 from .planar import planar_backbone, section_starts
 from .planes import WrapPlane
 
+#: Taxels whose distance bound is within radius + tolerance + this of the surface are queried.
+SENSE_MARGIN = 0.002
+
 
 @dataclasses.dataclass(frozen=True)
 class PlannerSettings:
@@ -125,7 +128,11 @@ class WrapResult:
 
 @dataclasses.dataclass
 class _Pose:
-    """A planar configuration with its taxels sensed."""
+    """A planar configuration with its taxels sensed.
+
+    ``distance`` is exact (and ``closest`` set) for taxels near the surface, a lower bound
+    elsewhere (``closest`` NaN); see :meth:`_Wrap.sense`.
+    """
 
     s: np.ndarray
     k: np.ndarray
@@ -152,6 +159,7 @@ class _Wrap:
         # (where the front was handed over) neither blocks a bend nor counts as new.
         self.base_zone = 2.0 * spec.taxel_spacing
         self.queries = 0
+        self.ref_distance, self.ref_point = np.zeros(0), np.zeros((0, 3))
         self.trajectory = []
         self.enclosing = self.advancing = 0
         s, k = plane.initial_planar(spec)
@@ -162,13 +170,31 @@ class _Wrap:
 
     # -- sensing -------------------------------------------------------------------------
     def sense(self, s, k):
+        """Taxels of configuration (s, k) and their distances to the surface.
+
+        Distance is 1-Lipschitz, so a taxel's last exact distance minus how far it has moved
+        since bounds its distance now. Only taxels whose bound comes within
+        ``radius + tolerance + SENSE_MARGIN`` of the surface are queried; the others keep the
+        bound, which is all that admissibility, touch and the sweep culling need.
+        """
         length = float(np.sum(s))
         spacing = self.spec.taxel_spacing
         sigma = np.append(np.arange(0.0, length - 0.25 * spacing, spacing), length)
         uw, heading, section = planar_backbone(s, k, sigma)
         world = self.plane.to_world(uw)
-        distance, closest, _ = self.surface.query(world)
-        self.queries += len(world)
+        m = len(world)
+        if m > len(self.ref_distance):  # more taxels than ever: extend the reference
+            grow = m - len(self.ref_distance)
+            self.ref_distance = np.concatenate([self.ref_distance, np.zeros(grow)])
+            self.ref_point = np.vstack([self.ref_point, np.zeros((grow, 3))])
+        distance = self.ref_distance[:m] - np.linalg.norm(world - self.ref_point[:m], axis=1)
+        closest = np.full((m, 3), np.nan)
+        need = np.flatnonzero(distance <= self.r + self.tol + SENSE_MARGIN)
+        if len(need):
+            d, c, _ = self.surface.query(world[need])
+            distance[need], closest[need] = d, c
+            self.ref_distance[need], self.ref_point[need] = d, world[need]
+            self.queries += len(need)
         return _Pose(s.copy(), k.copy(), sigma, uw, heading, section, world, distance, closest)
 
     def admissible(self, pose):
@@ -421,5 +447,6 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
     final = wrap.plane.to_config(wrap.pose.s, wrap.pose.k)
     elapsed = (time.perf_counter() - start) * 1e3
     return WrapResult(plane, status, reason, wrap.trajectory[0], final,
-                      np.array(wrap.trajectory), wrap.contacts(), arm_points(final, spec, spec.base),
-                      wrap.enclosing, wrap.advancing, wrap.queries, elapsed)
+                      np.array(wrap.trajectory), wrap.contacts(),
+                      arm_points(final, spec, spec.base), wrap.enclosing, wrap.advancing,
+                      wrap.queries, elapsed)

@@ -1,0 +1,99 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from posecom.cli import main
+
+
+@pytest.fixture()
+def run():
+    runner = CliRunner()
+
+    def invoke(*args):
+        return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+    return invoke
+
+
+def test_objects_lists_the_six(run):
+    result = run("objects")
+    assert result.exit_code == 0
+    for name in ("bottle", "apple", "sphere", "bunny", "pentagon", "vase"):
+        assert name in result.output
+
+
+def test_wrap_one_plane_writes_the_schema(run, tmp_path):
+    out = tmp_path / "out"
+    result = run("wrap", "--object", "sphere", "--plane", 2, "--direction", "ccw", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "complete" in result.output
+    doc = json.loads((out / "wraps.json").read_text())
+    assert doc["robot"]["radius"] == 0.0025
+    assert np.array(doc["robot"]["base"]).shape == (4, 4)
+    assert doc["object"]["name"] == "sphere"
+    assert np.array(doc["object"]["transform"]).shape == (4, 4)
+    (w,) = doc["wraps"]
+    assert w["plane"]["index"] == 2 and w["direction"] == "ccw"
+    assert set(w) >= {"status", "reason", "initial_config", "final_config", "trajectory",
+                      "contacts", "arm_points", "time_ms"}
+    assert np.array(w["final_config"]).shape == (4, 3)
+    assert np.array(w["trajectory"]).shape[1:] == (4, 3)
+    assert set(w["contacts"][0]) >= {"point", "normal", "tangent", "section"}
+    assert (out / "wrap_2_ccw.png").stat().st_size > 10_000
+
+
+def test_wrap_user_mesh_with_placement(run, tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box([60.0, 70.0, 50.0])  # millimetres, y-up, off centre
+    box.apply_translation([300.0, 0.0, 100.0])
+    path = tmp_path / "box.stl"
+    box.export(path)
+    out = tmp_path / "o"
+    result = run("wrap", "--mesh", path, "--scale", 0.001, "--y-up", "--recentre",
+                 "--plane", 3, "--direction", "cw", "--out", out, "--no-figures")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "wraps.json").read_text())
+    T = np.array(doc["object"]["transform"])
+    # The transform takes the source mesh into the world: scale 0.001 and standing on z = 0.
+    world = box.vertices @ T[:3, :3].T + T[:3, 3]
+    assert world[:, 2].min() == pytest.approx(0.0, abs=1e-12)
+    assert np.ptp(world[:, 2]) == pytest.approx(0.070)  # the y extent became the height
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("wrap", "--object", "teapot", "--all"), "unknown object"),
+    (("wrap", "--mesh", "/no/such.stl", "--all"), "not found"),
+    (("wrap", "--object", "apple"), "choose the wraps"),
+    (("wrap", "--object", "apple", "--plane", 9), "--plane must be"),
+    (("wrap", "--object", "apple", "--all", "--config", "nope"), "neither a preset"),
+    (("wrap", "--object", "apple", "--all", "--tilt-max", 120), "tilt range"),
+])
+def test_bad_input_is_one_line_and_non_zero(run, args, message):
+    result = run(*args)
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0]
+
+
+def test_far_away_mesh_is_refused(run, tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box([0.05, 0.05, 0.05])
+    box.apply_translation([10.0, 10.0, 0.025])
+    path = tmp_path / "far.stl"
+    box.export(path)
+    result = run("wrap", "--mesh", path, "--all")
+    assert result.exit_code == 2 and "out of reach" in result.output
+
+
+def test_export(run, tmp_path):
+    import trimesh
+
+    path = tmp_path / "vase.stl"
+    result = run("objects", "--export", "vase", path)
+    assert result.exit_code == 0
+    mesh = trimesh.load(path)
+    assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-6)
