@@ -253,6 +253,11 @@ class GPIS:
         Returns
         -------
         self : GPIS
+
+        Notes
+        -----
+        Each LML evaluation costs one Cholesky and one ``potri`` (about 30 ms at m = 1000 on
+        one core); the fit holds four (m, m) float64 buffers (32 MB at m = 1000).
         """
         X = check_points(X, "X")
         y = check_array(y, (None,), "y")
