@@ -59,21 +59,3 @@ def planar_backbone(s, kappa, sigma):
     c, si = np.cos(h0), np.sin(h0)
     points = starts[section] + np.column_stack([c * a - si * b, si * a + c * b])
     return points, h0 + k * local, section
-
-
-def rotation_bound(s, sigma, section, j, bounds):
-    """Largest displacement per unit curvature change of section ``j`` at each arc length.
-
-    Changing kappa_j by d turns the tangent at arc length x (from section j's base) by
-    d min(x, s_j), so a point at arc length l moves at most d times the integral of min(x, s_j)
-    over [0, l]. Points before section j do not move (0).
-
-    Returns
-    -------
-    rate : ndarray, shape (k,)
-        Metres of displacement per 1/m of curvature change.
-    """
-    ell = sigma - bounds[j]
-    sj = s[j]
-    rate = np.where(ell <= sj, 0.5 * ell * ell, sj * ell - 0.5 * sj * sj)
-    return np.where(section >= j, np.maximum(rate, 0.0), 0.0)
