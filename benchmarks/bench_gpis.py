@@ -3,7 +3,8 @@
 Run ``python benchmarks/bench_gpis.py --m 1000 --repeats 5``. The training set imitates the
 paper's T: contact points on an ellipsoid (y = 0), generated points at +-d n (y = +1 / -1,
 d = 5 mm) and arm points on a surrounding shell (y = +1). Prints median wall times over the
-repeats and the log marginal likelihood each fit reached.
+repeats, the process CPU time (above the wall time when BLAS uses several threads) and the log
+marginal likelihood each fit reached.
 """
 
 import argparse
@@ -65,13 +66,14 @@ def blas_threads(n):
 
 
 def timed(fn, repeats):
-    """Return (median seconds, last result) of ``repeats`` calls of ``fn``."""
-    times, out = [], None
+    """Return (median wall seconds, median CPU seconds of this process, last result)."""
+    wall, cpu, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu)), out
 
 
 def main(argv=None):
@@ -90,12 +92,12 @@ def main(argv=None):
     previous = GPIS().fit(X[keep], y[keep])
 
     rows = []
-    t_cold, cold = timed(lambda: GPIS().fit(X, y), args.repeats)
-    rows.append((f"ours cold, 1 + {cold.n_restarts} starts", t_cold,
+    t_cold, c_cold, cold = timed(lambda: GPIS().fit(X, y), args.repeats)
+    rows.append((f"ours cold, 1 + {cold.n_restarts} starts", t_cold, c_cold,
                  cold.log_marginal_likelihood_value_, cold.n_fev_))
-    t_warm, warm = timed(lambda: GPIS().fit(X, y, warm_start=previous), args.repeats)
-    rows.append(("ours warm, from a fit on 90 % of T", t_warm, warm.log_marginal_likelihood_value_,
-                 warm.n_fev_))
+    t_warm, c_warm, warm = timed(lambda: GPIS().fit(X, y, warm_start=previous), args.repeats)
+    rows.append(("ours warm, from a fit on 90 % of T", t_warm, c_warm,
+                 warm.log_marginal_likelihood_value_, warm.n_fev_))
     ratios = []
     if not args.no_sklearn:
         settings = [(None, "default BLAS threads")]
@@ -104,23 +106,24 @@ def main(argv=None):
         for threads, label in settings:
             with warnings.catch_warnings(), blas_threads(threads):
                 warnings.simplefilter("ignore")  # bound warnings of sklearn's kernels
-                t_sk, sk = timed(lambda: sklearn_gpr(cold.n_restarts).fit(X, y), args.repeats)
-            rows.append((f"sklearn cold, {label}", t_sk, sk.log_marginal_likelihood_value_,
+                t_sk, c_sk, sk = timed(lambda: sklearn_gpr(cold.n_restarts).fit(X, y),
+                                       args.repeats)
+            rows.append((f"sklearn cold, {label}", t_sk, c_sk, sk.log_marginal_likelihood_value_,
                          None))
             ratios.append((f"sklearn cold ({label}) / ours cold", t_sk / t_cold))
             ratios.append((f"sklearn cold ({label}) / ours warm", t_sk / t_warm))
 
     queries = rng.uniform(CENTRE - 0.05, CENTRE + 0.05, size=(args.queries, 3))
-    t_pred, _ = timed(lambda: cold.predict(queries, return_std=True), args.repeats)
+    t_pred, c_pred, _ = timed(lambda: cold.predict(queries, return_std=True), args.repeats)
 
     w = 52  # width of the first column
     print(f"GPIS benchmark: m = {m} training points, median of {args.repeats} repeats "
           f"(ours fits on 1 BLAS thread, predict on the default)")
-    print(f"{'case':<{w}} {'time (s)':>9} {'LML':>12} {'LML evals':>10}")
-    for name, t, lml, nfev in rows:
+    print(f"{'case':<{w}} {'wall (s)':>9} {'CPU (s)':>9} {'LML':>12} {'LML evals':>10}")
+    for name, t, c, lml, nfev in rows:
         evals = "" if nfev is None else str(nfev)
-        print(f"{name:<{w}} {t:>9.3f} {lml:>12.4f} {evals:>10}")
-    print(f"{f'predict(return_std=True), {args.queries} pts':<{w}} {t_pred:>9.3f}")
+        print(f"{name:<{w}} {t:>9.3f} {c:>9.3f} {lml:>12.4f} {evals:>10}")
+    print(f"{f'predict(return_std=True), {args.queries} pts':<{w}} {t_pred:>9.3f} {c_pred:>9.3f}")
     for name, ratio in ratios:
         print(f"{'ratio ' + name:<{w}} {ratio:>9.2f}")
     print(f"fitted (ours cold): sigma_f = {cold.sigma_f_:.4g}, l = {cold.length_scale_:.4g} m, "

@@ -152,3 +152,204 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     for r in results:
         if not r.complete:
             click.echo(f"  plane {r.plane.index} {r.plane.direction}: {r.reason}")
+
+
+def session_options(f):
+    """Options of the estimation side, shared by ``run`` and ``estimate``."""
+    f = click.option("--no-arm-points", is_flag=True,
+                     help="Contacts only (the paper's section 4.2 ablation).")(f)
+    f = click.option("--offset", type=float, default=None,
+                     help="d of the generated points along the contact normal (m); "
+                          "default 0.0025.")(f)
+    f = click.option("--grid-step", type=float, default=None,
+                     help="Grid step of the isosurface (m); default 0.004.")(f)
+    f = click.option("--threshold", type=float, default=0.15, show_default=True,
+                     help="Stop when the largest plane uncertainty is below it.")(f)
+    f = click.option("--seed", type=int, default=0, show_default=True)(f)
+    f = click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")(f)
+    f = click.option("--save-iterations", is_flag=True,
+                     help="Also write iterations/estimate_NN.ply after every wrap.")(f)
+    return f
+
+
+def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, region, **extra):
+    from .explore import SessionSettings
+    from .gpis.data import DEFAULT_OFFSET
+    from .gpis.surface import DEFAULT_GRID_STEP
+
+    return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
+                           grid_step=DEFAULT_GRID_STEP if grid_step is None else grid_step,
+                           offset=DEFAULT_OFFSET if offset is None else offset,
+                           use_arm_points=not no_arm_points,
+                           region=tuple(map(tuple, np.asarray(region).tolist())), **extra)
+
+
+def _region_for(bounds):
+    """The paper's region, or one grown to hold a user mesh that does not fit in it."""
+    from .gpis.surface import region_for_mesh_bounds
+    from .region import DEFAULT_REGION
+
+    inside = np.all(bounds[0] >= DEFAULT_REGION[:, 0]) and np.all(bounds[1] <= DEFAULT_REGION[:, 1])
+    return DEFAULT_REGION if inside else region_for_mesh_bounds(bounds)
+
+
+@main.command()
+@object_options
+@click.option("--config", default="default", show_default=True,
+              help="Robot preset (default, paper) or a TOML file.")
+@click.option("--strategy", type=click.Choice(["active", "random", "sequential"]),
+              default="active", show_default=True, help="How the next plane is chosen.")
+@click.option("--initial", "n_initial", type=int, default=4, show_default=True,
+              help="Random initial planes.")
+@click.option("--max-wraps", type=int, default=None, help="Stop after this many wraps.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Output folder; default runs/<object>.")
+@session_options
+def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
+        max_wraps, out, no_arm_points, offset, grid_step, threshold, seed, no_figures,
+        save_iterations):
+    """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
+
+    Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
+    keeps what was done), figures/ and wraps.json.
+    """
+    import time
+
+    from .explore import CandidatePlane, Session
+    from .io import observation_from_record, wraps_document, write_json
+    from .robot.spec import load_spec
+    from .scene.objects import check_placement
+    from .session_io import SessionWriter, summary_line
+    from .wrapping.planes import wrapping_planes
+    from .wrapping.planner import plan_wrap
+
+    spec = load_spec(config)
+    obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
+    check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
+    settings = _settings(strategy, seed, threshold, grid_step, offset, no_arm_points,
+                         _region_for(obj.bounds), n_initial=n_initial, max_wraps=max_wraps)
+    planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
+    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
+                  for p in planes.values()]
+    out = Path(out or Path("runs") / obj.name)
+    header = {"object": {"name": obj.name, "source": obj.source,
+                         "transform": obj.transform.tolist()},
+              "robot": spec.to_dict(), "settings": settings.to_dict()}
+    writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
+    results = []
+
+    def wrap_on(candidate):
+        result = plan_wrap(obj.distance, spec, planes[candidate.key])
+        results.append(result)
+        write_json(out / "wraps.json", wraps_document(spec, obj, results))
+        if not no_figures:
+            from .report.figures import plot_wrap
+
+            (out / "figures").mkdir(exist_ok=True)
+            plot_wrap(result, obj.mesh, spec,
+                      out / "figures" / f"wrap_{len(results):02d}_{candidate.key}.png")
+        return observation_from_record(result.to_dict()), result.time_ms
+
+    def progress(record):
+        click.echo(summary_line(record, len(candidates)))
+        writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
+                         settings.n_initial)
+
+    click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed {seed} -> {out}/")
+    click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
+               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
+    session = Session(candidates, wrap_on, settings, progress)
+    start = time.perf_counter()
+    try:
+        session.run()
+    except PosecomError as err:
+        writer.fail(str(err))
+        raise
+    _finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
+    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
+               f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
+
+
+def _finish(writer, isosurface, stop_reason, out):
+    writer.finish(isosurface, stop_reason)
+    if isosurface.empty:
+        writer.fail("the region holds no surface: the estimate's mean has no zero crossing "
+                    "near the contacts")
+        raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/); widen "
+                           "the region or check the data")
+
+
+@main.command()
+@click.option("--data", required=True, type=click.Path(dir_okay=False),
+              help="Recorded wraps (the wraps.json schema, docs/wraps-json.md).")
+@click.option("--out", type=click.Path(file_okay=False), default="runs/estimate",
+              show_default=True, help="Output folder.")
+@click.option("--planes", "plane_count", type=int, default=6, show_default=True,
+              help="Candidate planes for the recommendation (as in `posecom wrap`).")
+@session_options
+def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold, seed,
+             no_figures, save_iterations):
+    """Estimate the shape from recorded wraps (a real robot's or `posecom wrap`'s) and print the
+    recommended next plane."""
+    from .explore import CandidatePlane, Iteration, assess
+    from .io import read_wraps
+    from .robot.spec import get_preset, spec_from_dict
+    from .session_io import SessionWriter
+    from .wrapping.planes import wrapping_planes
+
+    document, observations = read_wraps(data)
+    robot = document.get("robot")
+    spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
+    points = np.concatenate([o.contact_points for o in observations] +
+                            [o.arm_points for o in observations])
+    if len(points) == 0:
+        raise PosecomError(f"{data}: the wraps hold no contact or arm points")
+    bounds = np.array([points.min(axis=0), points.max(axis=0)])
+    settings = _settings("active", seed, threshold, grid_step, offset, no_arm_points,
+                         _region_for(bounds))
+    used = {o.key for o in observations}
+    available = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
+                 for p in wrapping_planes(spec, plane_count)
+                 if f"{p.index}{p.direction}" not in used]
+    header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
+              "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
+    writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
+    try:
+        a = assess(observations, available, settings)
+    except PosecomError as err:
+        writer.fail(str(err))
+        raise
+    best = a.best(available)
+    u = a.uncertainties
+    last = observations[-1]
+    chosen = None if best is None else {"plane": available[best].key, "u": float(u[best]),
+                                        "max_u": float(u[best])}
+    record = Iteration(
+        number=len(observations),
+        plane=CandidatePlane(last.plane_index, last.direction, last.plane_point,
+                             last.plane_normal, last.tilt),
+        why="recorded", status="complete" if last.complete else "partial",
+        points=a.training_set.counts(),
+        hyperparameters={"sigma_f": a.model.sigma_f_, "length_scale": a.model.length_scale_,
+                         "sigma_n": a.model.sigma_n_},
+        log_marginal_likelihood=float(a.model.log_marginal_likelihood_value_),
+        uncertainties={p.key: float(v) for p, v in zip(available, u, strict=True)},
+        chosen=chosen, surface_vertices=len(a.isosurface.vertices), wrap_time_ms=0.0,
+        fit_time_s=a.fit_time_s, query_time_s=a.query_time_s)
+    writer.iteration(record, a.training_set, a.isosurface, n_initial=0)
+    if best is None:
+        stop = "planes exhausted" if not available else "no plane cuts the estimate"
+    else:
+        stop = "threshold" if u[best] < threshold else None
+    _finish(writer, a.isosurface, stop, out)
+    counts = a.training_set.counts()
+    click.echo(f"{len(observations)} wraps, {len(a.training_set)} points ({counts}); fit "
+               f"{a.fit_time_s:.2f} s; wrote {out}/")
+    if best is None:
+        click.echo(f"no recommendation: {stop}")
+    else:
+        p = available[best]
+        verdict = ("below the threshold: the estimate is done" if u[best] < threshold
+                   else "wrap it next")
+        click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} deg, "
+                   f"{p.direction}), u = {u[best]:.3f} ({verdict})")

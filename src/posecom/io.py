@@ -47,3 +47,85 @@ def write_json(path, document):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def observation_from_record(record, where="wrap"):
+    """A :class:`~posecom.gpis.data.WrapObservation` from one ``wraps`` entry of the schema.
+
+    Needs ``plane`` (``index``, ``normal``; ``point`` defaults to the base point, the origin),
+    ``direction``, ``contacts`` (each with ``point`` and ``normal``) and ``arm_points``;
+    ``status`` defaults to ``complete``.
+    """
+    import numpy as np
+
+    from .errors import DataError
+    from .gpis.data import WrapObservation
+
+    try:
+        plane = record["plane"]
+        contacts = record.get("contacts", [])
+        points = np.array([c["point"] for c in contacts], dtype=float).reshape(-1, 3)
+        normals = np.array([c["normal"] for c in contacts], dtype=float).reshape(-1, 3)
+        arm = np.array(record.get("arm_points", []), dtype=float).reshape(-1, 3)
+        normal = np.array(plane["normal"], dtype=float).reshape(3)
+        point = np.array(plane.get("point", [0.0, 0.0, 0.0]), dtype=float).reshape(3)
+        obs = WrapObservation(int(plane["index"]), str(record.get("direction", "ccw")), point,
+                              normal / np.linalg.norm(normal), points, normals, arm,
+                              record.get("status", "complete") == "complete",
+                              float(plane.get("tilt", float("nan"))))
+    except (KeyError, TypeError, ValueError, IndexError) as err:
+        raise DataError(f"{where}: malformed wrap record ({type(err).__name__}: {err}); see "
+                        f"docs/wraps-json.md for the schema") from None
+    if obs.direction not in ("ccw", "cw"):
+        raise DataError(f"{where}: direction must be ccw or cw, got {obs.direction!r}")
+    return obs
+
+
+def read_wraps(path):
+    """Read a ``wraps.json`` (from ``posecom wrap`` or a real robot).
+
+    Returns
+    -------
+    document : dict
+    observations : list of WrapObservation
+    """
+    from .errors import DataError
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"data file not found: {path}")
+    try:
+        document = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise DataError(f"{path}: not valid JSON ({err})") from None
+    wraps = document.get("wraps") if isinstance(document, dict) else None
+    if not isinstance(wraps, list) or not wraps:
+        raise DataError(f"{path}: expected an object with a non-empty 'wraps' list; see "
+                        f"docs/wraps-json.md")
+    return document, [observation_from_record(w, f"{path} wrap {i}")
+                      for i, w in enumerate(wraps)]
+
+
+def write_points_npz(path, training_set):
+    """Write T as ``points.npz`` (X, y, kind, wrap), byte for byte reproducible.
+
+    ``numpy.savez`` stamps each member with the current time; here every member gets the zip
+    epoch, so the same T always gives the same file.
+    """
+    import io as _io
+    import zipfile
+
+    import numpy as np
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {"X": training_set.X, "y": training_set.y, "kind": training_set.kind,
+              "wrap": training_set.wrap}
+    tmp = path.with_suffix(".npz.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as z:
+        for name, a in arrays.items():
+            buf = _io.BytesIO()
+            np.lib.format.write_array(buf, np.ascontiguousarray(a), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            z.writestr(info, buf.getvalue())
+    os.replace(tmp, path)

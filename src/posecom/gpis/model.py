@@ -137,7 +137,7 @@ class _Likelihood:
                                "bounds or remove duplicate training points")
         c = fac[3]
         alpha, _ = lapack.dpotrs(c, self.y, lower=1)
-        L = np.ascontiguousarray(np.triu(self.K).T)
+        L = np.triu(self.K).T  # lower factor, Fortran-ordered as LAPACK likes it
         return L, alpha, self._lml(alpha)
 
 
@@ -326,7 +326,7 @@ class GPIS:
                     best = run["best"][0]
                     if lml > best:
                         run["best"] = (lml, theta.copy())
-                    if lml > best + _NOISE * abs(best):
+                    if not np.isfinite(best) or lml > best + _NOISE * abs(best):
                         run["stall"] = 0
                     elif lml >= best - _NOISE * abs(best):
                         run["stall"] += 1

@@ -161,7 +161,49 @@ def _predict(estimator, points, return_std):
     return (mean, np.concatenate([s for _, s in parts])) if return_std else mean
 
 
-def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
+def supported_components(vertices, faces, support, radius):
+    """Keep the connected components of a mesh that pass within ``radius`` of a support point.
+
+    With a zero prior mean, the GPIS mean decays to 0 far from all data, so marching cubes also
+    finds sheets there (the prior showing through, std close to sigma_f); they are no estimate
+    of the object. The components that pass near a contact point (where y = 0 was observed) are.
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (v, 3)
+    faces : ndarray of int, shape (f, 3)
+    support : ndarray, shape (k, 3)
+        Points known to be on the surface (the contacts).
+    radius : float
+        A component is kept if any of its vertices is within this distance of a support point.
+
+    Returns
+    -------
+    keep_vertices : ndarray of bool, shape (v,)
+    vertices, faces : ndarray
+        The kept mesh, faces re-indexed.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    v = len(vertices)
+    if v == 0 or len(support) == 0:
+        return np.zeros(v, bool), vertices[:0], faces[:0]
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(v, v))
+    _, label = connected_components(graph, directed=False)
+    near = cKDTree(np.asarray(support, float)).query(vertices, distance_upper_bound=radius)[0]
+    keep_labels = np.unique(label[np.isfinite(near)])
+    keep = np.isin(label, keep_labels)
+    index = np.full(v, -1)
+    index[keep] = np.arange(np.count_nonzero(keep))
+    kept_faces = index[faces[np.all(keep[faces], axis=1)]]
+    return keep, vertices[keep], kept_faces
+
+
+def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP, support=None,
+                       support_radius=None):
     """Zero-mean isosurface of an estimator over a region, with the posterior std at its vertices.
 
     Parameters
@@ -173,13 +215,18 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP)
         Query region, rows (min, max) per axis.
     step : float
         Largest grid spacing (m).
+    support : array-like, shape (k, 3), optional
+        Contact points: only the surface components that pass near them are kept
+        (:func:`supported_components`); all components if omitted.
+    support_radius : float, optional
+        Distance for ``support``; default twice the largest grid spacing.
 
     Returns
     -------
     Isosurface
         Empty (``empty`` is True, no vertices or faces) when the mean does not change sign on the
-        grid. Grid values exactly 0 count as outside (nudged to ``ZERO_NUDGE``), so a mean that only
-        touches 0 gives an empty surface too.
+        grid (or no component is supported). Grid values exactly 0 count as outside (nudged
+        to ``ZERO_NUDGE``), so a mean that only touches 0 gives an empty surface too.
     """
     region = check_region(region)
     step = _check_step(step)
@@ -198,6 +245,12 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP)
                                         gradient_direction="descent", allow_degenerate=False)
     vertices = verts.astype(np.float64) + region[:, 0]
     faces = faces.astype(np.int64)
+    if support is not None:
+        radius = 2.0 * float(spacing.max()) if support_radius is None else float(support_radius)
+        _, vertices, faces = supported_components(vertices, faces, np.asarray(support), radius)
+        if len(vertices) == 0:
+            return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
+                              grid_mean, region, step, spacing)
     _, std = _predict(estimator, vertices, True)
     return Isosurface(vertices, faces, std, grid_mean, region, step, spacing)
 

@@ -1,0 +1,134 @@
+"""Observations of wraps and the training set T (paper section 3.2).
+
+The estimator side knows nothing of the simulator: a wrap reaches it as a
+:class:`WrapObservation` (its plane, contact points with outward normals, arm points), whether
+from the simulated robot or a real one (``wraps.json``, see docs/wraps-json.md).
+
+T holds, per DESIGN.md: contact points with y = 0; arm points (backbone samples of a complete
+wrap's final configuration) with y = +1; and for each contact one generated point at +d n
+(y = +1) and one at -d n (y = -1). Every point keeps its kind and the wrap it came from.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import DataError
+
+KINDS = ("contact", "arm", "above", "below")
+KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0}
+
+#: Offset d (m) of the generated points along the contact normal. One arm radius: the point
+#: above is where the backbone was when its taxel touched (the arm occupied it, so it is
+#: outside), and the point below stays inside walls down to 2d = 5 mm thick (the vase's wall is
+#: 3 mm, the apple's stalk 5 mm across), where a larger d would label the cavity or the far side
+#: of the wall as inside.
+DEFAULT_OFFSET = 0.0025
+
+
+@dataclasses.dataclass
+class WrapObservation:
+    """What one wrap told the estimator.
+
+    Attributes
+    ----------
+    plane_index : int
+    direction : str
+        ``ccw`` or ``cw``.
+    plane_point, plane_normal : ndarray, shape (3,)
+        A point of the wrapping plane and its unit normal (world frame).
+    contact_points, contact_normals : ndarray, shape (k, 3)
+        Contacts and their outward unit normals.
+    arm_points : ndarray, shape (a, 3)
+        Backbone samples of the final configuration.
+    complete : bool
+        Whether the wrap closed (arm points enter T only from complete wraps, paper 3.2).
+    tilt : float
+        Tilt of the plane from the table (rad), for reports.
+    """
+
+    plane_index: int
+    direction: str
+    plane_point: np.ndarray
+    plane_normal: np.ndarray
+    contact_points: np.ndarray
+    contact_normals: np.ndarray
+    arm_points: np.ndarray
+    complete: bool
+    tilt: float = float("nan")
+
+    @property
+    def key(self):
+        return f"{self.plane_index}{self.direction}"
+
+
+@dataclasses.dataclass
+class TrainingSet:
+    """The training set T.
+
+    Attributes
+    ----------
+    X : ndarray, shape (m, 3)
+    y : ndarray, shape (m,)
+    kind : ndarray of str, shape (m,)
+        One of :data:`KINDS` per point.
+    wrap : ndarray of int, shape (m,)
+        Index (order of conduct, from 0) of the wrap each point came from.
+    """
+
+    X: np.ndarray
+    y: np.ndarray
+    kind: np.ndarray
+    wrap: np.ndarray
+
+    def __len__(self):
+        return len(self.y)
+
+    def counts(self):
+        """Points per kind, as a dict in :data:`KINDS` order."""
+        return {k: int(np.count_nonzero(self.kind == k)) for k in KINDS}
+
+
+def _check_unit(normals, what):
+    norm = np.linalg.norm(normals, axis=1)
+    if np.any(np.abs(norm - 1.0) > 1e-3):
+        raise DataError(f"{what}: contact normals must be unit vectors (norms from "
+                        f"{norm.min():.3g} to {norm.max():.3g})")
+    return normals / norm[:, None]
+
+
+def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True):
+    """Build T from wraps in the order they were conducted.
+
+    Parameters
+    ----------
+    observations : sequence of WrapObservation
+    offset : float
+        d (m) for the generated points.
+    use_arm_points : bool
+        False gives the contacts-only ablation (paper section 4.2).
+
+    Returns
+    -------
+    TrainingSet
+    """
+    if not offset > 0:
+        raise DataError(f"the generated-point offset must be positive (m), got {offset}")
+    X, kind, wrap = [], [], []
+    for i, obs in enumerate(observations):
+        p = np.asarray(obs.contact_points, float).reshape(-1, 3)
+        n = _check_unit(np.asarray(obs.contact_normals, float).reshape(-1, 3),
+                        f"wrap {obs.key}")
+        parts = [("contact", p), ("above", p + offset * n), ("below", p - offset * n)]
+        if use_arm_points and obs.complete:
+            parts.insert(1, ("arm", np.asarray(obs.arm_points, float).reshape(-1, 3)))
+        for name, pts in parts:
+            X.append(pts)
+            kind.extend([name] * len(pts))
+            wrap.extend([i] * len(pts))
+    X = np.concatenate(X) if X else np.zeros((0, 3))
+    if not np.all(np.isfinite(X)):
+        raise DataError("the wraps hold NaN or infinite coordinates; check the recorded data")
+    kind = np.array(kind, dtype="<U7")
+    y = np.array([KIND_VALUE[k] for k in kind], dtype=float)
+    return TrainingSet(X, y, kind, np.array(wrap, dtype=int))

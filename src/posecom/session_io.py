@@ -1,0 +1,92 @@
+"""Writing a session's outputs: ``session.json``, ``points.npz``, ``estimate.ply``, figures.
+
+Everything is written as soon as it exists (``session.json`` and ``points.npz`` after every
+iteration, atomically), so an error or an interrupt keeps what was already computed.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_json, write_points_npz
+
+SESSION_FORMAT = "posecom.session/1"
+
+#: Top of the color scale of every estimate figure and PLY (posterior std): the labels are
+#: +-1, so a std of 1 means the estimate knows nothing there; 0.15 is the stopping threshold.
+STD_SCALE = 1.0
+
+
+class SessionWriter:
+    """Collects a session's records and writes them into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder.
+    header : dict
+        The settings block of ``session.json`` (object, robot, seed, region, ...).
+    figures : bool
+        Write ``figures/``.
+    save_iterations : bool
+        Write ``iterations/estimate_NN.ply`` after every iteration.
+    """
+
+    def __init__(self, out, header, figures=True, save_iterations=False):
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.header, self.figures, self.save_iterations = header, figures, save_iterations
+        self.iterations, self.stop_reason, self.error = [], None, None
+        self.vmax = STD_SCALE
+
+    def document(self):
+        return {"format": SESSION_FORMAT, **self.header, "iterations": self.iterations,
+                "stop_reason": self.stop_reason, "error": self.error}
+
+    def write(self):
+        write_json(self.out / "session.json", self.document())
+
+    def iteration(self, record, training_set, isosurface, n_initial):
+        """Record one iteration and write what it produced."""
+        self.iterations.append(record.to_dict())
+        self.write()
+        write_points_npz(self.out / "points.npz", training_set)
+        if self.save_iterations:
+            from .report.estimate import write_estimate_ply
+
+            (self.out / "iterations").mkdir(exist_ok=True)
+            write_estimate_ply(isosurface, self.out / "iterations" /
+                               f"estimate_{record.number:02d}.ply", vmax=self.vmax)
+        if self.figures and record.number >= n_initial:
+            from .report.estimate import plot_estimate
+
+            self.vmax = STD_SCALE
+            (self.out / "figures").mkdir(exist_ok=True)
+            plot_estimate(isosurface, self.out / "figures" / f"estimate_{record.number:02d}.png",
+                          title=f"after {record.number} wraps", points=training_set.X,
+                          point_kinds=training_set.kind, vmax=self.vmax)
+
+    def finish(self, isosurface, stop_reason):
+        """Write the final estimate and close the session record."""
+        from .report.estimate import write_estimate_ply
+
+        self.stop_reason = stop_reason
+        write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
+        self.write()
+
+    def fail(self, message):
+        self.error = message
+        self.write()
+
+
+def summary_line(record, total_wraps):
+    """The progress line printed per wrap."""
+    p = record.points
+    u = record.chosen["max_u"] if record.chosen else None
+    if u is None and record.uncertainties:
+        finite = [v for v in record.uncertainties.values() if np.isfinite(v)]
+        u = max(finite) if finite else None
+    u_text = "   -  " if u is None else f"{u:6.3f}"
+    return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>5} {record.why:<10} "
+            f"{record.status:<8} {sum(p.values()):>5} ({p['contact']:>3} c, {p['arm']:>3} a, "
+            f"{p['above']:>3} +, {p['below']:>3} -)  {u_text}  {record.fit_time_s:6.2f}")

@@ -1,0 +1,107 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from posecom.cli import main
+from posecom.report.estimate import read_estimate_ply
+
+
+@pytest.fixture()
+def run():
+    runner = CliRunner()
+
+    def invoke(*args):
+        return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+    return invoke
+
+
+def test_run_writes_every_output(run, tmp_path):
+    out = tmp_path / "r"
+    result = run("run", "--object", "pentagon", "--max-wraps", 5, "--out", out,
+                 "--save-iterations")
+    assert result.exit_code == 0, result.output
+    assert "stopped: max wraps after 5 wraps" in result.output
+    doc = json.loads((out / "session.json").read_text())
+    assert doc["settings"]["seed"] == 0 and doc["settings"]["threshold"] == 0.15
+    assert doc["robot"]["n_sections"] == 4 and doc["object"]["name"] == "pentagon"
+    its = doc["iterations"]
+    assert [it["why"] for it in its] == ["initial"] * 4 + ["active"]
+    for it in its:
+        assert set(it["hyperparameters"]) == {"sigma_f", "length_scale", "sigma_n"}
+        assert np.isfinite(it["log_marginal_likelihood"])
+        assert set(it["points"]) == {"contact", "arm", "above", "below"}
+        assert len(it["uncertainties"]) == 12 - it["iteration"]
+    assert its[3]["chosen"]["plane"] == its[4]["plane"]["index"].__str__() + \
+        its[4]["plane"]["direction"]
+    points = np.load(out / "points.npz")
+    assert points["X"].shape == (len(points["y"]), 3)
+    assert sum(its[-1]["points"].values()) == len(points["y"])
+    assert set(points["kind"].tolist()) <= {"contact", "arm", "above", "below"}
+    assert points["wrap"].max() == 4
+    vertices, faces, std = read_estimate_ply(out / "estimate.ply")
+    assert len(vertices) > 100 and len(std) == len(vertices) and np.all(std >= 0)
+    assert len(list((out / "iterations").glob("estimate_*.ply"))) == 5
+    assert (out / "figures" / "estimate_05.png").exists()
+    assert len(list((out / "figures").glob("wrap_*.png"))) == 5
+
+
+def test_same_seed_same_files(run, tmp_path):
+    for name in ("a", "b"):
+        result = run("run", "--object", "bunny", "--max-wraps", 6, "--no-figures",
+                     "--out", tmp_path / name)
+        assert result.exit_code == 0, result.output
+    assert (tmp_path / "a" / "points.npz").read_bytes() == \
+        (tmp_path / "b" / "points.npz").read_bytes()
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items()
+                    if not (k.endswith("_s") or k.endswith("_ms"))}
+        return [strip(v) for v in d] if isinstance(d, list) else d
+
+    a, b = (json.loads((tmp_path / n / "session.json").read_text()) for n in ("a", "b"))
+    assert strip(a) == strip(b)
+
+
+def test_estimate_from_recorded_wraps(run, tmp_path):
+    result = run("wrap", "--object", "sphere", "--all", "--planes", 3, "--out", tmp_path / "w",
+                 "--no-figures")
+    assert result.exit_code == 0, result.output
+    result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "e",
+                 "--no-figures")
+    assert result.exit_code == 0, result.output
+    assert "next plane:" in result.output
+    doc = json.loads((tmp_path / "e" / "session.json").read_text())
+    (it,) = doc["iterations"]
+    # The 3 planes x 2 directions were used; the recommendation is among the 6 others.
+    assert len(it["uncertainties"]) == 6
+    assert it["chosen"]["plane"] in it["uncertainties"]
+    assert (tmp_path / "e" / "estimate.ply").exists()
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("{not json", "not valid JSON"),
+    ('{"wraps": []}', "non-empty 'wraps'"),
+    ('{"wraps": [{"direction": "ccw"}]}', "malformed wrap record"),
+])
+def test_malformed_data_is_one_line(run, tmp_path, content, message):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    result = run("estimate", "--data", path, "--out", tmp_path / "e")
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]
+
+
+def test_no_contacts_keeps_the_record(run, tmp_path):
+    data = {"wraps": [{"plane": {"index": 0, "normal": [0, 0, 1]}, "direction": "ccw",
+                       "contacts": [], "arm_points": [[0.05, 0.05, 0.05]]}]}
+    path = tmp_path / "none.json"
+    path.write_text(json.dumps(data))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e")
+    assert result.exit_code == 2 and "no contact points" in result.output
+    doc = json.loads((tmp_path / "e" / "session.json").read_text())
+    assert "no contact points" in doc["error"]

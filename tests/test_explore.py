@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from posecom.errors import ConfigError, DataError
+from posecom.explore import CandidatePlane, Session, SessionSettings
+from posecom.io import observation_from_record
+from posecom.wrapping.planes import wrapping_planes
+from posecom.wrapping.planner import plan_wrap
+
+
+@pytest.fixture(scope="module")
+def sphere_wraps(scene_objects, default_spec):
+    """Every default wrap on the sphere, planned once and replayed by the sessions."""
+    obj = scene_objects("sphere")
+    planes = wrapping_planes(default_spec)
+    records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
+               for p in planes}
+    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
+                  for p in planes]
+    return obj, records, candidates
+
+
+def replay(records, log):
+    def wrap(candidate):
+        log.append(candidate.key)
+        return observation_from_record(records[candidate.key]), 0.0
+
+    return wrap
+
+
+@pytest.mark.parametrize("strategy", ["active", "random", "sequential"])
+def test_session_follows_its_strategy(sphere_wraps, strategy):
+    obj, records, candidates = sphere_wraps
+    order = []
+    session = Session(candidates, replay(records, order),
+                      SessionSettings(strategy=strategy, seed=3)).run()
+    its = session.iterations
+    assert [it.why for it in its[:4]] == ["initial"] * 4
+    assert all(it.why == strategy for it in its[4:])
+    assert len(set(order)) == len(order)  # no plane twice
+    for prev, it in zip(its[3:-1], its[4:], strict=True):
+        assert prev.chosen["plane"] == it.plane.key
+        if strategy == "active":
+            finite = {k: v for k, v in prev.uncertainties.items() if np.isfinite(v)}
+            assert prev.uncertainties[it.plane.key] == max(finite.values())
+        if strategy == "sequential":
+            remaining = [c.key for c in candidates if c.key not in order[:it.number - 1]]
+            assert it.plane.key == remaining[0]
+    if session.stop_reason_ == "threshold":
+        assert its[-1].chosen is None
+        assert max(v for v in its[-1].uncertainties.values() if np.isfinite(v)) < 0.15
+    else:
+        assert session.stop_reason_ == "planes exhausted" and len(its) == 12
+    # Points accumulate and the estimate lies on the sphere (r = 0.03 at (0.05, 0.05, 0.03)).
+    counts = [sum(it.points.values()) for it in its]
+    assert counts == sorted(counts)
+    iso = session.isosurfaces_[-1]
+    radius = np.linalg.norm(iso.vertices - [0.05, 0.05, 0.03], axis=1)
+    assert np.median(np.abs(radius - 0.03)) < 0.003
+
+
+def test_same_seed_same_session(sphere_wraps):
+    _, records, candidates = sphere_wraps
+    a, b = [], []
+    sa = Session(candidates, replay(records, a), SessionSettings(seed=5)).run()
+    sb = Session(candidates, replay(records, b), SessionSettings(seed=5)).run()
+    assert a == b
+    np.testing.assert_array_equal(sa.training_set_.X, sb.training_set_.X)
+    assert sa.model_.theta_.tolist() == sb.model_.theta_.tolist()
+    other = []
+    Session(candidates, replay(records, other), SessionSettings(seed=6, max_wraps=4)).run()
+    assert other[:4] != a[:4]
+
+
+def test_threshold_stops_the_session(sphere_wraps):
+    _, records, candidates = sphere_wraps
+    session = Session(candidates, replay(records, []), SessionSettings(threshold=10.0)).run()
+    assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
+
+
+def test_no_contacts_is_a_clear_error(sphere_wraps):
+    _, records, candidates = sphere_wraps
+
+    def empty(candidate):
+        obs = observation_from_record(records[candidate.key])
+        obs.contact_points = obs.contact_points[:0]
+        obs.contact_normals = obs.contact_normals[:0]
+        return obs, 0.0
+
+    with pytest.raises(DataError, match="no contact points"):
+        Session(candidates, empty).run()
+
+
+@pytest.mark.parametrize("kwargs", [{"strategy": "greedy"}, {"threshold": -1},
+                                    {"n_initial": 0}, {"grid_step": 0.0},
+                                    {"region": ((0, 1), (0, 1))}])
+def test_bad_settings(kwargs):
+    with pytest.raises(ConfigError):
+        SessionSettings(**kwargs)
