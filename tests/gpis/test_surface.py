@@ -349,3 +349,21 @@ def test_sklearn_gp_isosurface_std_lower_near_data():
     n = np.array([1.0, 0.0, 0.0])
     u, _ = plane_uncertainties(gp, iso, [(CENTRE + 0.015 * n, n), (CENTRE - 0.015 * n, n)])
     assert u[0] < u[1]
+
+
+def test_supported_components_drop_unsupported_sheets():
+    import trimesh
+
+    from posecom.gpis.surface import supported_components
+
+    a = trimesh.creation.icosphere(2, radius=0.01)
+    b = trimesh.creation.icosphere(2, radius=0.01)
+    b.apply_translation([0.05, 0, 0])
+    both = trimesh.util.concatenate([a, b])
+    support = np.array([[0.05, 0.0, 0.0105]])  # near sphere b only
+    keep, v, f = supported_components(both.vertices, both.faces, support, 0.002)
+    assert keep.sum() == len(b.vertices) and np.all(keep[len(a.vertices):])
+    np.testing.assert_allclose(v, b.vertices)
+    np.testing.assert_array_equal(f, b.faces)
+    keep, v, f = supported_components(both.vertices, both.faces, support + 1.0, 0.002)
+    assert not keep.any() and len(v) == 0 and len(f) == 0

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from posecom.robot.kinematics import backbone
+from posecom.wrapping import planner
 from posecom.wrapping.planes import wrapping_planes
 from posecom.wrapping.planner import plan_wrap
 
@@ -75,8 +76,10 @@ def test_wrap_outputs_are_consistent(all_wraps, default_spec, name):
             assert independent_distance(obj, c.point).max() < 1e-9
             np.testing.assert_allclose(np.linalg.norm(c.normal, axis=1), 1, atol=1e-12)
             np.testing.assert_allclose(c.tangent @ result.plane.normal, 0, atol=1e-9)
-            # The taxel that made each contact is within radius + tolerance of it.
-            sigma = c.taxel * default_spec.taxel_spacing
+            # The taxel that made each contact is within radius + tolerance of it (taxels sit
+            # every spacing from the base, plus one at the tip).
+            h, length = default_spec.taxel_spacing, result.final_config[:, 0].sum()
+            sigma = np.append(np.arange(0, length - 0.25 * h, h), length)[c.taxel]
             taxel_pts, _, _ = backbone(result.final_config, sigma, default_spec.base)
             gap = np.linalg.norm(taxel_pts - c.point, axis=1)
             assert np.all(gap <= default_spec.radius + default_spec.contact_tolerance + 1e-9)
@@ -113,3 +116,19 @@ def test_wrap_is_deterministic(scene_objects, default_spec):
                                                                   plane)
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
     np.testing.assert_array_equal(a.contacts.point, b.contacts.point)
+
+
+def test_culling_does_not_change_the_wrap(scene_objects, default_spec, monkeypatch):
+    # Lipschitz culling only saves queries: with every taxel bounded at -inf (so always queried)
+    # and the sweep refreshing its bounds after every sample, the wraps are the same.
+    obj = scene_objects("pentagon")
+    planes = wrapping_planes(default_spec)[4:8]
+    culled = [plan_wrap(obj.distance, default_spec, p) for p in planes]
+    monkeypatch.setattr(planner, "SWEEP_CHUNK", 1)
+    monkeypatch.setattr(planner._Wrap, "bound", lambda self, first, world: np.full(len(world),
+                                                                                   -np.inf))
+    for plane, a in zip(planes, culled, strict=True):
+        b = plan_wrap(obj.distance, default_spec, plane)
+        assert b.queries > a.queries
+        assert a.status == b.status
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)

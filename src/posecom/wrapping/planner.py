@@ -11,33 +11,38 @@ constant-curvature arc from the front's start.
 
 - Enclosing step: the free arc curves toward the wrap side until it touches. The curvature is
   swept in samples no farther apart than 1.5 (radius - tolerance) of taxel travel, so no wall
-  can slip between two samples (crossing one takes 2 (radius - tolerance)); only taxels whose
-  Lipschitz lower bound on distance comes near the surface are queried; the first sample that
-  touches or penetrates is bisected until the touch lies within tolerance. When the arc finds
-  nothing, or touches with its tip (it could hug farther), it grows.
+  can slip between two samples (crossing one takes 2 (radius - tolerance)); the first sample
+  that touches or penetrates is bisected until the touch lies within tolerance. When the arc
+  finds nothing, or touches with its tip (it could hug farther), it grows.
 - Advancing step: a constant-curvature section cannot wrap past its own last contact, so the
   front takes the free arc up to that contact, its end point moves a small distance along n + t
   of the closest contact, the constrained IK solves the section for it, and the next section
   becomes the front, starting tangent to the surface.
 
 The wrap is complete when the in-plane inward contact normals positively span the plane.
+
+Sensing cost: distance is 1-Lipschitz, so each taxel's latest exact distance minus how far it
+has moved since is a lower bound on its distance now. A taxel is queried only when its bound
+comes within the threshold of the decision at hand (radius - tolerance for admissibility,
+radius + tolerance for touch), sweeps stop at the first sample that decides, and bisection
+probes place only the free arc. Culling never changes a decision, only the number of queries.
 """
 
 import dataclasses
+import functools
 import math
 import time
 
 import numpy as np
 
 from ..robot.ik import planar_section_ik
-from ..robot.kinematics import arc_displacement
 from ..sensing import Contacts, arm_points, contacts_from_taxels, positively_spans
 from ..tolerances import TABLE_SLACK
-from .planar import planar_backbone, section_starts
+from . import planar
 from .planes import WrapPlane
 
-#: Taxels whose distance bound is within radius + tolerance + this of the surface are queried.
-SENSE_MARGIN = 0.002
+#: Sweep samples placed and checked together before the culling bounds are refreshed.
+SWEEP_CHUNK = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,27 +131,36 @@ class WrapResult:
         }
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(eq=False)
 class _Pose:
-    """A planar configuration with its taxels sensed.
+    """A planar configuration with its taxels placed and sensed.
 
-    ``distance`` is exact (and ``closest`` set) for taxels near the surface, a lower bound
-    elsewhere (``closest`` NaN); see :meth:`_Wrap.sense`.
+    ``distance`` is exact (and ``closest`` set) for every taxel whose bound came within
+    ``limit`` of the surface, a lower bound elsewhere (``closest`` NaN); see
+    :meth:`_Wrap.refine`.
     """
 
     s: np.ndarray
     k: np.ndarray
     sigma: np.ndarray
-    uw: np.ndarray
-    heading: np.ndarray
     section: np.ndarray
     world: np.ndarray
     distance: np.ndarray
     closest: np.ndarray
+    limit: float = -math.inf
 
-    @property
+    @functools.cached_property
     def bounds(self):
-        return np.concatenate([[0.0], np.cumsum(self.s)])
+        return planar.section_bounds(self.s)
+
+    @functools.cached_property
+    def starts(self):
+        """Start points and headings of the sections (:func:`.planar.section_starts`)."""
+        return planar.section_starts(self.s, self.k)
+
+    def first_taxel(self, section):
+        """Index of the first taxel on ``section`` (taxels are ordered along the arm)."""
+        return int(np.searchsorted(self.sigma, self.bounds[section]))
 
 
 class _Wrap:
@@ -155,152 +169,226 @@ class _Wrap:
     def __init__(self, surface, spec, plane: WrapPlane, settings: PlannerSettings):
         self.surface, self.spec, self.plane, self.settings = surface, spec, plane, settings
         self.r, self.tol = spec.radius, spec.contact_tolerance
+        self.clear, self.touch = self.r - self.tol, self.r + self.tol
         # Curving the free arc barely moves the taxels next to its start, so a contact there
         # (where the front was handed over) neither blocks a bend nor counts as new.
         self.base_zone = 2.0 * spec.taxel_spacing
+        self.origin, self.u, self.w = plane.origin, plane.u_axis, plane.w_axis
         self.queries = 0
-        self.ref_distance, self.ref_point = np.zeros(0), np.zeros((0, 3))
+        # Each taxel's latest exact distance and where it was measured: the bounds' origin.
+        most = math.ceil(spec.n_sections * spec.s_max / spec.taxel_spacing) + 2
+        self.ref_distance, self.ref_point = np.zeros(most), np.zeros((most, 3))
         self.trajectory = []
         self.enclosing = self.advancing = 0
         s, k = plane.initial_planar(spec)
         # A cw wrap keeps its curled first section; the free arc starts after it.
         self.front = 0 if plane.direction == "ccw" else 1
-        self.pose = self.sense(s, k)
+        self.pose = self.refine(self.sense(s, k), self.touch)
         self.record()
 
     # -- sensing -------------------------------------------------------------------------
-    def sense(self, s, k):
-        """Taxels of configuration (s, k) and their distances to the surface.
+    def to_world(self, uw):
+        return self.origin + uw[..., :1] * self.u + uw[..., 1:2] * self.w
 
-        Distance is 1-Lipschitz, so a taxel's last exact distance minus how far it has moved
-        since bounds its distance now. Only taxels whose bound comes within
-        ``radius + tolerance + SENSE_MARGIN`` of the surface are queried; the others keep the
-        bound, which is all that admissibility, touch and the sweep culling need.
-        """
-        length = float(np.sum(s))
-        spacing = self.spec.taxel_spacing
-        sigma = np.append(np.arange(0.0, length - 0.25 * spacing, spacing), length)
-        uw, heading, section = planar_backbone(s, k, sigma)
-        world = self.plane.to_world(uw)
-        m = len(world)
-        if m > len(self.ref_distance):  # more taxels than ever: extend the reference
-            grow = m - len(self.ref_distance)
-            self.ref_distance = np.concatenate([self.ref_distance, np.zeros(grow)])
-            self.ref_point = np.vstack([self.ref_point, np.zeros((grow, 3))])
-        distance = self.ref_distance[:m] - np.linalg.norm(world - self.ref_point[:m], axis=1)
-        closest = np.full((m, 3), np.nan)
-        need = np.flatnonzero(distance <= self.r + self.tol + SENSE_MARGIN)
+    def bound(self, first, world):
+        """Lower bounds on the distances of taxels ``first``.. placed at ``world`` (t, 3)."""
+        last = first + len(world)
+        return self.ref_distance[first:last] - np.linalg.norm(
+            world - self.ref_point[first:last], axis=1)
+
+    def measure(self, first, world, distance, closest, limit):
+        """Query, in place, the taxels ``first``.. whose bound is within ``limit``."""
+        need = np.flatnonzero((distance <= limit) & np.isnan(closest[:, 0]))
         if len(need):
             d, c, _ = self.surface.query(world[need])
             distance[need], closest[need] = d, c
-            self.ref_distance[need], self.ref_point[need] = d, world[need]
+            self.ref_distance[first + need], self.ref_point[first + need] = d, world[need]
             self.queries += len(need)
-        return _Pose(s.copy(), k.copy(), sigma, uw, heading, section, world, distance, closest)
+
+    def sense(self, s, k):
+        """Configuration (s, k) with its taxels placed and bounded (nothing queried yet)."""
+        sigma = planar.taxel_arcs(float(np.sum(s)), self.spec.taxel_spacing)
+        uw, _, section = planar.planar_backbone(s, k, sigma)
+        world = self.to_world(uw)
+        return _Pose(s.copy(), k.copy(), sigma, section, world, self.bound(0, world),
+                     np.full(world.shape, np.nan))
+
+    def refine(self, pose, limit):
+        """Make ``pose``'s distances exact wherever their bound is within ``limit``; returns it."""
+        if limit > pose.limit:
+            self.measure(0, pose.world, pose.distance, pose.closest, limit)
+            pose.limit = limit
+        return pose
 
     def admissible(self, pose):
-        return bool(np.min(pose.distance) >= self.r - self.tol
+        self.refine(pose, self.clear)
+        return bool(np.min(pose.distance) >= self.clear
                     and np.min(pose.world[:, 2]) >= -TABLE_SLACK)
 
     def touching(self, pose):
-        return pose.distance <= self.r + self.tol
+        return self.refine(pose, self.touch).distance <= self.touch
 
     def free_contacts(self, pose):
         """Touching taxels of the free arc past its base zone, as a boolean mask."""
         start = pose.bounds[self.front]
-        return self.touching(pose) & (pose.section >= self.front) \
-            & (pose.sigma > start + self.base_zone)
+        return self.touching(pose) & (pose.sigma > start + self.base_zone)
 
     def record(self):
         self.trajectory.append(self.plane.to_config(self.pose.s, self.pose.k))
 
     def accept(self, pose):
-        self.pose = pose
+        self.pose = self.refine(pose, self.touch)
         self.record()
 
     def contacts(self, pose=None):
         pose = self.pose if pose is None else pose
-        starts, headings = section_starts(pose.s, pose.k)
-        u, w = self.plane.u_axis, self.plane.w_axis
-        ends = self.plane.to_world(starts[1:])
-        end_tangents = np.cos(headings[1:, None]) * u + np.sin(headings[1:, None]) * w
-        tangents = np.cos(pose.heading[:, None]) * u + np.sin(pose.heading[:, None]) * w
-        return contacts_from_taxels(pose.world, tangents, pose.section,
-                                    np.arange(len(pose.sigma)), pose.distance, pose.closest,
-                                    self.spec, self.plane.normal, ends, end_tangents)
+        touching = np.flatnonzero(self.touching(pose))
+        starts, headings = pose.starts
+        ends = self.to_world(starts[1:])
+        end_tangents = np.cos(headings[1:, None]) * self.u + np.sin(headings[1:, None]) * self.w
+        sec = pose.section[touching]
+        h = (headings[sec] + pose.k[sec] * (pose.sigma[touching] - pose.bounds[sec]))[:, None]
+        return contacts_from_taxels(pose.world[touching], np.cos(h) * self.u + np.sin(h) * self.w,
+                                    sec, touching, pose.distance[touching],
+                                    pose.closest[touching], self.spec, self.plane.normal, ends,
+                                    end_tangents)
 
     def complete(self):
-        normal = self.contacts().normal
-        inward = -np.stack([normal @ self.plane.u_axis, normal @ self.plane.w_axis], axis=1)
+        """Whether the in-plane inward contact normals of the pose positively span the plane.
+
+        Called every iteration, so it forms the normals n = (taxel - closest) / |.| as
+        :func:`contacts_from_taxels` does, without the rest of the contacts.
+        """
+        touching = self.touching(self.pose)
+        offset = self.pose.world[touching] - self.pose.closest[touching]
+        normal = offset / np.linalg.norm(offset, axis=1, keepdims=True)
+        inward = -np.stack([normal @ self.u, normal @ self.w], axis=1)
         norm = np.linalg.norm(inward, axis=1)
         keep = norm > 1e-6
         return positively_spans(inward[keep] / norm[keep, None])
 
     # -- the free arc ----------------------------------------------------------------------
-    def with_free_curvature(self, pose, k):
-        kk = pose.k.copy()
-        kk[self.front:] = k
-        return self.sense(pose.s, kk)
+    def free_world(self, pose, ell, k):
+        """World points at arc lengths ``ell`` (t,) along the free arc of ``pose`` bent to ``k``.
 
-    def free_points(self, pose, ks):
-        """World points of every taxel for free-arc curvatures ``ks`` (m,): shape (m, t, 3)."""
-        starts, headings = section_starts(pose.s, pose.k)
-        f = self.front
-        out = np.broadcast_to(pose.uw, (len(ks),) + pose.uw.shape).copy()
-        free = pose.section >= f
-        a, b = arc_displacement((pose.sigma[free] - pose.bounds[f])[None, :], ks[:, None])
-        c, si = math.cos(headings[f]), math.sin(headings[f])
-        out[:, free, 0] = starts[f, 0] + c * a - si * b
-        out[:, free, 1] = starts[f, 1] + si * a + c * b
-        return self.plane.to_world(out)
+        ``k`` is a curvature, or a column (m, 1) of them for points of shape (m, t, 3).
+        """
+        starts, headings = pose.starts
+        c, si = math.cos(headings[self.front]), math.sin(headings[self.front])
+        a, b = planar.arc_displacement(ell, k)
+        return (self.to_world(starts[self.front]) + a[..., None] * (c * self.u + si * self.w)
+                + b[..., None] * (c * self.w - si * self.u))
+
+    def probe(self, pose, first, ell, k, limit):
+        """The free taxels (``first``.. of ``pose``, at ``ell``) bent to ``k``, sensed.
+
+        Returns (world, distance, closest), exact within ``limit``. Nothing is queried below
+        the table, where the bend is inadmissible whatever the distances.
+        """
+        world = self.free_world(pose, ell, k)
+        free = world, self.bound(first, world), np.full(world.shape, np.nan)
+        if np.min(world[:, 2]) >= -TABLE_SLACK:
+            self.measure(first, *free, limit)
+        return free
+
+    def free_admissible(self, free):
+        world, distance, _ = free
+        return bool(np.min(world[:, 2]) >= -TABLE_SLACK and np.min(distance) >= self.clear)
+
+    def with_free_arc(self, pose, k, s=None, free=None):
+        """``pose`` with free-arc curvature ``k`` (and section lengths ``s``).
+
+        Only the free arc moves (``s`` may differ from ``pose.s`` from the front on), so the
+        taxels before it keep their distances; the free ones are placed on one arc from the
+        front's start and bounded, or taken sensed from :meth:`probe` (``free``).
+        """
+        f, first = self.front, pose.first_taxel(self.front)
+        kk = pose.k.copy()
+        kk[f:] = k
+        if s is None:
+            s, sigma, section = pose.s, pose.sigma, pose.section
+        else:
+            s, sigma = s.copy(), planar.taxel_arcs(float(np.sum(s)), self.spec.taxel_spacing)
+            section = planar.section_index(planar.section_bounds(s), sigma)
+        if free is None:
+            world = self.free_world(pose, sigma[first:] - pose.bounds[f], k)
+            free = world, self.bound(first, world), np.full(world.shape, np.nan)
+        world, distance, closest = free
+        return _Pose(s, kk, sigma, section, np.concatenate([pose.world[:first], world]),
+                     np.concatenate([pose.distance[:first], distance]),
+                     np.concatenate([pose.closest[:first], closest]))
+
+    def first_blocked(self, pose, first, ell, zone, ks):
+        """Index of the first curvature in ``ks`` that touches in ``zone`` or penetrates.
+
+        None if the free arc is clear at every one. Its taxels (``first``.. of ``pose``, at
+        arc lengths ``ell``) are placed for :data:`SWEEP_CHUNK` curvatures at a time and
+        queried only where their bound (the latest exact distance minus the exact travel
+        since) is within radius + tolerance. A culled taxel neither touches nor penetrates,
+        so culling does not change the answer; nothing past the answer is sensed.
+        """
+        ref_d, ref_p = pose.distance[first:].copy(), pose.world[first:].copy()
+        seen = np.zeros(len(ell), bool)
+        columns = np.arange(len(ell))
+        found = None
+        for j in range(0, len(ks), SWEEP_CHUNK):
+            chunk = self.free_world(pose, ell, ks[j:j + SWEEP_CHUNK, None])
+            near = ref_d - np.linalg.norm(chunk - ref_p, axis=2) <= self.touch
+            d = np.full(near.shape, np.inf)
+            if np.any(near):
+                d[near] = self.surface.query(chunk[near])[0]
+                self.queries += int(np.count_nonzero(near))
+                hit = np.any(near, axis=0)
+                latest = len(chunk) - 1 - np.argmax(near[::-1], axis=0)
+                ref_d[hit] = d[latest[hit], columns[hit]]
+                ref_p[hit] = chunk[latest[hit], columns[hit]]
+                seen |= hit
+            ok = ((d > self.touch) | ~zone) & (d >= self.clear) & (chunk[..., 2] >= -TABLE_SLACK)
+            bad = np.flatnonzero(~np.all(ok, axis=1))
+            if len(bad):
+                found = j + int(bad[0])
+                break
+        # The bisection that follows starts from the sweep's references, not the pose's.
+        self.ref_distance[first + np.flatnonzero(seen)] = ref_d[seen]
+        self.ref_point[first + np.flatnonzero(seen)] = ref_p[seen]
+        return found
 
     def enclose(self):
         """Curve the free arc toward the wrap side until it touches. Returns the outcome."""
         self.enclosing += 1
-        sign, f = self.plane.wrap_sign, self.front
-        pose = self.pose
+        sign, f, pose = self.plane.wrap_sign, self.front, self.pose
         if np.any(self.free_contacts(pose)):
             return "contact"
-        free = np.flatnonzero(pose.section >= f)
-        ell = pose.sigma[free] - pose.bounds[f]
+        first = pose.first_taxel(f)
+        ell = pose.sigma[first:] - pose.bounds[f]
+        zone = pose.sigma[first:] > pose.bounds[f] + self.base_zone
         length = pose.bounds[-1] - pose.bounds[f]
-        limit = min(self.spec.kappa_max, self.settings.max_free_turn / length)
         k0 = pose.k[f]
-        total = limit - sign * k0
+        total = min(self.spec.kappa_max, self.settings.max_free_turn / length) - sign * k0
         if total <= 1e-9:
             return "bound"
         # Changing the arc's curvature by d turns its tangent at x by d x: a taxel at arc
-        # length l moves at most d l^2 / 2.
-        rate = 0.5 * ell * ell
-        travel = 1.5 * (self.r - self.tol)
-        count = int(min(max(np.ceil(rate.max() * total / travel), 1), 256))
+        # length l moves at most d l^2 / 2, so samples move none more than 1.5 (r - tol).
+        count = int(min(max(np.ceil(0.5 * ell[-1] ** 2 * total / (1.5 * self.clear)), 1), 256))
         dks = total * np.arange(1, count + 1) / count
-        world = self.free_points(pose, k0 + sign * dks)[:, free]
-        near = pose.distance[free][None, :] - rate[None, :] * dks[:, None] <= self.r + self.tol
-        distance = np.full(near.shape, np.inf)
-        if np.any(near):
-            distance[near] = self.surface.query(world[near])[0]
-            self.queries += int(np.count_nonzero(near))
-        zone = ell > self.base_zone
-        ok = (((distance > self.r + self.tol) | ~zone) & (distance >= self.r - self.tol)
-              & (world[..., 2] >= -TABLE_SLACK))
-        bad = np.flatnonzero(~np.all(ok, axis=1))
-        if len(bad) == 0:
+        i = self.first_blocked(pose, first, ell, zone, k0 + sign * dks)
+        if i is None:
             return "bound"
-        i = bad[0]
+        # Bisect for a bend that touches within tolerance, probing only the free arc.
         lo, hi = (dks[i - 1] if i > 0 else 0.0), dks[i]
         mid = hi
         for _ in range(12):
-            candidate = self.with_free_curvature(pose, k0 + sign * mid)
-            if not self.admissible(candidate):
+            free = self.probe(pose, first, ell, k0 + sign * mid, self.touch)
+            if not self.free_admissible(free):
                 hi = mid
-            elif np.any(self.free_contacts(candidate)):
-                self.accept(candidate)
+            elif np.any((free[1] <= self.touch) & zone):
+                self.accept(self.with_free_arc(pose, k0 + sign * mid, free=free))
                 return "contact"
             else:
                 lo = mid
             mid = 0.5 * (lo + hi)
         if lo > 0:
-            self.accept(self.with_free_curvature(pose, k0 + sign * lo))
+            self.accept(self.with_free_arc(pose, k0 + sign * lo))
         return "blocked"
 
     def relax(self, pose):
@@ -311,26 +399,33 @@ class _Wrap:
         """
         if self.admissible(pose):
             return pose
-        sign, k_bad = self.plane.wrap_sign, pose.k[self.front]
+        f = self.front
+        first = pose.first_taxel(f)
+        # The arm before the free arc does not move: if it penetrates, no uncurling helps.
+        if first and (np.min(pose.distance[:first]) < self.clear
+                      or np.min(pose.world[:first, 2]) < -TABLE_SLACK):
+            return None
+        ell = pose.sigma[first:] - pose.bounds[f]
+        sign, k_bad = self.plane.wrap_sign, pose.k[f]
         good = None
         for k in (0.0, -0.25, -0.5, -1.0):
             k_try = sign * k * self.spec.kappa_max
             if sign * k_try < sign * k_bad:
-                trial = self.with_free_curvature(pose, k_try)
-                if self.admissible(trial):
-                    good = (k_try, trial)
+                free = self.probe(pose, first, ell, k_try, self.clear)
+                if self.free_admissible(free):
+                    good = (k_try, free)
                     break
         if good is None:
             return None
         k_good, best = good
         for _ in range(8):
             mid = 0.5 * (k_good + k_bad)
-            trial = self.with_free_curvature(pose, mid)
-            if self.admissible(trial):
-                k_good, best = mid, trial
+            free = self.probe(pose, first, ell, mid, self.clear)
+            if self.free_admissible(free):
+                k_good, best = mid, free
             else:
                 k_bad = mid
-        return best
+        return self.with_free_arc(pose, k_good, free=best)
 
     def grow(self):
         """Lengthen the free arc by ``grow_step`` (front first); False if it cannot.
@@ -347,7 +442,7 @@ class _Wrap:
                 break
         if add >= self.settings.grow_step - 1e-12:
             return False
-        candidate = self.relax(self.sense(s, self.pose.k))
+        candidate = self.relax(self.with_free_arc(self.pose, self.pose.k[self.front], s))
         if candidate is None:
             return False
         self.accept(candidate)
@@ -369,9 +464,9 @@ class _Wrap:
         s = pose.s.copy()
         s[f] = float(np.clip(self.last_contact() + 0.5 * self.spec.taxel_spacing,
                              self.spec.s_min, self.spec.s_max))
-        cut = self.sense(s, pose.k)
+        cut = self.with_free_arc(pose, pose.k[f], s)
         # Paper Fig. 7: the end point moves along n + t of its closest contact; IK solves it.
-        starts, headings = section_starts(cut.s, cut.k)
+        starts, headings = cut.starts
         end = starts[f + 1]
         contacts = self.contacts(cut)
         near = self.plane.to_plane(contacts.point) if len(contacts) else np.zeros((0, 2))
@@ -379,8 +474,7 @@ class _Wrap:
         if len(near):
             i = int(np.argmin(np.linalg.norm(near - end, axis=1)))
             n, t = contacts.normal[i], contacts.tangent[i]
-            u, w = self.plane.u_axis, self.plane.w_axis
-            direction = np.array([(n + t) @ u, (n + t) @ w])
+            direction = np.array([(n + t) @ self.u, (n + t) @ self.w])
             target = end + self.settings.advance_step * direction / max(
                 np.linalg.norm(direction), 1e-12)
             c, si = math.cos(headings[f]), math.sin(headings[f])
