@@ -1,9 +1,11 @@
 """Whole POSE-CoM session per object (wraps, fits, isosurfaces, plane uncertainties).
 
-    python benchmarks/bench_session.py [--repeats 3] [--strategy active]
+    python benchmarks/bench_session.py [--repeats 3] [--strategy active] [--seed 0]
+                                       [--length-scale-min 0.02] [--offset 0.005]
 
-Prints the wraps made, the stop reason, the points in T, and the median wall time over
-repeats (no figures, no files), beside the goal of 10 s per object.
+Prints the wraps made, the stop reason, the points in T, the final hyperparameters, the
+distance of the final estimate's vertices to the true mesh (median and 90th percentile, mm),
+and the median wall time over repeats (no figures, no files), beside the goal of 10 s.
 """
 
 import argparse
@@ -11,7 +13,8 @@ import time
 
 import numpy as np
 
-from posecom.explore import CandidatePlane, Session, SessionSettings
+from posecom.explore import SESSION_BOUNDS, CandidatePlane, Session, SessionSettings
+from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.io import observation_from_record
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
@@ -19,7 +22,7 @@ from posecom.wrapping.planes import wrapping_planes
 from posecom.wrapping.planner import plan_wrap
 
 
-def session(obj, spec, strategy, seed):
+def session(obj, spec, settings):
     planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
     candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
                   for p in planes.values()]
@@ -28,7 +31,7 @@ def session(obj, spec, strategy, seed):
         r = plan_wrap(obj.distance, spec, planes[c.key])
         return observation_from_record(r.to_dict()), r.time_ms
 
-    return Session(candidates, wrap, SessionSettings(strategy=strategy, seed=seed)).run()
+    return Session(candidates, wrap, settings).run()
 
 
 def main():
@@ -36,21 +39,35 @@ def main():
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--strategy", default="active")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--length-scale-min", type=float, default=SESSION_BOUNDS[1][0])
+    parser.add_argument("--offset", type=float, default=DEFAULT_OFFSET)
     args = parser.parse_args()
+    bounds = (SESSION_BOUNDS[0], (args.length_scale_min, SESSION_BOUNDS[1][1]), SESSION_BOUNDS[2])
+    settings = SessionSettings(strategy=args.strategy, seed=args.seed, bounds=bounds,
+                               offset=args.offset)
     spec = get_preset("default")
-    print(f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'fit s (sum)':>11} "
-          f"{'session s':>9} {'goal s':>6}")
+    print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
+          f"{args.length_scale_min} m, offset {args.offset} m, {args.repeats} runs")
+    header = (f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'l (m)':>7} "
+              f"{'sigma_f':>7} {'sigma_n':>7} {'err50 mm':>8} {'err90 mm':>8} "
+              f"{'fit s':>6} {'session s':>9} {'goal s':>6}")
+    print(header)
+    print("-" * len(header))
     for name in BUILTIN_OBJECTS:
         obj = builtin_object(name)
         _ = obj.distance
         times, s = [], None
         for _ in range(args.repeats):
             start = time.perf_counter()
-            s = session(obj, spec, args.strategy, args.seed)
+            s = session(obj, spec, settings)
             times.append(time.perf_counter() - start)
+        iso, m = s.isosurfaces_[-1], s.model_
+        err = obj.distance.distance(iso.vertices) * 1e3 if len(iso.vertices) else [np.nan]
         fit = sum(it.fit_time_s for it in s.iterations)
         print(f"{name:<9} {len(s.iterations):>5} {s.stop_reason_:<17} "
-              f"{len(s.training_set_):>6} {fit:>11.2f} {np.median(times):>9.2f} {10:>6}")
+              f"{len(s.training_set_):>6} {m.length_scale_:>7.4f} {m.sigma_f_:>7.2f} "
+              f"{m.sigma_n_:>7.3f} {np.median(err):>8.1f} {np.percentile(err, 90):>8.1f} "
+              f"{fit:>6.2f} {np.median(times):>9.2f} {10:>6}")
 
 
 if __name__ == "__main__":

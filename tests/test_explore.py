@@ -97,3 +97,34 @@ def test_no_contacts_is_a_clear_error(sphere_wraps):
 def test_bad_settings(kwargs):
     with pytest.raises(ConfigError):
         SessionSettings(**kwargs)
+
+
+def replayed_session(obj, spec, **settings):
+    planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
+    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
+                  for p in planes.values()]
+
+    def wrap(c):
+        return observation_from_record(plan_wrap(obj.distance, spec, planes[c.key]).to_dict()), 0
+
+    return Session(candidates, wrap, SessionSettings(**settings)).run()
+
+
+def test_sphere_stops_on_the_threshold(scene_objects, default_spec):
+    # Paper section 4.1: the sphere session ends on u < 0.15 after 7 wraps.
+    session = replayed_session(scene_objects("sphere"), default_spec, seed=0)
+    assert session.stop_reason_ == "threshold"
+    assert 4 < len(session.iterations) < 12
+    last = session.iterations[-1]
+    assert max(v for v in last.uncertainties.values() if np.isfinite(v)) < 0.15
+
+
+@pytest.mark.parametrize("name", ["bottle", "apple", "bunny", "pentagon", "vase"])
+def test_sessions_end_by_the_papers_rules(scene_objects, default_spec, name):
+    obj = scene_objects(name)
+    session = replayed_session(obj, default_spec, seed=0)
+    assert session.stop_reason_ in ("threshold", "planes exhausted")
+    assert len(session.iterations) <= 12
+    # The final estimate lies on the object: median vertex distance below 3 mm.
+    iso = session.isosurfaces_[-1]
+    assert np.median(obj.distance.distance(iso.vertices)) < 0.003

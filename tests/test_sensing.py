@@ -70,3 +70,21 @@ def test_arm_points_spacing(default_spec):
     steps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     assert len(pts) == int(np.ceil(0.18 / default_spec.arm_point_spacing))
     assert np.all(steps <= default_spec.arm_point_spacing + 1e-12)
+
+
+def test_distinct_contacts_keep_the_final_and_the_latest_earlier():
+    from posecom.sensing import Contacts, distinct_contacts
+
+    def contacts(points, steps):
+        pts = np.array(points, float)
+        n = np.tile([0, 0, 1.0], (len(pts), 1))
+        return Contacts(pts, n, n, np.zeros(len(pts), int), np.arange(len(pts)),
+                        np.array(steps))
+
+    final = contacts([[0, 0, 0], [0.0005, 0, 0]], [9, 9])  # close, but both final: both kept
+    earlier = contacts([[0.0001, 0, 0], [0.003, 0, 0], [0.0031, 0, 0], [0.01, 0, 0]],
+                       [5, 1, 3, 2])
+    kept = distinct_contacts(final, earlier, 0.002)
+    # 0.0001 is within 2 mm of a final contact; of the pair at 3 mm the later (step 3) wins.
+    assert kept.point[:, 0].tolist() == [0.01, 0.0031, 0.0, 0.0005]
+    assert kept.step.tolist() == [2, 3, 9, 9]

@@ -160,7 +160,7 @@ def session_options(f):
                      help="Contacts only (the paper's section 4.2 ablation).")(f)
     f = click.option("--offset", type=float, default=None,
                      help="d of the generated points along the contact normal (m); "
-                          "default 0.0025.")(f)
+                          "default 0.005.")(f)
     f = click.option("--grid-step", type=float, default=None,
                      help="Grid step of the isosurface (m); default 0.004.")(f)
     f = click.option("--threshold", type=float, default=0.15, show_default=True,

@@ -23,6 +23,14 @@ STRATEGIES = ("active", "random", "sequential")
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
+#: GPIS bounds of a session: the estimator's defaults, but a length scale of at least 2 cm
+#: (a third of the objects' size). Dense contacts along each wrap let the likelihood prefer a
+#: length scale of a few millimetres that interpolates them; the posterior then returns to the
+#: zero prior mean within a centimetre of the data and the isosurface breaks into sheets all
+#: over the region. Measured by ``benchmarks/bench_session.py --length-scale-min``: median
+#: distance of the final estimate to the apple 18 mm with a 1 cm bound, 0.5 mm with 2 cm.
+SESSION_BOUNDS = ((0.05, 10.0), (0.02, 0.2), (1e-3, 1.0))
+
 
 @dataclasses.dataclass(frozen=True)
 class CandidatePlane:
@@ -67,6 +75,9 @@ class SessionSettings:
         False for the contacts-only ablation.
     max_wraps : int, optional
         Stop after this many wraps at most.
+    bounds : tuple, optional
+        GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); see
+        :data:`SESSION_BOUNDS`.
     """
 
     strategy: str = "active"
@@ -78,8 +89,11 @@ class SessionSettings:
     offset: float = DEFAULT_OFFSET
     use_arm_points: bool = True
     max_wraps: int | None = None
+    bounds: tuple = None
 
     def __post_init__(self):
+        if self.bounds is None:
+            object.__setattr__(self, "bounds", SESSION_BOUNDS)
         if self.strategy not in STRATEGIES:
             raise ConfigError(f"strategy must be one of {', '.join(STRATEGIES)}, "
                               f"got {self.strategy!r}")
@@ -167,7 +181,7 @@ def assess(observations, available, settings, previous=None):
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
     start = time.perf_counter()
-    model = GPIS(random_state=s.seed).fit(T.X, T.y, warm_start=previous)
+    model = GPIS(bounds=s.bounds, random_state=s.seed).fit(T.X, T.y, warm_start=previous)
     fit_time = time.perf_counter() - start
     start = time.perf_counter()
     iso = extract_isosurface(model, np.array(s.region), s.grid_step,

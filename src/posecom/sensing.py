@@ -32,6 +32,8 @@ class Contacts:
         Section (0-based) whose taxel touched.
     taxel : ndarray of int, shape (k,)
         Taxel index along the arm (0 at the base).
+    step : ndarray of int, shape (k,)
+        Index of the configuration (in a wrap's trajectory) in which the taxel touched.
     """
 
     point: np.ndarray
@@ -39,6 +41,11 @@ class Contacts:
     tangent: np.ndarray
     section: np.ndarray
     taxel: np.ndarray
+    step: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.step is None:
+            self.step = np.zeros(len(self.point), int)
 
     @classmethod
     def empty(cls):
@@ -50,14 +57,61 @@ class Contacts:
 
     def select(self, mask):
         return Contacts(self.point[mask], self.normal[mask], self.tangent[mask],
-                        self.section[mask], self.taxel[mask])
+                        self.section[mask], self.taxel[mask], self.step[mask])
+
+    @classmethod
+    def concatenate(cls, parts):
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return cls.empty()
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts])
+                     for f in dataclasses.fields(cls)))
 
     def to_list(self):
-        """JSON-ready list of {point, normal, tangent, section, taxel}."""
+        """JSON-ready list of {point, normal, tangent, section, taxel, step}."""
         return [{"point": p.tolist(), "normal": n.tolist(), "tangent": t.tolist(),
-                 "section": int(s), "taxel": int(x)}
-                for p, n, t, s, x in zip(self.point, self.normal, self.tangent, self.section,
-                                         self.taxel, strict=True)]
+                 "section": int(s), "taxel": int(x), "step": int(k)}
+                for p, n, t, s, x, k in zip(self.point, self.normal, self.tangent, self.section,
+                                            self.taxel, self.step, strict=True)]
+
+
+def distinct_contacts(final, earlier, spacing):
+    """A wrap's contacts: all of its final configuration, plus the distinct earlier ones.
+
+    A wrap touches the same spot in many consecutive configurations. Every contact of the final
+    configuration is kept (the complete-wrap test was made on them); an earlier contact is kept
+    when it lies at least ``spacing`` from every contact kept so far, latest first.
+
+    Parameters
+    ----------
+    final : Contacts
+        Contacts of the final configuration.
+    earlier : Contacts
+        Contacts of the configurations before, with their ``step``.
+    spacing : float
+        Smallest distance (m) from an earlier contact to the others kept.
+
+    Returns
+    -------
+    Contacts
+        In time order (by ``step``).
+    """
+    from scipy.spatial import cKDTree
+
+    if len(earlier) == 0:
+        return final
+    tree = cKDTree(earlier.point)
+    free = np.ones(len(earlier), bool)
+    # Greedy, latest first: a kept contact (the final ones first) suppresses its neighbours.
+    for near in tree.query_ball_point(final.point, spacing * (1 - 1e-9)) if len(final) else []:
+        free[near] = False
+    keep = []
+    for i in np.argsort(-earlier.step, kind="stable"):
+        if free[i]:
+            keep.append(i)
+            free[tree.query_ball_point(earlier.point[i], spacing * (1 - 1e-9))] = False
+    keep = sorted(keep, key=lambda i: (earlier.step[i], i))
+    return Contacts.concatenate([earlier.select(np.array(keep, dtype=int)), final])
 
 
 def contacts_from_taxels(points, tangents, section, taxel, distance, closest, spec, plane_normal,

@@ -76,13 +76,25 @@ def test_wrap_outputs_are_consistent(all_wraps, default_spec, name):
             assert independent_distance(obj, c.point).max() < 1e-9
             np.testing.assert_allclose(np.linalg.norm(c.normal, axis=1), 1, atol=1e-12)
             np.testing.assert_allclose(c.tangent @ result.plane.normal, 0, atol=1e-9)
-            # The taxel that made each contact is within radius + tolerance of it (taxels sit
-            # every spacing from the base, plus one at the tip).
-            h, length = default_spec.taxel_spacing, result.final_config[:, 0].sum()
-            sigma = np.append(np.arange(0, length - 0.25 * h, h), length)[c.taxel]
-            taxel_pts, _, _ = backbone(result.final_config, sigma, default_spec.base)
-            gap = np.linalg.norm(taxel_pts - c.point, axis=1)
-            assert np.all(gap <= default_spec.radius + default_spec.contact_tolerance + 1e-9)
+            # The taxel that made each contact, in the configuration it was made in, is within
+            # radius + tolerance of it (taxels sit every spacing from the base, plus the tip).
+            h = default_spec.taxel_spacing
+            for step in np.unique(c.step):
+                config = result.trajectory[step]
+                length = config[:, 0].sum()
+                mine = c.step == step
+                sigma = np.append(np.arange(0, length - 0.25 * h, h), length)[c.taxel[mine]]
+                taxel_pts, _, _ = backbone(config, sigma, default_spec.base)
+                gap = np.linalg.norm(taxel_pts - c.point[mine], axis=1)
+                assert np.all(gap <= default_spec.radius + default_spec.contact_tolerance + 1e-9)
+            # All final contacts kept; every earlier one half a taxel spacing from the others.
+            last = len(result.trajectory) - 1
+            assert c.step.max() <= last and np.all(np.diff(c.step) >= 0)
+            pairwise = np.linalg.norm(c.point[:, None] - c.point[None], axis=2)
+            np.fill_diagonal(pairwise, np.inf)
+            early = c.step < last
+            if early.any():
+                assert pairwise[early].min() >= 0.5 * h
         # Arm points lie on the final backbone, in the wrapping plane.
         np.testing.assert_allclose(result.arm_points @ result.plane.normal, 0, atol=1e-12)
         assert result.time_ms > 0 and result.queries > 0

@@ -18,12 +18,13 @@ from ..errors import DataError
 KINDS = ("contact", "arm", "above", "below")
 KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0}
 
-#: Offset d (m) of the generated points along the contact normal. One arm radius: the point
-#: above is where the backbone was when its taxel touched (the arm occupied it, so it is
-#: outside), and the point below stays inside walls down to 2d = 5 mm thick (the vase's wall is
-#: 3 mm, the apple's stalk 5 mm across), where a larger d would label the cavity or the far side
-#: of the wall as inside.
-DEFAULT_OFFSET = 0.0025
+#: Offset d (m) of the generated points along the contact normal: two arm radii, so the point
+#: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md):
+#: with d = 2.5 mm the +-1 labels are so close to the y = 0 contacts that the fitted sigma_f
+#: runs to its bound and no plane's uncertainty falls below the paper's 0.15 threshold; with
+#: 5 mm the sphere session stops on the threshold after 5-7 wraps in 4 of 5 seeds. The cost:
+#: through walls thinner than d (the vase's is 3 mm) the point below lands beyond the wall.
+DEFAULT_OFFSET = 0.005
 
 
 @dataclasses.dataclass

@@ -36,7 +36,13 @@ import time
 import numpy as np
 
 from ..robot.ik import planar_section_ik
-from ..sensing import Contacts, arm_points, contacts_from_taxels, positively_spans
+from ..sensing import (
+    Contacts,
+    arm_points,
+    contacts_from_taxels,
+    distinct_contacts,
+    positively_spans,
+)
 from ..tolerances import TABLE_SLACK
 from . import planar
 from .planes import WrapPlane
@@ -85,7 +91,8 @@ class WrapResult:
     trajectory : ndarray, shape (k, n, 3)
         Every configuration the arm passed through, initial first, final last.
     contacts : Contacts
-        Contacts of the final configuration.
+        Every distinct contact made during the wrap (one per taxel spacing, the final
+        configuration's all kept), each with the trajectory step it was made in.
     arm_points : ndarray, shape (a, 3)
         Backbone samples of the final configuration.
     enclosing_steps, advancing_steps : int
@@ -179,6 +186,7 @@ class _Wrap:
         most = math.ceil(spec.n_sections * spec.s_max / spec.taxel_spacing) + 2
         self.ref_distance, self.ref_point = np.zeros(most), np.zeros((most, 3))
         self.trajectory = []
+        self.made = []  # contacts of every accepted configuration (Contacts, with step)
         self.enclosing = self.advancing = 0
         s, k = plane.initial_planar(spec)
         # A cw wrap keeps its curled first section; the free arc starts after it.
@@ -239,6 +247,10 @@ class _Wrap:
     def accept(self, pose):
         self.pose = self.refine(pose, self.touch)
         self.record()
+        made = self.contacts(self.pose)
+        if len(made):
+            made.step[:] = len(self.trajectory) - 1
+            self.made.append(made)
 
     def contacts(self, pose=None):
         pose = self.pose if pose is None else pose
@@ -540,7 +552,13 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
                 break
     final = wrap.plane.to_config(wrap.pose.s, wrap.pose.k)
     elapsed = (time.perf_counter() - start) * 1e3
+    # Contacts made during the wrap: the final configuration's, and earlier ones half a taxel
+    # spacing from those kept (closer, they touch the same spot of the surface again).
+    final_contacts = wrap.contacts()
+    final_contacts.step[:] = len(wrap.trajectory) - 1
+    earlier = Contacts.concatenate([c for c in wrap.made if c.step[0] < len(wrap.trajectory) - 1])
+    contacts = distinct_contacts(final_contacts, earlier, spec.taxel_spacing)
     return WrapResult(plane, status, reason, wrap.trajectory[0], final,
-                      np.array(wrap.trajectory), wrap.contacts(),
+                      np.array(wrap.trajectory), contacts,
                       arm_points(final, spec, spec.base), wrap.enclosing, wrap.advancing,
                       wrap.queries, elapsed)
