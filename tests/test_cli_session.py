@@ -105,3 +105,31 @@ def test_no_contacts_keeps_the_record(run, tmp_path):
     assert result.exit_code == 2 and "no contact points" in result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
     assert "no contact points" in doc["error"]
+
+
+def test_bad_session_values_are_one_line(run, tmp_path):
+    for args, message in ((("--threshold", -1), "threshold"), (("--grid-step", 0), "grid step"),
+                          (("--initial", 0), "initial planes")):
+        result = run("run", "--object", "sphere", "--out", tmp_path / "x", *args)
+        assert result.exit_code == 2, result.output
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0]
+
+
+def test_no_surface_in_the_region_keeps_what_was_done(run, tmp_path, monkeypatch):
+    import posecom.explore as explore
+    from posecom.gpis.surface import Isosurface
+
+    def nothing(model, region, step, support=None):
+        return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), int), np.zeros(0),
+                          np.zeros((2, 2, 2)), np.asarray(region), step, np.full(3, step))
+
+    monkeypatch.setattr(explore, "extract_isosurface", nothing)
+    out = tmp_path / "r"
+    result = run("run", "--object", "sphere", "--max-wraps", 4, "--out", out, "--no-figures")
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines()[-1].startswith("error:")
+    assert "no surface" in result.output
+    doc = json.loads((out / "session.json").read_text())
+    assert len(doc["iterations"]) == 4 and "no surface" in doc["error"]
+    assert (out / "points.npz").exists() and (out / "estimate.ply").exists()
