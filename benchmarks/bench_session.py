@@ -13,25 +13,11 @@ import time
 
 import numpy as np
 
-from posecom.explore import SESSION_BOUNDS, CandidatePlane, Session, SessionSettings
+from posecom.explore import SESSION_BOUNDS, SessionSettings
 from posecom.gpis.data import DEFAULT_OFFSET
-from posecom.io import observation_from_record
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
-from posecom.wrapping.planes import wrapping_planes
-from posecom.wrapping.planner import plan_wrap
-
-
-def session(obj, spec, settings):
-    planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
-    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
-                  for p in planes.values()]
-
-    def wrap(c):
-        r = plan_wrap(obj.distance, spec, planes[c.key])
-        return observation_from_record(r.to_dict()), r.time_ms
-
-    return Session(candidates, wrap, settings).run()
+from posecom.simulate import simulated_session
 
 
 def main():
@@ -59,7 +45,7 @@ def main():
         times, s = [], None
         for _ in range(args.repeats):
             start = time.perf_counter()
-            s = session(obj, spec, settings)
+            s, _ = simulated_session(obj, spec, settings)
             times.append(time.perf_counter() - start)
         iso, m = s.isosurfaces_[-1], s.model_
         err = obj.distance.distance(iso.vertices) * 1e3 if len(iso.vertices) else [np.nan]

@@ -30,3 +30,18 @@ def scene_objects():
         return cache[name]
 
     return get
+
+
+@pytest.fixture()
+def run():
+    """Invoke the ``posecom`` command line with string arguments; returns click's Result."""
+    from click.testing import CliRunner
+
+    from posecom.cli import main
+
+    runner = CliRunner()
+
+    def invoke(*args):
+        return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+    return invoke

@@ -2,19 +2,6 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
-from posecom.cli import main
-
-
-@pytest.fixture()
-def run():
-    runner = CliRunner()
-
-    def invoke(*args):
-        return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
 
 
 def test_objects_lists_the_six(run):

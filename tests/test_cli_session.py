@@ -2,20 +2,8 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from posecom.cli import main
 from posecom.report.estimate import read_estimate_ply
-
-
-@pytest.fixture()
-def run():
-    runner = CliRunner()
-
-    def invoke(*args):
-        return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
 
 
 def test_run_writes_every_output(run, tmp_path):

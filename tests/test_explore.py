@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 
 from posecom.errors import ConfigError, DataError
-from posecom.explore import CandidatePlane, Session, SessionSettings
+from posecom.explore import Session, SessionSettings
 from posecom.io import observation_from_record
+from posecom.simulate import candidate_planes
 from posecom.wrapping.planes import wrapping_planes
 from posecom.wrapping.planner import plan_wrap
 
@@ -15,9 +16,7 @@ def sphere_wraps(scene_objects, default_spec):
     planes = wrapping_planes(default_spec)
     records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
                for p in planes}
-    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
-                  for p in planes]
-    return obj, records, candidates
+    return obj, records, candidate_planes(planes)
 
 
 def replay(records, log):
@@ -99,20 +98,15 @@ def test_bad_settings(kwargs):
         SessionSettings(**kwargs)
 
 
-def replayed_session(obj, spec, **settings):
-    planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
-    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
-                  for p in planes.values()]
+def simulated(obj, spec, **settings):
+    from posecom.simulate import simulated_session
 
-    def wrap(c):
-        return observation_from_record(plan_wrap(obj.distance, spec, planes[c.key]).to_dict()), 0
-
-    return Session(candidates, wrap, SessionSettings(**settings)).run()
+    return simulated_session(obj, spec, SessionSettings(**settings))[0]
 
 
 def test_sphere_stops_on_the_threshold(scene_objects, default_spec):
     # Paper section 4.1: the sphere session ends on u < 0.15 after 7 wraps.
-    session = replayed_session(scene_objects("sphere"), default_spec, seed=0)
+    session = simulated(scene_objects("sphere"), default_spec, seed=0)
     assert session.stop_reason_ == "threshold"
     assert 4 < len(session.iterations) < 12
     last = session.iterations[-1]
@@ -122,7 +116,7 @@ def test_sphere_stops_on_the_threshold(scene_objects, default_spec):
 @pytest.mark.parametrize("name", ["bottle", "apple", "bunny", "pentagon", "vase"])
 def test_sessions_end_by_the_papers_rules(scene_objects, default_spec, name):
     obj = scene_objects(name)
-    session = replayed_session(obj, default_spec, seed=0)
+    session = simulated(obj, default_spec, seed=0)
     assert session.stop_reason_ in ("threshold", "planes exhausted")
     assert len(session.iterations) <= 12
     # The final estimate lies on the object: median vertex distance below 3 mm.

@@ -215,53 +215,46 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     """
     import time
 
-    from .explore import CandidatePlane, Session
-    from .io import observation_from_record, wraps_document, write_json
+    from .io import wraps_document, write_json
     from .robot.spec import load_spec
     from .scene.objects import check_placement
     from .session_io import SessionWriter, summary_line
-    from .wrapping.planes import wrapping_planes
-    from .wrapping.planner import plan_wrap
+    from .simulate import simulated_session
 
     spec = load_spec(config)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
     settings = _settings(strategy, seed, threshold, grid_step, offset, no_arm_points,
                          _region_for(obj.bounds), n_initial=n_initial, max_wraps=max_wraps)
-    planes = {f"{p.index}{p.direction}": p for p in wrapping_planes(spec)}
-    candidates = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
-                  for p in planes.values()]
     out = Path(out or Path("runs") / obj.name)
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
               "robot": spec.to_dict(), "settings": settings.to_dict()}
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
-    results = []
+    done = []
 
-    def wrap_on(candidate):
-        result = plan_wrap(obj.distance, spec, planes[candidate.key])
-        results.append(result)
-        write_json(out / "wraps.json", wraps_document(spec, obj, results))
+    def wrapped(result, index):
+        done.append(result)
+        write_json(out / "wraps.json", wraps_document(spec, obj, done))
         if not no_figures:
             from .report.figures import plot_wrap
 
             (out / "figures").mkdir(exist_ok=True)
-            plot_wrap(result, obj.mesh, spec,
-                      out / "figures" / f"wrap_{len(results):02d}_{candidate.key}.png")
-        return observation_from_record(result.to_dict()), result.time_ms
+            key = f"{result.plane.index}{result.plane.direction}"
+            plot_wrap(result, obj.mesh, spec, out / "figures" / f"wrap_{index:02d}_{key}.png")
 
-    def progress(record):
-        click.echo(summary_line(record, len(candidates)))
+    def progress(record, session):
+        click.echo(summary_line(record, len(session.candidates)))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial)
 
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed {seed} -> {out}/")
     click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
                f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
-    session = Session(candidates, wrap_on, settings, progress)
     start = time.perf_counter()
     try:
-        session.run()
+        session, _ = simulated_session(obj, spec, settings, on_wrap=wrapped,
+                                       on_iteration=progress)
     except PosecomError as err:
         writer.fail(str(err))
         raise
@@ -295,6 +288,7 @@ def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold
     from .io import read_wraps
     from .robot.spec import get_preset, spec_from_dict
     from .session_io import SessionWriter
+    from .simulate import candidate_planes
     from .wrapping.planes import wrapping_planes
 
     document, observations = read_wraps(data)
@@ -308,9 +302,8 @@ def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold
     settings = _settings("active", seed, threshold, grid_step, offset, no_arm_points,
                          _region_for(bounds))
     used = {o.key for o in observations}
-    available = [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt)
-                 for p in wrapping_planes(spec, plane_count)
-                 if f"{p.index}{p.direction}" not in used]
+    available = [c for c in candidate_planes(wrapping_planes(spec, plane_count))
+                 if c.key not in used]
     header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
               "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)

@@ -46,6 +46,7 @@ from ..sensing import (
 from ..tolerances import TABLE_SLACK
 from . import planar
 from .planes import WrapPlane
+from .result import WrapResult
 
 #: Sweep samples placed and checked together before the culling bounds are refreshed.
 SWEEP_CHUNK = 4
@@ -74,68 +75,6 @@ class PlannerSettings:
     tip_zone: float = 0.01
     max_free_turn: float = 1.8 * math.pi
     max_iterations: int = 120
-
-
-@dataclasses.dataclass
-class WrapResult:
-    """What one wrap produced; everything in the world frame, SI units.
-
-    Attributes
-    ----------
-    plane : WrapPlane
-    status : str
-        ``complete`` or ``partial``.
-    reason : str
-        Why the wrap ended.
-    initial_config, final_config : ndarray, shape (n, 3)
-    trajectory : ndarray, shape (k, n, 3)
-        Every configuration the arm passed through, initial first, final last.
-    contacts : Contacts
-        Every distinct contact made during the wrap (one per taxel spacing, the final
-        configuration's all kept), each with the trajectory step it was made in.
-    arm_points : ndarray, shape (a, 3)
-        Backbone samples of the final configuration.
-    enclosing_steps, advancing_steps : int
-    queries : int
-        Taxel distance queries made (collision detection work).
-    time_ms : float
-        Wall time of planning and collision detection.
-    """
-
-    plane: WrapPlane
-    status: str
-    reason: str
-    initial_config: np.ndarray
-    final_config: np.ndarray
-    trajectory: np.ndarray
-    contacts: Contacts
-    arm_points: np.ndarray
-    enclosing_steps: int
-    advancing_steps: int
-    queries: int
-    time_ms: float
-
-    @property
-    def complete(self):
-        return self.status == "complete"
-
-    def to_dict(self):
-        return {
-            "plane": {"index": self.plane.index, "tilt": self.plane.tilt,
-                      "normal": self.plane.normal.tolist()},
-            "direction": self.plane.direction,
-            "status": self.status,
-            "reason": self.reason,
-            "initial_config": self.initial_config.tolist(),
-            "final_config": self.final_config.tolist(),
-            "trajectory": self.trajectory.tolist(),
-            "contacts": self.contacts.to_list(),
-            "arm_points": self.arm_points.tolist(),
-            "enclosing_steps": self.enclosing_steps,
-            "advancing_steps": self.advancing_steps,
-            "queries": self.queries,
-            "time_ms": self.time_ms,
-        }
 
 
 @dataclasses.dataclass(eq=False)
@@ -552,7 +491,7 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
                 break
     final = wrap.plane.to_config(wrap.pose.s, wrap.pose.k)
     elapsed = (time.perf_counter() - start) * 1e3
-    # Contacts made during the wrap: the final configuration's, and earlier ones half a taxel
+    # Contacts made during the wrap: the final configuration's, and earlier ones a taxel
     # spacing from those kept (closer, they touch the same spot of the surface again).
     final_contacts = wrap.contacts()
     final_contacts.step[:] = len(wrap.trajectory) - 1
