@@ -346,3 +346,54 @@ def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold
                    else "wrap it next")
         click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} deg, "
                    f"{p.direction}), u = {u[best]:.3f} ({verdict})")
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(file_okay=False))
+def evaluate(run_dir):
+    """Metrics of a finished run against its ground truth (writes RUN_DIR/metrics.json)."""
+    from .evaluate import evaluate_directory
+
+    r = evaluate_directory(run_dir)
+    click.echo(f"{r['object']}: {r['wraps']} wraps")
+    click.echo(f"  Chamfer {r['chamfer_mm']:.2f} mm, F-score @2/5/10 mm {r['f2']:.3f} / "
+               f"{r['f5']:.3f} / {r['f10']:.3f}, IoU {r['iou']:.3f}")
+    click.echo(f"  reachable part: Chamfer {r['reach_chamfer_mm']:.2f} mm, F-score @2/5/10 mm "
+               f"{r['reach_f2']:.3f} / {r['reach_f5']:.3f} / {r['reach_f10']:.3f}")
+    click.echo(f"  wrap-configuration distance (Table 2) {r['wrap_distance']:.3f}")
+    click.echo(f"wrote {Path(run_dir) / 'metrics.json'}")
+
+
+@main.command()
+@click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase", show_default=True,
+              help="Comma-separated built-in objects.")
+@click.option("--seeds", type=int, default=5, show_default=True, help="Seeds 0..N-1 per run.")
+@click.option("--strategies", default="active,random,sequential,probe", show_default=True,
+              help="Comma-separated: active, random, sequential, probe.")
+@click.option("--noise-object", default="sphere", show_default=True,
+              help="Object of the skin-noise robustness curve ('' to skip).")
+@click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
+@click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes.")
+@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
+def bench(objects, seeds, strategies, noise_object, quick, jobs, out):
+    """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
+    import time
+
+    from .bench import run_grid, write_reports
+    from .robot.spec import get_preset
+    from .scene.objects import BUILTIN_OBJECTS
+
+    names = [o for o in objects.split(",") if o]
+    bad = [o for o in names if o not in BUILTIN_OBJECTS]
+    methods = [m for m in strategies.split(",") if m]
+    wrong = [m for m in methods if m not in ("active", "random", "sequential", "probe")]
+    if bad or wrong or not names or not methods:
+        raise PosecomError(f"unknown object(s) {bad} or strategy(ies) {wrong}; objects: "
+                           f"{', '.join(BUILTIN_OBJECTS)}; strategies: active, random, "
+                           f"sequential, probe")
+    seeds = 1 if quick else seeds
+    start = time.perf_counter()
+    scores = run_grid(names, methods, list(range(seeds)), get_preset("default"), quick=quick,
+                      noise_object=noise_object or None, echo=click.echo, jobs=max(jobs, 1))
+    write_reports(scores, out, get_preset("default"))
+    click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s; wrote {out}/")

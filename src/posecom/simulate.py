@@ -17,7 +17,8 @@ def candidate_planes(planes):
     return [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt) for p in planes]
 
 
-def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None):
+def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None,
+                      observe=None):
     """Run a session whose wraps are planned on ``obj`` by the simulated robot.
 
     Parameters
@@ -31,6 +32,9 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         ``on_wrap(result, index)`` after each wrap (``index`` counts from 1).
     on_iteration : callable, optional
         ``on_iteration(record, session)`` after each iteration.
+    observe : callable, optional
+        ``observe(observation) -> observation`` between the robot and the estimator, e.g. a
+        noisy tactile skin (:func:`posecom.noise.perturb_observation`).
 
     Returns
     -------
@@ -48,7 +52,8 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         results.append(result)
         if on_wrap is not None:
             on_wrap(result, len(results))
-        return observation_from_record(result.to_dict()), result.time_ms
+        observation = observation_from_record(result.to_dict())
+        return (observation if observe is None else observe(observation)), result.time_ms
 
     session = Session(candidate_planes(planes), wrap, settings,
                       None if on_iteration is None else lambda r: on_iteration(r, session))

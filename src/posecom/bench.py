@@ -1,0 +1,219 @@
+"""``posecom bench``: the evaluation grid, its tables (Markdown and CSV) and plots.
+
+Runs every (object, method, seed) of the grid with :func:`posecom.evaluate.evaluate_run` (and
+the point-probe baseline where asked), then writes into the output folder:
+
+- ``table1.md/.csv`` — per object: contact points, arm points, wraps, T_wrap beside the paper's;
+- ``table2.md/.csv`` — per object: the mean normalised wrap-configuration distance at the
+  checkpoints beside the paper's;
+- ``accuracy.md/.csv`` and ``accuracy.png`` — final Chamfer / F-scores / IoU per method, mean
+  and spread over seeds, and F-score@5 mm against the number of wraps (or probes);
+- ``noise.md/.csv`` and ``noise.png`` — F-score@5 mm against skin noise for one object;
+- ``runs.json`` — every run's full record.
+"""
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .evaluate import GroundTruth, evaluate_probe, evaluate_run
+
+# Paper Table 1 (contact points, arm points, wraps, T_wrap ms) and Table 2 (wraps, distance).
+PAPER_TABLE1 = {"bottle": (143, 150, 12, 135), "apple": (259, 172, 12, 425),
+                "sphere": (267, 113, 7, 246), "bunny": (264, 172, 12, 432),
+                "pentagon": (141, 167, 12, 132), "vase": (153, 160, 12, 278)}
+PAPER_TABLE2 = {"bottle": ((4, 0.31), (8, 0.27), (12, 0.27)),
+                "apple": ((4, 0.44), (8, 0.36), (12, 0.28)),
+                "sphere": ((4, 0.28), (5, 0.26), (7, 0.24)),
+                "bunny": ((6, 0.57), (9, 0.47), (12, 0.31)),
+                "pentagon": ((4, 0.34), (8, 0.19), (12, 0.16)),
+                "vase": ((6, 0.48), (9, 0.41), (12, 0.31))}
+NOISE_LEVELS = ((0.0, 0.0), (0.0005, 0.05), (0.001, 0.1), (0.002, 0.2))
+
+
+def _mean_sd(values):
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if not len(v):
+        return "—"
+    return f"{v.mean():.3g} ± {v.std():.2g}" if len(v) > 1 else f"{v.mean():.3g}"
+
+
+def write_table(path, header, rows):
+    """Write ``rows`` as ``path``.md (Markdown) and ``path``.csv."""
+    path = Path(path)
+    with open(path.with_suffix(".csv"), "w", newline="") as f:
+        csv.writer(f).writerows([header] + rows)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    path.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+_TRUTHS = {}
+
+
+def _one(item, spec, grid_step, samples, quick):
+    """One run of the grid (module level, so worker processes can run it)."""
+    name, method, seed, arm, noise = item
+    if name not in _TRUTHS:  # once per object and process
+        from .scene.objects import builtin_object
+
+        _TRUTHS[name] = GroundTruth.of(builtin_object(name), spec)
+    if method == "probe":
+        return evaluate_probe(_TRUTHS[name], seed=seed, grid_step=grid_step, samples=samples,
+                              quick=quick)
+    return evaluate_run(_TRUTHS[name], method, seed, arm, noise, grid_step=grid_step,
+                        samples=samples)
+
+
+def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo=print,
+             arm_ablation=True, jobs=1):
+    """Every run of the grid, in plan order (RunScore each); ``jobs`` worker processes."""
+    grid_step = 0.006 if quick else None
+    samples = 2000 if quick else 5000
+    plan = [(o, m, s, True, (0.0, 0.0)) for o in objects for m in methods for s in seeds]
+    if arm_ablation:
+        plan += [(o, "active", s, False, (0.0, 0.0)) for o in objects for s in seeds]
+    if noise_object:
+        plan += [(noise_object, "active", s, True, n) for n in NOISE_LEVELS[1:] for s in seeds]
+    start = time.perf_counter()
+    scores = [None] * len(plan)
+
+    def report(i, score):
+        name, method, seed, arm, noise = plan[i]
+        scores[i] = score
+        last = score.curve[-1] if score.curve else {}
+        done = sum(s is not None for s in scores)
+        echo(f"[{done:>3}/{len(plan)}] {name:<9} {method:<10} seed {seed} "
+             f"{'arm' if arm else 'no-arm':<6} noise {noise[0] * 1e3:.1f} mm "
+             f"{noise[1]:.2f} rad: {score.wraps:>3} motions, F@5mm "
+             f"{last.get('f5', float('nan')):.3f}, {score.time_s:5.1f} s "
+             f"(total {time.perf_counter() - start:6.1f} s)")
+
+    args = [(p, spec, grid_step, samples, quick) for p in plan]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(jobs) as pool:
+            futures = {pool.submit(_one, *a): i for i, a in enumerate(args)}
+            for future in as_completed(futures):
+                report(futures[future], future.result())
+    else:
+        for i, a in enumerate(args):
+            report(i, _one(*a))
+    return scores
+
+
+def write_reports(scores, out, spec):
+    """Tables and plots of a grid; returns the Markdown of the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs.json").write_text(json.dumps([s.to_dict() for s in scores], indent=1))
+    base = [s for s in scores if s.method == "active" and s.arm_points and not any(s.noise)]
+    objects = list(dict.fromkeys(s.object for s in scores))
+
+    rows = []
+    for name in objects:
+        mine = [s for s in base if s.object == name]
+        if not mine:
+            continue
+        pc, pa, pw, pt = PAPER_TABLE1[name]
+        rows.append([name, _mean_sd([s.contact_points for s in mine]), pc,
+                     _mean_sd([s.arm_point_count for s in mine]), pa,
+                     _mean_sd([s.wraps for s in mine]), pw,
+                     _mean_sd([s.t_wrap_ms for s in mine]), pt])
+    write_table(out / "table1", ["object", "contact points", "paper", "arm points", "paper",
+                                 "wraps", "paper", "T_wrap ms", "paper ms"], rows)
+
+    rows = []
+    for name in objects:
+        mine = [s for s in base if s.object == name]
+        if not mine:
+            continue
+        row = [name]
+        for k, (wraps, paper) in enumerate(PAPER_TABLE2[name]):
+            marks = [s.checkpoints[k] for s in mine if len(s.checkpoints) > k]
+            row += [_mean_sd([m["wraps"] for m in marks]),
+                    _mean_sd([m["wrap_distance"] for m in marks]), f"{wraps}: {paper}"]
+        rows.append(row)
+    write_table(out / "table2", ["object"] + [f"{c} {w}" for c in ("model 1", "model 2", "final")
+                                              for w in ("wraps", "distance", "paper")], rows)
+
+    rows = []
+    for name in objects:
+        for method in list(dict.fromkeys(s.method for s in scores)):
+            for arm in (True, False):
+                mine = [s for s in scores if s.object == name and s.method == method
+                        and s.arm_points == arm and not any(s.noise)]
+                if not mine:
+                    continue
+                final = [s.curve[-1] for s in mine if s.curve]
+                label = method if arm or method == "probe" else method + " (no arm points)"
+                rows.append([name, label,
+                             _mean_sd([s.wraps for s in mine]),
+                             _mean_sd([f["points"] for f in final]),
+                             _mean_sd([f["chamfer_mm"] for f in final]),
+                             _mean_sd([f["f2"] for f in final]), _mean_sd([f["f5"] for f in final]),
+                             _mean_sd([f["f10"] for f in final]),
+                             _mean_sd([f["reach_f5"] for f in final]),
+                             _mean_sd([s.checkpoints[-1]["iou"] for s in mine if s.checkpoints]),
+                             _mean_sd([s.checkpoints[0]["f5"] for s in mine if s.checkpoints])])
+    write_table(out / "accuracy", ["object", "method", "motions", "points", "Chamfer mm", "F@2mm",
+                                   "F@5mm", "F@10mm", "F@5mm reachable", "IoU",
+                                   "F@5mm at model 1"], rows)
+
+    noisy = [s for s in scores if s.method == "active" and s.arm_points]
+    noise_rows = []
+    for name in objects:
+        levels = sorted({s.noise for s in noisy if s.object == name})
+        if len(levels) < 2:
+            continue
+        for level in levels:
+            mine = [s for s in noisy if s.object == name and s.noise == level]
+            noise_rows.append([name, level[0] * 1e3, level[1],
+                               _mean_sd([s.curve[-1]["f5"] for s in mine])])
+    if noise_rows:
+        write_table(out / "noise", ["object", "position std mm", "normal std rad", "F@5mm"],
+                    noise_rows)
+    _plots(scores, out)
+    return out
+
+
+def _plots(scores, out):
+    """F-score@5 mm against motions (wraps or probes) and against points, one run a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    objects = list(dict.fromkeys(s.object for s in scores if not any(s.noise)))
+    keys = sorted({(s.method, s.arm_points) for s in scores})
+    colors = {k: plt.get_cmap("tab10")(i) for i, k in enumerate(keys)}
+    fig, axes = plt.subplots(2, len(objects), figsize=(3.2 * len(objects), 5.6), squeeze=False)
+    for col, name in enumerate(objects):
+        seen = set()
+        for s in scores:
+            if s.object != name or any(s.noise) or not s.curve:
+                continue
+            key = (s.method, s.arm_points)
+            label = None if key in seen else s.method + ("" if s.arm_points else " no arm")
+            seen.add(key)
+            f5 = [c["f5"] for c in s.curve]
+            for row, x in enumerate(([c["motions"] for c in s.curve],
+                                     [c["points"] for c in s.curve])):
+                axes[row][col].plot(x, f5, color=colors[key], lw=1, alpha=0.8,
+                                    label=label if row == 0 else None)
+        axes[0][col].set_title(name, fontsize=9)
+        axes[0][col].set_xscale("log")
+        axes[0][col].set_xlabel("robot motions (wraps or probes)", fontsize=8)
+        axes[1][col].set_xlabel("points in T", fontsize=8)
+        for row in (0, 1):
+            axes[row][col].set_ylim(0, 1)
+    for row in (0, 1):
+        axes[row][0].set_ylabel("F-score @ 5 mm")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "accuracy.png", dpi=100)
+    plt.close(fig)

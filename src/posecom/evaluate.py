@@ -1,0 +1,237 @@
+"""Evaluation against ground truth: the paper's Tables 1 and 2 and what the paper only claims.
+
+Everything here may look at the true mesh: it measures a session, it never steers one. One
+:func:`evaluate_run` runs a session (simulated wraps, or the point-probe baseline) and scores
+its estimate after every wrap or probe:
+
+- surface accuracy: symmetric Chamfer distance and F-score at 2, 5, 10 mm over the whole object
+  and over its reachable part (the true surface within 5 mm of a contact that any default wrap
+  makes on the original mesh, docs/metrics.md); volumetric IoU at the checkpoints;
+- Table 2: at the checkpoints, every default wrap replanned on the reconstructed mesh (marching
+  cubes of the estimate) from the same initial configuration, and the mean normalised distance
+  of its final configuration to the same wrap's on the original mesh.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+
+from . import metrics
+from .explore import SessionSettings
+from .scene.geometry import SurfaceDistance
+from .simulate import simulated_session
+from .wrapping.planes import wrapping_planes
+from .wrapping.planner import plan_wrap
+
+#: The paper's checkpoints (Table 2): wraps used for intermediate models 1, 2 and the final one.
+PAPER_CHECKPOINTS = {"sphere": (4, 5, 7), "bunny": (6, 9, 12), "vase": (6, 9, 12)}
+DEFAULT_CHECKPOINTS = (4, 8, 12)
+
+
+@dataclasses.dataclass
+class GroundTruth:
+    """An object's true mesh and what the default wraps do on it (computed once per object)."""
+
+    obj: object
+    spec: object
+    planes: list
+    wraps: list  # WrapResult per default wrap on the original mesh
+    contacts: np.ndarray  # all contact points of those wraps, (k, 3)
+
+    @classmethod
+    def of(cls, obj, spec):
+        planes = wrapping_planes(spec)
+        wraps = [plan_wrap(obj.distance, spec, p) for p in planes]
+        contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
+        return cls(obj, spec, planes, wraps, contacts)
+
+    def reachable(self, points):
+        return metrics.reachable_mask(points, self.contacts)
+
+
+def surface_scores(isosurface, truth, count=5000, seed=0):
+    """Chamfer (mm) and F-scores of an estimate, whole object and reachable part."""
+    out = {}
+    for part, region in (("", None), ("reach_", truth.reachable)):
+        d_est, d_gt = metrics.surface_distances(isosurface.vertices, isosurface.faces,
+                                                truth.obj.vertices, truth.obj.faces, count,
+                                                seed, gt_region=region)
+        chamfer, fs = metrics.scores_from_distances(d_est, d_gt)
+        out[f"{part}chamfer_mm"] = 1e3 * chamfer
+        for t, f in zip(fs.thresholds, fs.f, strict=True):
+            out[f"{part}f{1e3 * t:.0f}"] = float(f)
+    return out
+
+
+def wrap_distance(isosurface, truth):
+    """Table 2: mean normalised final-configuration distance, reconstructed vs original."""
+    if isosurface.empty:
+        return float("nan")
+    surface = SurfaceDistance(isosurface.vertices, isosurface.faces)
+    pairs = [(plan_wrap(surface, truth.spec, p).final_config, w.final_config)
+             for p, w in zip(truth.planes, truth.wraps, strict=True)]
+    return metrics.mean_config_distance(pairs, truth.spec)
+
+
+def iou(isosurface, truth, step=0.002):
+    return metrics.volumetric_iou(isosurface.vertices, isosurface.faces, truth.obj.vertices,
+                                  truth.obj.faces, isosurface.region, step)
+
+
+@dataclasses.dataclass
+class RunScore:
+    """One evaluated run: its settings, its Table 1 row, its curves and checkpoints."""
+
+    object: str
+    method: str
+    seed: int
+    arm_points: bool
+    noise: tuple
+    wraps: int
+    stop_reason: str
+    contact_points: int
+    arm_point_count: int
+    t_wrap_ms: float
+    curve: list  # per wrap or probe: {"motions", "points", chamfer/F-scores...}
+    checkpoints: list  # {"wraps", "wrap_distance", "iou"}
+    time_s: float
+
+    def to_dict(self):
+        return dataclasses.asdict(self)
+
+
+def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.0),
+                 checkpoints=None, grid_step=None, samples=5000, table2=True):
+    """Run one session on the simulated robot and score it after every wrap.
+
+    Parameters
+    ----------
+    truth : GroundTruth
+    method : str
+        ``active``, ``random`` or ``sequential`` (the session's strategy).
+    seed : int
+    arm_points : bool
+        False for the contacts-only ablation.
+    noise : tuple of float
+        (position std m, normal std rad) of the tactile skin.
+    checkpoints : sequence of int, optional
+        Wrap counts for Table 2 and IoU; the paper's for the object by default.
+    grid_step : float, optional
+        Isosurface grid step (coarser in quick mode).
+    samples : int
+        Surface samples per mesh for the surface scores.
+    table2 : bool
+        Replan the wraps on the reconstructed meshes at the checkpoints.
+
+    Returns
+    -------
+    RunScore
+    """
+    from .noise import perturb_observation
+
+    name = truth.obj.name
+    checkpoints = tuple(checkpoints or PAPER_CHECKPOINTS.get(name, DEFAULT_CHECKPOINTS))
+    kwargs = {} if grid_step is None else {"grid_step": grid_step}
+    settings = SessionSettings(strategy=method, seed=seed, use_arm_points=arm_points, **kwargs)
+    rng = np.random.default_rng(seed + 7919)
+    observe = None
+    if any(noise):
+        def observe(obs):
+            return perturb_observation(obs, noise[0], noise[1], rng)
+
+    start = time.perf_counter()
+    session, results = simulated_session(truth.obj, truth.spec, settings, observe=observe)
+    curve, scored = [], {}
+    done = len(session.iterations)
+    # A session that stops early scores its last estimate at the later checkpoints.
+    targets = [min(c, done) for c in checkpoints]
+    for it, iso in zip(session.iterations, session.isosurfaces_, strict=True):
+        row = {"motions": it.number, "points": sum(it.points.values())}
+        row.update(surface_scores(iso, truth, samples, seed))
+        curve.append(row)
+        if it.number in targets:
+            scored[it.number] = {"wraps": it.number, "iou": iou(iso, truth), "f5": row["f5"],
+                                 "wrap_distance": wrap_distance(iso, truth) if table2 else None}
+    marks = [dict(scored[t], checkpoint=c) for c, t in zip(checkpoints, targets, strict=True)]
+    counts = session.training_set_.counts()
+    return RunScore(name, method, seed, arm_points, tuple(noise), done, session.stop_reason_,
+                    counts["contact"], counts["arm"],
+                    float(np.median([r.time_ms for r in results])), curve, marks,
+                    time.perf_counter() - start)
+
+
+def object_from_record(record):
+    """The placed object a run recorded (``session.json``'s ``object``): built-in or file."""
+    from .errors import DataError
+    from .scene.objects import SceneObject, builtin_object, load_mesh
+
+    source = record.get("source", "")
+    if source.startswith("builtin:"):
+        return builtin_object(source.split(":", 1)[1])
+    if not source:
+        raise DataError("the run does not record its object's source; cannot evaluate it")
+    loaded = load_mesh(source)
+    transform = np.asarray(record.get("transform", np.eye(4)), float)
+    mesh = loaded.mesh.copy()
+    mesh.apply_transform(transform @ np.linalg.inv(loaded.transform))
+    return SceneObject(record.get("name", loaded.name), source, mesh, transform,
+                       loaded.description)
+
+
+def evaluate_directory(run_dir, spec=None, samples=20000):
+    """Metrics of a finished ``posecom run`` against its ground truth; writes metrics.json."""
+    import json
+    from pathlib import Path
+
+    from .errors import DataError
+    from .gpis.surface import Isosurface
+    from .report.estimate import read_estimate_ply
+    from .robot.spec import spec_from_dict
+
+    run_dir = Path(run_dir)
+    try:
+        session = json.loads((run_dir / "session.json").read_text())
+        vertices, faces, std = read_estimate_ply(run_dir / "estimate.ply")
+    except (OSError, ValueError) as err:
+        raise DataError(f"{run_dir}: not a finished run ({err}); run `posecom run` first") \
+            from None
+    spec = spec or spec_from_dict(session.get("robot", {}), source=str(run_dir))
+    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec)
+    region = np.asarray(session["settings"]["region"], float)
+    iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
+    result = {"run": str(run_dir), "object": truth.obj.name,
+              "wraps": len(session.get("iterations", [])), **surface_scores(iso, truth, samples),
+              "iou": iou(iso, truth), "wrap_distance": wrap_distance(iso, truth)}
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def evaluate_probe(truth, seed=0, grid_step=None, samples=5000, quick=False, max_probes=None):
+    """The point-probe baseline on the same object, GPIS and metrics (no Table 2).
+
+    Motions are probes; the curve has a row at every isosurface snapshot (every
+    ``refit_every`` probes).
+    """
+    from .baselines.probe import ProbeSettings, run_probe_session
+
+    kwargs = {} if grid_step is None else {"grid_step": grid_step}
+    settings = ProbeSettings(max_probes=max_probes or (48 if quick else 120), **kwargs)
+    start = time.perf_counter()
+    result = run_probe_session(truth.obj.distance, settings, seed=seed)
+    by_probe = {r.index: r for r in result.records}
+    curve = []
+    for snap in result.surfaces:
+        record = by_probe.get(snap.probes) or result.records[min(snap.probes, len(by_probe)) - 1]
+        row = {"motions": snap.probes, "points": record.n_points}
+        row.update(surface_scores(snap.isosurface, truth, samples, seed))
+        curve.append(row)
+    final = result.isosurface
+    marks = [] if final is None else [{"wraps": len(result.records), "iou": iou(final, truth),
+                                       "f5": curve[-1]["f5"], "wrap_distance": None,
+                                       "checkpoint": len(result.records)}]
+    n_contacts = result.records[-1].n_contacts if result.records else 0
+    return RunScore(truth.obj.name, "probe", seed, False, (0.0, 0.0), len(result.records),
+                    "max probes", n_contacts, 0,
+                    float(np.median([r.time_s for r in result.records]) * 1e3), curve, marks,
+                    time.perf_counter() - start)
