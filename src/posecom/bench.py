@@ -60,7 +60,7 @@ def _one(item, spec, grid_step, samples, quick):
     if name not in _TRUTHS:  # once per object and process
         from .scene.objects import builtin_object
 
-        _TRUTHS[name] = GroundTruth.of(builtin_object(name), spec)
+        _TRUTHS[name] = GroundTruth.of(builtin_object(name), spec, samples)
     if method == "probe":
         return evaluate_probe(_TRUTHS[name], seed=seed, grid_step=grid_step, samples=samples,
                               quick=quick)
@@ -158,7 +158,8 @@ def write_reports(scores, out, spec):
                              _mean_sd([f["f2"] for f in final]), _mean_sd([f["f5"] for f in final]),
                              _mean_sd([f["f10"] for f in final]),
                              _mean_sd([f["reach_f5"] for f in final]),
-                             _mean_sd([s.checkpoints[-1]["iou"] for s in mine if s.checkpoints]),
+                             _mean_sd([s.checkpoints[-1]["iou"] for s in mine if s.checkpoints
+                                       and s.checkpoints[-1]["iou"] is not None]),
                              _mean_sd([s.checkpoints[0]["f5"] for s in mine if s.checkpoints])])
     write_table(out / "accuracy", ["object", "method", "motions", "points", "Chamfer mm", "F@2mm",
                                    "F@5mm", "F@10mm", "F@5mm reachable", "IoU",
@@ -177,8 +178,43 @@ def write_reports(scores, out, spec):
     if noise_rows:
         write_table(out / "noise", ["object", "position std mm", "normal std rad", "F@5mm"],
                     noise_rows)
+        _noise_plot(noisy, out)
     _plots(scores, out)
     return out
+
+
+def load_scores(path):
+    """The RunScores of an earlier grid's ``runs.json``."""
+    from .evaluate import RunScore
+
+    return [RunScore(**dict(d, noise=tuple(d["noise"])))
+            for d in json.loads(Path(path).read_text())]
+
+
+def _noise_plot(noisy, out):
+    """F-score@5 mm against the skin's position noise (normal noise rises with it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    for name in dict.fromkeys(s.object for s in noisy):
+        levels = sorted({s.noise for s in noisy if s.object == name})
+        if len(levels) < 2:
+            continue
+        f5 = [[s.curve[-1]["f5"] for s in noisy if s.object == name and s.noise == lv]
+              for lv in levels]
+        x = [1e3 * lv[0] for lv in levels]
+        ax.errorbar(x, [np.mean(v) for v in f5], yerr=[np.std(v) for v in f5], marker="o",
+                    capsize=3, label=name)
+    ax.set_xlabel("contact position noise std (mm); normal noise 0.1 rad per mm")
+    ax.set_ylabel("F-score @ 5 mm (final estimate)")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "noise.png", dpi=100)
+    plt.close(fig)
 
 
 def _plots(scores, out):
@@ -198,7 +234,8 @@ def _plots(scores, out):
             if s.object != name or any(s.noise) or not s.curve:
                 continue
             key = (s.method, s.arm_points)
-            label = None if key in seen else s.method + ("" if s.arm_points else " no arm")
+            no_arm = "" if s.arm_points or s.method == "probe" else " no arm"
+            label = None if key in seen else s.method + no_arm
             seen.add(key)
             f5 = [c["f5"] for c in s.curve]
             for row, x in enumerate(([c["motions"] for c in s.curve],

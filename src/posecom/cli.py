@@ -374,15 +374,21 @@ def evaluate(run_dir):
               help="Object of the skin-noise robustness curve ('' to skip).")
 @click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
 @click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes.")
+@click.option("--from-runs", type=click.Path(dir_okay=False), default=None,
+              help="Only rewrite the tables and plots from an earlier runs.json.")
 @click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
-def bench(objects, seeds, strategies, noise_object, quick, jobs, out):
+def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, out):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
     import time
 
-    from .bench import run_grid, write_reports
+    from .bench import load_scores, run_grid, write_reports
     from .robot.spec import get_preset
     from .scene.objects import BUILTIN_OBJECTS
 
+    if from_runs:
+        write_reports(load_scores(from_runs), out, get_preset("default"))
+        click.echo(f"wrote {out}/ from {from_runs}")
+        return
     names = [o for o in objects.split(",") if o]
     bad = [o for o in names if o not in BUILTIN_OBJECTS]
     methods = [m for m in strategies.split(",") if m]

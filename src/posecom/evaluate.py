@@ -38,26 +38,45 @@ class GroundTruth:
     planes: list
     wraps: list  # WrapResult per default wrap on the original mesh
     contacts: np.ndarray  # all contact points of those wraps, (k, 3)
+    samples: np.ndarray = None  # surface samples of the true mesh, (m, 3)
+    samples_reachable: np.ndarray = None  # which samples are in the reachable part, (m,)
 
     @classmethod
-    def of(cls, obj, spec):
+    def of(cls, obj, spec, samples=5000, seed=0):
         planes = wrapping_planes(spec)
         wraps = [plan_wrap(obj.distance, spec, p) for p in planes]
         contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
-        return cls(obj, spec, planes, wraps, contacts)
+        points = metrics.sample_surface(obj.vertices, obj.faces, samples,
+                                        np.random.default_rng(seed))
+        return cls(obj, spec, planes, wraps, contacts, points,
+                   metrics.reachable_mask(points, contacts))
 
     def reachable(self, points):
         return metrics.reachable_mask(points, self.contacts)
 
 
-def surface_scores(isosurface, truth, count=5000, seed=0):
-    """Chamfer (mm) and F-scores of an estimate, whole object and reachable part."""
+def surface_scores(isosurface, truth, count=None, seed=0):
+    """Chamfer (mm) and F-scores of an estimate, over the whole object and its reachable part.
+
+    The true mesh's samples are drawn once (:class:`GroundTruth`); each estimate is sampled
+    with ``count`` points (as many as the truth by default) and both directions' exact
+    point-to-mesh distances are taken once, then split by part (metrics.surface_distances'
+    rule: an estimate sample belongs to the part of its closest true point).
+    """
+    count = len(truth.samples) if count is None else count
     out = {}
-    for part, region in (("", None), ("reach_", truth.reachable)):
-        d_est, d_gt = metrics.surface_distances(isosurface.vertices, isosurface.faces,
-                                                truth.obj.vertices, truth.obj.faces, count,
-                                                seed, gt_region=region)
-        chamfer, fs = metrics.scores_from_distances(d_est, d_gt)
+    if isosurface.empty:
+        d_est, closest = np.zeros(0), np.zeros((0, 3))
+        d_gt = np.full(len(truth.samples), np.inf)
+    else:
+        est = metrics.sample_surface(isosurface.vertices, isosurface.faces, count,
+                                     np.random.default_rng(seed))
+        d_est, closest, _ = truth.obj.distance.query(est)
+        d_gt = SurfaceDistance(isosurface.vertices, isosurface.faces).distance(truth.samples)
+    reach_est = truth.reachable(closest) if len(closest) else np.zeros(0, bool)
+    for part, (e, g) in (("", (d_est, d_gt)),
+                         ("reach_", (d_est[reach_est], d_gt[truth.samples_reachable]))):
+        chamfer, fs = metrics.scores_from_distances(e, g)
         out[f"{part}chamfer_mm"] = 1e3 * chamfer
         for t, f in zip(fs.thresholds, fs.f, strict=True):
             out[f"{part}f{1e3 * t:.0f}"] = float(f)
@@ -74,7 +93,7 @@ def wrap_distance(isosurface, truth):
     return metrics.mean_config_distance(pairs, truth.spec)
 
 
-def iou(isosurface, truth, step=0.002):
+def iou(isosurface, truth, step=0.003):
     return metrics.volumetric_iou(isosurface.vertices, isosurface.faces, truth.obj.vertices,
                                   truth.obj.faces, isosurface.region, step)
 
@@ -102,7 +121,7 @@ class RunScore:
 
 
 def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.0),
-                 checkpoints=None, grid_step=None, samples=5000, table2=True):
+                 checkpoints=None, grid_step=None, samples=None, table2=True):
     """Run one session on the simulated robot and score it after every wrap.
 
     Parameters
@@ -119,8 +138,8 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
         Wrap counts for Table 2 and IoU; the paper's for the object by default.
     grid_step : float, optional
         Isosurface grid step (coarser in quick mode).
-    samples : int
-        Surface samples per mesh for the surface scores.
+    samples : int, optional
+        Surface samples of each estimate (as many as the truth's by default).
     table2 : bool
         Replan the wraps on the reconstructed meshes at the checkpoints.
 
@@ -151,7 +170,8 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
         row.update(surface_scores(iso, truth, samples, seed))
         curve.append(row)
         if it.number in targets:
-            scored[it.number] = {"wraps": it.number, "iou": iou(iso, truth), "f5": row["f5"],
+            scored[it.number] = {"wraps": it.number, "f5": row["f5"],
+                                 "iou": iou(iso, truth) if it.number == targets[-1] else None,
                                  "wrap_distance": wrap_distance(iso, truth) if table2 else None}
     marks = [dict(scored[t], checkpoint=c) for c, t in zip(checkpoints, targets, strict=True)]
     counts = session.training_set_.counts()
@@ -197,17 +217,17 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
         raise DataError(f"{run_dir}: not a finished run ({err}); run `posecom run` first") \
             from None
     spec = spec or spec_from_dict(session.get("robot", {}), source=str(run_dir))
-    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec)
+    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec, samples)
     region = np.asarray(session["settings"]["region"], float)
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
     result = {"run": str(run_dir), "object": truth.obj.name,
-              "wraps": len(session.get("iterations", [])), **surface_scores(iso, truth, samples),
+              "wraps": len(session.get("iterations", [])), **surface_scores(iso, truth),
               "iou": iou(iso, truth), "wrap_distance": wrap_distance(iso, truth)}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=1))
     return result
 
 
-def evaluate_probe(truth, seed=0, grid_step=None, samples=5000, quick=False, max_probes=None):
+def evaluate_probe(truth, seed=0, grid_step=None, samples=None, quick=False, max_probes=None):
     """The point-probe baseline on the same object, GPIS and metrics (no Table 2).
 
     Motions are probes; the curve has a row at every isosurface snapshot (every

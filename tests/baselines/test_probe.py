@@ -115,7 +115,11 @@ def test_misses_in_a_session_are_recorded_with_free_space(sphere):
     res = run_probe_session(sphere, ProbeSettings(max_probes=4), region=region, seed=1)
     outcomes = [r.outcome for r in res.records]
     assert "miss" in outcomes and set(outcomes) <= {"miss", "table"}
-    assert res.model is None and res.training_set is None and res.isosurface is None
+    assert res.model is None and res.isosurface is None and res.surfaces == []
+    T = res.training_set
+    assert set(T.kind) == {"free"} and np.all(T.y == 1.0)
+    assert [r.n_points for r in res.records] == list(np.cumsum([len(r.free_points)
+                                                                for r in res.records]))
     for r in res.records:
         assert np.all(np.isnan(r.contact)) and len(r.free_points) >= 1
         # Free points up to the stop, or up to d short of the table on a table touch.

@@ -1,39 +1,34 @@
 """Point-probe baseline: a conventional end-effector touching one point per motion.
 
 The methods the paper compares with in words (introduction, refs [5, 14, 17]): GP/GPIS-guided
-touch, where each guarded move of a fingertip yields one contact and the next touch goes to the
-most uncertain point of the current estimate. It knows nothing of the continuum arm or the wrap
-planner; it shares the estimator with the POSE-CoM session.
+touch, each guarded move of a fingertip giving one contact, the next touch going to the most
+uncertain point of the estimate. It knows nothing of the continuum arm or the wrap planner and
+shares the session's estimator. Choices (metres, world frame, table z = 0):
 
-Model and choices (metres, world frame, table z = 0):
-
-- **Fingertip: a point.** A guarded move stops at the first intersection of its ray with the
-  true mesh (:meth:`SurfaceDistance.ray_first_hit`): the contact is exact, on the surface. A real
-  probe's rounded tip (a few mm) is compensated by its controller; a point tip is that probe with
-  perfect compensation, optimistic only in concavities narrower than the tip. The measured
-  normal is the face normal of the triangle hit, oriented against the ray.
+- **Point fingertip.** A move stops at the first hit of its ray on the true mesh
+  (:meth:`SurfaceDistance.ray_first_hit`): the contact is exact. A real probe's rounded tip
+  (a few mm) is compensated by its controller; a point tip is that probe with perfect
+  compensation, optimistic only in concavities narrower than the tip. The measured normal is the
+  face normal of the triangle hit, oriented against the ray.
 - **Active approach**: from ``standoff`` outside the target along the estimate's outward vertex
   normal, inward for at most ``standoff + overtravel``.
 - **Outcomes**, one motion each: ``hit``; ``miss`` (no surface within the stroke: the estimate
-  is wrong there); ``table`` (the tip reaches the table plane first); ``blocked`` (the start is
-  inside the object or below the table: nothing is measured).
-- **Free space**: the segment swept by a ``miss`` or ``table`` motion is outside the object:
-  points along it (at most ``free_spacing`` apart, from one spacing past the start to the stop)
-  enter T with y = +1, kind ``free`` (the role arm points play for a wrap). A table touch ends
-  ``offset`` short of the table: the object stands on it, and the table point is often right
-  at its foot, where +1 would contradict the contacts. A hit adds its contact and two generated
-  points only, as in refs [5, 14, 17]: no path points.
-- **Training set**: the session's rule per contact (:func:`posecom.gpis.data.training_set`)
-  plus the free points.
+  is wrong there); ``table`` (the tip reaches the table first); ``blocked`` (the start is inside
+  the object or below the table: nothing measured).
+- **Training set**: the session's rule per contact (:func:`posecom.gpis.data.training_set`:
+  y = 0, and +-1 at +-d n), no path points of a hit, as in refs [5, 14, 17]. The stroke of a
+  ``miss`` or ``table`` motion swept free space: points along it (at most ``free_spacing``
+  apart, from one spacing past the start to the stop) enter T with y = +1, kind ``free`` (the
+  role arm points play for a wrap); a table stroke's last d is left out, as the table point is
+  often at the object's foot, where +1 would contradict the contacts.
 - **Initial probes**: seeded moves from random points of the upper half of the sphere around
   the region, aimed at its centre. Until a contact exists (or when no vertex is usable) probes
   are random too, aimed at a uniform random point of the region.
-- **Next target**: GPIS with :data:`posecom.explore.SESSION_BOUNDS`, supported isosurface
-  (contacts as support); the vertex of largest posterior std whose start is above the table and
-  farther than ``exclusion_radius`` from targets tried since the last extraction and from every
-  blocked target.
+- **Next target**: GPIS with :data:`posecom.explore.SESSION_BOUNDS`, supported isosurface; its
+  vertex of largest posterior std whose start is above the table and farther than
+  ``exclusion_radius`` from targets tried since the last extraction and from blocked targets.
 - **Refit cadence**: hyperparameters re-optimised (warm start) and isosurface re-extracted after
-  the initial probes, every ``refit_every`` probes and after the last. In between, the GP is
+  the initial probes, every ``refit_every`` probes and after the last; in between, the GP is
   conditioned on the new data with fixed hyperparameters and the std at the last isosurface's
   vertices recomputed, so every choice sees all the data.
 """
@@ -146,7 +141,7 @@ class ProbeRecord:
 
 
 class SurfaceSnapshot(NamedTuple):
-    """The estimate after ``probes`` motions."""
+    """The estimate after ``probes`` motions: isosurface and GPIS hyperparameters (dict)."""
 
     probes: int
     isosurface: object
@@ -173,8 +168,8 @@ class ProbeResult:
     def contacts(self):
         """(points (k, 3), normals (k, 3)) of all hits, in order."""
         hits = [r for r in self.records if r.outcome == "hit"]
-        return (np.array([r.contact for r in hits]).reshape(-1, 3),
-                np.array([r.normal for r in hits]).reshape(-1, 3))
+        return tuple(np.array([getattr(r, k) for r in hits]).reshape(-1, 3)
+                     for k in ("contact", "normal"))
 
 
 def guarded_move(surface_distance, origin, direction, max_travel, table_z=0.0):
@@ -186,10 +181,8 @@ def guarded_move(surface_distance, origin, direction, max_travel, table_z=0.0):
         The true object (hidden from the estimator).
     origin, direction : array-like, shape (3,)
         Start and direction (normalised here).
-    max_travel : float
-        Stroke (m).
-    table_z : float or None
-        Table plane height, or None.
+    max_travel, table_z : float
+        Stroke (m); table plane height, or None for no table.
 
     Returns
     -------
@@ -259,6 +252,7 @@ class _Estimate:
         self.model = self.iso = self.normals = self.std = None
 
     def refit(self, T):
+        """Optimise the hyperparameters (warm start), extract the isosurface."""
         self.model = GPIS(bounds=self.s.bounds, random_state=self.random_state).fit(
             T.X, T.y, warm_start=self.model)
         self.iso = extract_isosurface(self.model, self.region, self.s.grid_step,
@@ -323,8 +317,8 @@ def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_p
     Returns
     -------
     ProbeResult
-        ``training_set`` and ``model`` are None and ``surfaces`` is empty if no probe touched
-        the object (every record then says why: miss, table or blocked).
+        If no probe touched the object, ``model`` is None and ``surfaces`` empty (the records
+        say why: miss, table or blocked; ``training_set`` holds the free points, if any).
     """
     s = ProbeSettings() if settings is None else settings
     region = check_region(DEFAULT_REGION if region is None else region)
@@ -359,7 +353,7 @@ def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_p
         tried.append(target)
         since_fit += 1
         changed = touch.outcome == "hit" or len(free) > 0
-        if changed and P:
+        if changed:
             T = probe_training_set(P, N, P_id, F, F_id, s.offset)
         surface = None
         due = (since_fit >= s.refit_every or est.model is None or est.iso.empty

@@ -1,0 +1,56 @@
+import csv
+import json
+
+import numpy as np
+
+
+def read_csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def number(text):
+    return float(str(text).split(" ")[0])
+
+
+def test_bench_quick_tables(run, tmp_path):
+    out = tmp_path / "results"
+    result = run("bench", "--quick", "--objects", "sphere", "--noise-object", "sphere",
+                 "--jobs", 1, "--out", out)
+    assert result.exit_code == 0, result.output
+    (t1,) = read_csv(out / "table1.csv")
+    assert t1["object"] == "sphere"
+    assert 50 <= number(t1["contact points"]) <= 600
+    assert 20 <= number(t1["arm points"]) <= 200
+    assert 4 <= number(t1["wraps"]) <= 12
+    assert 0 < number(t1["T_wrap ms"]) < 500
+    (t2,) = read_csv(out / "table2.csv")
+    for model in ("model 1", "model 2", "final"):
+        assert 0 <= number(t2[f"{model} distance"]) <= 1
+    rows = {r["method"]: r for r in read_csv(out / "accuracy.csv")}
+    assert set(rows) == {"active", "active (no arm points)", "random", "sequential", "probe"}
+    for r in rows.values():
+        assert 0 <= number(r["F@5mm"]) <= 1 and 0 <= number(r["IoU"]) <= 1
+        assert number(r["Chamfer mm"]) > 0
+    assert number(rows["active"]["F@5mm"]) > 0.8  # the sphere is easy: the method must get it
+    runs = json.loads((out / "runs.json").read_text())
+    full = [r for r in runs if r["method"] == "active" and r["arm_points"] and not any(r["noise"])]
+    ablation = [r for r in runs if r["method"] == "active" and not r["arm_points"]]
+    assert full and ablation
+    assert all(r["arm_point_count"] > 0 for r in full)
+    assert all(r["arm_point_count"] == 0 for r in ablation)
+    noise = read_csv(out / "noise.csv")
+    assert len(noise) == 4 and number(noise[0]["position std mm"]) == 0
+    assert np.all([0 <= number(r["F@5mm"]) <= 1 for r in noise])
+    assert (out / "accuracy.png").stat().st_size > 10_000
+
+
+def test_evaluate_a_run(run, tmp_path):
+    out = tmp_path / "r"
+    assert run("run", "--object", "sphere", "--out", out, "--no-figures").exit_code == 0
+    result = run("evaluate", out)
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["chamfer_mm"] < 2 and metrics["f5"] > 0.9 and 0.8 < metrics["iou"] <= 1
+    assert 0 <= metrics["wrap_distance"] < 0.2
+    assert run("evaluate", tmp_path / "nothing").exit_code == 2
