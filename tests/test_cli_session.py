@@ -121,3 +121,17 @@ def test_no_surface_in_the_region_keeps_what_was_done(run, tmp_path, monkeypatch
     doc = json.loads((out / "session.json").read_text())
     assert len(doc["iterations"]) == 4 and "no surface" in doc["error"]
     assert (out / "points.npz").exists() and (out / "estimate.ply").exists()
+
+
+def test_skin_noise_changes_the_contacts_reproducibly(run, tmp_path):
+    args = ("run", "--object", "sphere", "--max-wraps", 4, "--no-figures")
+    for name, noise in (("clean", ("0", "0")), ("a", ("0.001", "0.05")), ("b", ("0.001", "0.05"))):
+        result = run(*args, "--skin-noise", *noise, "--out", tmp_path / name)
+        assert result.exit_code == 0, result.output
+    clean, a, b = (np.load(tmp_path / n / "points.npz") for n in ("clean", "a", "b"))
+    contact = clean["kind"] == "contact"
+    offset = np.linalg.norm(a["X"][contact] - clean["X"][contact], axis=1)
+    assert 0.0005 < np.median(offset) < 0.003  # ~ sqrt(3) * 1 mm for 3-D Gaussian noise
+    np.testing.assert_array_equal(a["X"], b["X"])
+    doc = json.loads((tmp_path / "a" / "session.json").read_text())
+    assert doc["skin_noise"] == {"position_std": 0.001, "normal_std": 0.05}

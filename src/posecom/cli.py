@@ -202,12 +202,15 @@ def _region_for(bounds):
 @click.option("--initial", "n_initial", type=int, default=4, show_default=True,
               help="Random initial planes.")
 @click.option("--max-wraps", type=int, default=None, help="Stop after this many wraps.")
+@click.option("--skin-noise", nargs=2, type=float, default=(0.0, 0.0), show_default=True,
+              metavar="POS NORMAL",
+              help="Tactile skin noise: contact position std (m) and normal std (rad).")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Output folder; default runs/<object>.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, out, no_arm_points, offset, grid_step, threshold, seed, no_figures,
-        save_iterations):
+        max_wraps, skin_noise, out, no_arm_points, offset, grid_step, threshold, seed,
+        no_figures, save_iterations):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
@@ -230,6 +233,18 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
               "robot": spec.to_dict(), "settings": settings.to_dict()}
+    header["skin_noise"] = {"position_std": skin_noise[0], "normal_std": skin_noise[1]}
+    if min(skin_noise) < 0:
+        raise PosecomError(f"--skin-noise stds must be >= 0, got {skin_noise}")
+    observe = None
+    if any(skin_noise):
+        from .noise import perturb_observation
+
+        noise_rng = np.random.default_rng(seed + 7919)
+
+        def observe(obs):
+            return perturb_observation(obs, skin_noise[0], skin_noise[1], noise_rng)
+
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
     done = []
 
@@ -254,7 +269,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     start = time.perf_counter()
     try:
         session, _ = simulated_session(obj, spec, settings, on_wrap=wrapped,
-                                       on_iteration=progress)
+                                       on_iteration=progress, observe=observe)
     except PosecomError as err:
         writer.fail(str(err))
         raise
