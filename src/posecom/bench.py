@@ -158,8 +158,7 @@ def write_reports(scores, out, spec):
                              _mean_sd([f["f2"] for f in final]), _mean_sd([f["f5"] for f in final]),
                              _mean_sd([f["f10"] for f in final]),
                              _mean_sd([f["reach_f5"] for f in final]),
-                             _mean_sd([s.checkpoints[-1]["iou"] for s in mine if s.checkpoints
-                                       and s.checkpoints[-1]["iou"] is not None]),
+                             _mean_sd([f["iou"] for f in final]),
                              _mean_sd([s.checkpoints[0]["f5"] for s in mine if s.checkpoints])])
     write_table(out / "accuracy", ["object", "method", "motions", "points", "Chamfer mm", "F@2mm",
                                    "F@5mm", "F@10mm", "F@5mm reachable", "IoU",

@@ -6,7 +6,7 @@ its estimate after every wrap or probe:
 
 - surface accuracy: symmetric Chamfer distance and F-score at 2, 5, 10 mm over the whole object
   and over its reachable part (the true surface within 5 mm of a contact that any default wrap
-  makes on the original mesh, docs/metrics.md); volumetric IoU at the checkpoints;
+  makes on the original mesh, docs/metrics.md), and volumetric IoU (4 mm voxels);
 - Table 2: at the checkpoints, every default wrap replanned on the reconstructed mesh (marching
   cubes of the estimate) from the same initial configuration, and the mean normalised distance
   of its final configuration to the same wrap's on the original mesh.
@@ -28,6 +28,9 @@ from .wrapping.planner import plan_wrap
 PAPER_CHECKPOINTS = {"sphere": (4, 5, 7), "bunny": (6, 9, 12), "vase": (6, 9, 12)}
 DEFAULT_CHECKPOINTS = (4, 8, 12)
 
+#: Voxel edge (m) of the IoU scored after every wrap.
+IOU_STEP = 0.004
+
 
 @dataclasses.dataclass
 class GroundTruth:
@@ -40,6 +43,7 @@ class GroundTruth:
     contacts: np.ndarray  # all contact points of those wraps, (k, 3)
     samples: np.ndarray = None  # surface samples of the true mesh, (m, 3)
     samples_reachable: np.ndarray = None  # which samples are in the reachable part, (m,)
+    _voxels: dict = dataclasses.field(default_factory=dict)  # region key -> (centres, inside)
 
     @classmethod
     def of(cls, obj, spec, samples=5000, seed=0):
@@ -93,9 +97,26 @@ def wrap_distance(isosurface, truth):
     return metrics.mean_config_distance(pairs, truth.spec)
 
 
-def iou(isosurface, truth, step=0.003):
-    return metrics.volumetric_iou(isosurface.vertices, isosurface.faces, truth.obj.vertices,
-                                  truth.obj.faces, isosurface.region, step)
+def iou(isosurface, truth, step=IOU_STEP):
+    """Volumetric IoU of an estimate (metrics.volumetric_iou's voxels and inside rule).
+
+    The true mesh's voxels are classified once per region and step (cached on ``truth``), so
+    scoring an estimate after every wrap costs one winding-number pass over its own mesh.
+    """
+    region = np.asarray(isosurface.region, float)
+    key = (region.tobytes(), step)
+    if key not in truth._voxels:
+        counts = np.maximum(np.ceil((region[:, 1] - region[:, 0]) / step - 1e-9), 1).astype(int)
+        axes = [lo + (np.arange(n) + 0.5) * (hi - lo) / n
+                for (lo, hi), n in zip(region, counts, strict=True)]
+        centres = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        truth._voxels[key] = (centres, truth.obj.distance.contains(centres))
+    centres, gt = truth._voxels[key]
+    est = np.zeros(len(centres), bool)
+    if not isosurface.empty:
+        est = SurfaceDistance(isosurface.vertices, isosurface.faces).contains(centres)
+    union = np.count_nonzero(est | gt)
+    return float(np.count_nonzero(est & gt) / union) if union else float("nan")
 
 
 @dataclasses.dataclass
@@ -166,12 +187,11 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
     # A session that stops early scores its last estimate at the later checkpoints.
     targets = [min(c, done) for c in checkpoints]
     for it, iso in zip(session.iterations, session.isosurfaces_, strict=True):
-        row = {"motions": it.number, "points": sum(it.points.values())}
+        row = {"motions": it.number, "points": sum(it.points.values()), "iou": iou(iso, truth)}
         row.update(surface_scores(iso, truth, samples, seed))
         curve.append(row)
         if it.number in targets:
-            scored[it.number] = {"wraps": it.number, "f5": row["f5"],
-                                 "iou": iou(iso, truth) if it.number == targets[-1] else None,
+            scored[it.number] = {"wraps": it.number, "f5": row["f5"], "iou": row["iou"],
                                  "wrap_distance": wrap_distance(iso, truth) if table2 else None}
     marks = [dict(scored[t], checkpoint=c) for c, t in zip(checkpoints, targets, strict=True)]
     counts = session.training_set_.counts()
@@ -243,11 +263,12 @@ def evaluate_probe(truth, seed=0, grid_step=None, samples=None, quick=False, max
     curve = []
     for snap in result.surfaces:
         record = by_probe.get(snap.probes) or result.records[min(snap.probes, len(by_probe)) - 1]
-        row = {"motions": snap.probes, "points": record.n_points}
+        row = {"motions": snap.probes, "points": record.n_points,
+               "iou": iou(snap.isosurface, truth)}
         row.update(surface_scores(snap.isosurface, truth, samples, seed))
         curve.append(row)
     final = result.isosurface
-    marks = [] if final is None else [{"wraps": len(result.records), "iou": iou(final, truth),
+    marks = [] if final is None else [{"wraps": len(result.records), "iou": curve[-1]["iou"],
                                        "f5": curve[-1]["f5"], "wrap_distance": None,
                                        "checkpoint": len(result.records)}]
     n_contacts = result.records[-1].n_contacts if result.records else 0

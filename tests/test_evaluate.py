@@ -1,0 +1,36 @@
+import numpy as np
+import pytest
+import trimesh
+
+from posecom import metrics
+from posecom.evaluate import GroundTruth, iou, surface_scores
+from posecom.gpis.surface import Isosurface
+from posecom.region import DEFAULT_REGION
+
+
+@pytest.fixture(scope="module")
+def sphere_truth(scene_objects, default_spec):
+    return GroundTruth.of(scene_objects("sphere"), default_spec, samples=4000)
+
+
+def estimate(radius):
+    m = trimesh.creation.icosphere(4, radius=radius)
+    m.apply_translation([0.05, 0.05, 0.03])
+    return Isosurface(m.vertices, m.faces, np.zeros(len(m.vertices)), np.zeros((2, 2, 2)),
+                      DEFAULT_REGION, 0.004, np.full(3, 0.004))
+
+
+def test_cached_iou_equals_the_metric(sphere_truth):
+    est = estimate(0.032)
+    expected = metrics.volumetric_iou(est.vertices, est.faces, sphere_truth.obj.vertices,
+                                      sphere_truth.obj.faces, DEFAULT_REGION, 0.004)
+    assert iou(est, sphere_truth) == expected
+    assert iou(est, sphere_truth) == pytest.approx((30 / 32) ** 3, abs=0.04)
+
+
+def test_surface_scores_of_a_concentric_sphere(sphere_truth):
+    scores = surface_scores(estimate(0.033), sphere_truth)
+    # Every point of a sphere 3 mm larger is 3 mm away: Chamfer 3 mm, F@2 = 0, F@5 = 1.
+    assert scores["chamfer_mm"] == pytest.approx(3.0, abs=0.1)
+    assert scores["f2"] == 0 and scores["f5"] == 1 and scores["reach_f5"] == 1
+    assert 0 < sphere_truth.samples_reachable.mean() < 1
