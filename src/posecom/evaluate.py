@@ -106,17 +106,12 @@ def iou(isosurface, truth, step=IOU_STEP):
     region = np.asarray(isosurface.region, float)
     key = (region.tobytes(), step)
     if key not in truth._voxels:
-        counts = np.maximum(np.ceil((region[:, 1] - region[:, 0]) / step - 1e-9), 1).astype(int)
-        axes = [lo + (np.arange(n) + 0.5) * (hi - lo) / n
-                for (lo, hi), n in zip(region, counts, strict=True)]
-        centres = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
-        truth._voxels[key] = (centres, truth.obj.distance.contains(centres))
+        centres = metrics.voxel_centres(region, step)
+        truth._voxels[key] = (centres, metrics.inside(truth.obj.vertices, truth.obj.faces,
+                                                      centres))
     centres, gt = truth._voxels[key]
-    est = np.zeros(len(centres), bool)
-    if not isosurface.empty:
-        est = SurfaceDistance(isosurface.vertices, isosurface.faces).contains(centres)
-    union = np.count_nonzero(est | gt)
-    return float(np.count_nonzero(est & gt) / union) if union else float("nan")
+    est = metrics.inside(isosurface.vertices, isosurface.faces, centres)
+    return metrics.iou_of_masks(est, gt)
 
 
 @dataclasses.dataclass

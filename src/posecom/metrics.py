@@ -21,7 +21,7 @@ from posecom.validation import check_array, check_points
 __all__ = ["DEFAULT_REACH_RADIUS", "DEFAULT_THRESHOLDS", "FScore", "chamfer_distance",
            "config_distance", "f_score", "mean_config_distance", "mesh_chamfer", "mesh_f_score",
            "nearest_distance", "normalized_config", "reachable_mask", "sample_surface",
-           "scores_from_distances",
+           "scores_from_distances", "voxel_centres", "inside", "iou_of_masks",
            "surface_distances", "volumetric_iou"]
 
 #: F-score distance thresholds (m): 2, 5 and 10 mm.
@@ -290,6 +290,14 @@ def volumetric_iou(est_vertices, est_faces, gt_vertices, gt_faces, region=DEFAUL
     float
         IoU in [0, 1]; ``nan`` when neither solid has a voxel in the region.
     """
+    centres = voxel_centres(region, step)
+    est = inside(est_vertices, est_faces, centres)
+    gt = inside(gt_vertices, gt_faces, centres)
+    return iou_of_masks(est, gt)
+
+
+def voxel_centres(region, step):
+    """Centres (k, 3) of the voxels of :func:`volumetric_iou`: ``ceil(extent / step)`` per axis."""
     region = check_region(region)
     if not np.isfinite(step) or step <= 0:
         raise ValueError(f"Expected step > 0 (m), got {step}")
@@ -299,9 +307,16 @@ def volumetric_iou(est_vertices, est_faces, gt_vertices, gt_faces, region=DEFAUL
                          f"use a larger step than {step} m")
     axes = [lo + (np.arange(n) + 0.5) * (hi - lo) / n
             for (lo, hi), n in zip(region, counts, strict=True)]
-    centres = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
-    est = _inside(*_mesh(est_vertices, est_faces, "estimate"), centres)
-    gt = _inside(*_mesh(gt_vertices, gt_faces, "ground-truth"), centres)
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def inside(vertices, faces, points):
+    """Which points (k, 3) are inside a mesh (winding number > 1/2), as volumetric_iou."""
+    return _inside(*_mesh(vertices, faces, "mesh"), np.asarray(points, float))
+
+
+def iou_of_masks(est, gt):
+    """``|E ∩ G| / |E ∪ G|`` of two boolean voxel masks; ``nan`` when both are empty."""
     union = np.count_nonzero(est | gt)
     return float(np.count_nonzero(est & gt) / union) if union else float("nan")
 
