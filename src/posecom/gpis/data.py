@@ -19,11 +19,12 @@ KINDS = ("contact", "arm", "above", "below")
 KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0}
 
 #: Offset d (m) of the generated points along the contact normal: two arm radii, so the point
-#: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md):
-#: with d = 2.5 mm the +-1 labels are so close to the y = 0 contacts that the fitted sigma_f
-#: runs to its bound and no plane's uncertainty falls below the paper's 0.15 threshold; with
-#: 5 mm the sphere session stops on the threshold after 5-7 wraps in 4 of 5 seeds. The cost:
-#: through walls thinner than d (the vase's is 3 mm) the point below lands beyond the wall.
+#: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md,
+#: ``benchmarks/bench_session.py --offset``): with d = 2.5 mm the fitted sigma_f runs to its
+#: bound of 10, the estimate bulges into sheets (median error 12-18 mm on four objects) and the
+#: sphere needs 11 wraps to reach the paper's 0.15 threshold; with 5 mm it stops after 5-7
+#: wraps (seeds 0-4). The cost: through walls thinner than d (the vase's is 3 mm) the point
+#: below lands beyond the wall.
 DEFAULT_OFFSET = 0.005
 
 
