@@ -3,8 +3,9 @@
 Run ``python benchmarks/bench_gpis.py --m 1000 --repeats 5``. The training set imitates the
 paper's T: contact points on an ellipsoid (y = 0), generated points at +-d n (y = +1 / -1,
 d = 5 mm) and arm points on a surrounding shell (y = +1). Prints median wall times over the
-repeats, the process CPU time (above the wall time when BLAS uses several threads) and the log
-marginal likelihood each fit reached.
+repeats, the process CPU time (above the wall time when BLAS uses several threads), the log
+marginal likelihood each fit reached and its LML evaluations (Cholesky factorisations) and
+Hessians, for both of our optimizers (``newton``, the default, and ``L-BFGS-B``).
 """
 
 import argparse
@@ -91,14 +92,19 @@ def main(argv=None):
     keep = np.sort(rng.permutation(m)[: int(0.9 * m)])
     previous = GPIS().fit(X[keep], y[keep])
 
-    rows = []
-    t_cold, c_cold, cold = timed(lambda: GPIS().fit(X, y), args.repeats)
-    rows.append((f"ours cold, 1 + {cold.n_restarts} starts", t_cold, c_cold,
-                 cold.log_marginal_likelihood_value_, cold.n_fev_))
-    t_warm, c_warm, warm = timed(lambda: GPIS().fit(X, y, warm_start=previous), args.repeats)
-    rows.append(("ours warm, from a fit on 90 % of T", t_warm, c_warm,
-                 warm.log_marginal_likelihood_value_, warm.n_fev_))
-    ratios = []
+    rows, times = [], {}
+    for optimizer in ("newton", "L-BFGS-B"):
+        t_cold, c_cold, cold = timed(lambda o=optimizer: GPIS(optimizer=o).fit(X, y),
+                                     args.repeats)
+        rows.append((f"ours cold ({optimizer}), 1 + {cold.n_restarts} starts", t_cold, c_cold,
+                     cold.log_marginal_likelihood_value_, cold.n_fev_, cold.n_hev_))
+        t_warm, c_warm, warm = timed(
+            lambda o=optimizer: GPIS(optimizer=o).fit(X, y, warm_start=previous), args.repeats)
+        rows.append((f"ours warm ({optimizer}), from a fit on 90 % of T", t_warm, c_warm,
+                     warm.log_marginal_likelihood_value_, warm.n_fev_, warm.n_hev_))
+        times[optimizer] = t_cold, t_warm, cold
+    t_cold, t_warm, cold = times["newton"]
+    ratios = [("L-BFGS-B warm / newton warm (ours)", times["L-BFGS-B"][1] / t_warm)]
     if not args.no_sklearn:
         settings = [(None, "default BLAS threads")]
         if importlib.util.find_spec("threadpoolctl") is not None:
@@ -109,25 +115,27 @@ def main(argv=None):
                 t_sk, c_sk, sk = timed(lambda: sklearn_gpr(cold.n_restarts).fit(X, y),
                                        args.repeats)
             rows.append((f"sklearn cold, {label}", t_sk, c_sk, sk.log_marginal_likelihood_value_,
-                         None))
-            ratios.append((f"sklearn cold ({label}) / ours cold", t_sk / t_cold))
-            ratios.append((f"sklearn cold ({label}) / ours warm", t_sk / t_warm))
+                         None, None))
+            ratios.append((f"sklearn cold ({label}) / ours cold (newton)", t_sk / t_cold))
+            ratios.append((f"sklearn cold ({label}) / ours warm (newton)", t_sk / t_warm))
 
     queries = rng.uniform(CENTRE - 0.05, CENTRE + 0.05, size=(args.queries, 3))
     t_pred, c_pred, _ = timed(lambda: cold.predict(queries, return_std=True), args.repeats)
 
-    w = 52  # width of the first column
+    w = 66  # width of the first column
     print(f"GPIS benchmark: m = {m} training points, median of {args.repeats} repeats "
           f"(ours fits on 1 BLAS thread, predict on the default)")
-    print(f"{'case':<{w}} {'wall (s)':>9} {'CPU (s)':>9} {'LML':>12} {'LML evals':>10}")
-    for name, t, c, lml, nfev in rows:
+    print(f"{'case':<{w}} {'wall (s)':>9} {'CPU (s)':>9} {'LML':>12} {'LML evals':>10} "
+          f"{'Hessians':>9}")
+    for name, t, c, lml, nfev, nhev in rows:
         evals = "" if nfev is None else str(nfev)
-        print(f"{name:<{w}} {t:>9.3f} {c:>9.3f} {lml:>12.4f} {evals:>10}")
+        hess = "" if nhev is None else str(nhev)
+        print(f"{name:<{w}} {t:>9.3f} {c:>9.3f} {lml:>12.4f} {evals:>10} {hess:>9}")
     print(f"{f'predict(return_std=True), {args.queries} pts':<{w}} {t_pred:>9.3f} {c_pred:>9.3f}")
     for name, ratio in ratios:
         print(f"{'ratio ' + name:<{w}} {ratio:>9.2f}")
-    print(f"fitted (ours cold): sigma_f = {cold.sigma_f_:.4g}, l = {cold.length_scale_:.4g} m, "
-          f"sigma_n = {cold.sigma_n_:.4g}")
+    print(f"fitted (ours cold, newton): sigma_f = {cold.sigma_f_:.4g}, "
+          f"l = {cold.length_scale_:.4g} m, sigma_n = {cold.sigma_n_:.4g}")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_session.py [--repeats 3] [--strategy active] [--seed 0]
                                        [--length-scale-min 0.02] [--offset 0.005]
+                                       [--no-region-points] [--threshold 0.15]
 
 Prints the wraps made, the stop reason, the points in T, the final hyperparameters, the
 distance of the final estimate's vertices to the true mesh (median and 90th percentile, mm),
@@ -27,13 +28,21 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--length-scale-min", type=float, default=SESSION_BOUNDS[1][0])
     parser.add_argument("--offset", type=float, default=DEFAULT_OFFSET)
+    parser.add_argument("--no-region-points", action="store_true",
+                        help="the paper's T, without y = +1 points on the region's walls")
+    parser.add_argument("--threshold", type=float, default=0.15,
+                        help="stop rule; a tiny value such as 1e-9 makes every session use "
+                             "all 12 planes")
     args = parser.parse_args()
     bounds = (SESSION_BOUNDS[0], (args.length_scale_min, SESSION_BOUNDS[1][1]), SESSION_BOUNDS[2])
     settings = SessionSettings(strategy=args.strategy, seed=args.seed, bounds=bounds,
-                               offset=args.offset)
+                               offset=args.offset, region_points=not args.no_region_points,
+                               threshold=args.threshold)
     spec = get_preset("default")
     print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
-          f"{args.length_scale_min} m, offset {args.offset} m, {args.repeats} runs")
+          f"{args.length_scale_min} m, offset {args.offset} m, region points "
+          f"{'off' if args.no_region_points else 'on'}, threshold {args.threshold}, "
+          f"{args.repeats} runs")
     header = (f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'l (m)':>7} "
               f"{'sigma_f':>7} {'sigma_n':>7} {'err50 mm':>8} {'err90 mm':>8} "
               f"{'fit s':>6} {'session s':>9} {'goal s':>6}")

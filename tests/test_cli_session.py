@@ -20,15 +20,17 @@ def test_run_writes_every_output(run, tmp_path):
     for it in its:
         assert set(it["hyperparameters"]) == {"sigma_f", "length_scale", "sigma_n"}
         assert np.isfinite(it["log_marginal_likelihood"])
-        assert set(it["points"]) == {"contact", "arm", "above", "below"}
+        assert set(it["points"]) == {"contact", "arm", "above", "below", "region"}
+        assert it["points"]["region"] == 116  # the paper's region, walls and ceiling
         assert len(it["uncertainties"]) == 12 - it["iteration"]
     assert its[3]["chosen"]["plane"] == its[4]["plane"]["index"].__str__() + \
         its[4]["plane"]["direction"]
     points = np.load(out / "points.npz")
     assert points["X"].shape == (len(points["y"]), 3)
     assert sum(its[-1]["points"].values()) == len(points["y"])
-    assert set(points["kind"].tolist()) <= {"contact", "arm", "above", "below"}
+    assert set(points["kind"].tolist()) <= {"contact", "arm", "above", "below", "region"}
     assert points["wrap"].max() == 4
+    assert np.all(points["wrap"][points["kind"] == "region"] == -1)
     vertices, faces, std = read_estimate_ply(out / "estimate.ply")
     assert len(vertices) > 100 and len(std) == len(vertices) and np.all(std >= 0)
     assert len(list((out / "iterations").glob("estimate_*.ply"))) == 5

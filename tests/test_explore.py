@@ -122,3 +122,14 @@ def test_sessions_end_by_the_papers_rules(scene_objects, default_spec, name):
     # The final estimate lies on the object: median vertex distance below 3 mm.
     iso = session.isosurfaces_[-1]
     assert np.median(obj.distance.distance(iso.vertices)) < 0.003
+
+
+@pytest.mark.parametrize("name", ["bottle", "apple"])
+def test_dense_wraps_do_not_degrade_the_estimate(scene_objects, default_spec, name):
+    # With all 12 planes, the paper's T (region_points=False) gives sheets here, median error
+    # 13-18 mm (docs/estimation.md, "Region points"); the region points keep it on the object.
+    obj = scene_objects(name)
+    session = simulated(obj, default_spec, seed=0, threshold=1e-9)
+    assert len(session.iterations) == 12 and session.stop_reason_ == "planes exhausted"
+    assert session.training_set_.counts()["region"] == 116
+    assert np.median(obj.distance.distance(session.isosurfaces_[-1].vertices)) < 0.003

@@ -158,6 +158,9 @@ def session_options(f):
     """Options of the estimation side, shared by ``run`` and ``estimate``."""
     f = click.option("--no-arm-points", is_flag=True,
                      help="Contacts only (the paper's section 4.2 ablation).")(f)
+    f = click.option("--no-region-points", is_flag=True,
+                     help="The paper's T exactly: no y = +1 points on the region's walls "
+                          "(docs/estimation.md).")(f)
     f = click.option("--offset", type=float, default=None,
                      help="d of the generated points along the contact normal (m); "
                           "default 0.005.")(f)
@@ -172,7 +175,8 @@ def session_options(f):
     return f
 
 
-def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, region, **extra):
+def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, no_region_points,
+              region, **extra):
     from .explore import SessionSettings
     from .gpis.data import DEFAULT_OFFSET
     from .gpis.surface import DEFAULT_GRID_STEP
@@ -181,6 +185,7 @@ def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, regio
                            grid_step=DEFAULT_GRID_STEP if grid_step is None else grid_step,
                            offset=DEFAULT_OFFSET if offset is None else offset,
                            use_arm_points=not no_arm_points,
+                           region_points=not no_region_points,
                            region=tuple(map(tuple, np.asarray(region).tolist())), **extra)
 
 
@@ -209,8 +214,8 @@ def _region_for(bounds):
               help="Output folder; default runs/<object>.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, no_arm_points, offset, grid_step, threshold, seed,
-        no_figures, save_iterations):
+        max_wraps, skin_noise, out, no_arm_points, no_region_points, offset, grid_step,
+        threshold, seed, no_figures, save_iterations):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
@@ -228,7 +233,8 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
     settings = _settings(strategy, seed, threshold, grid_step, offset, no_arm_points,
-                         _region_for(obj.bounds), n_initial=n_initial, max_wraps=max_wraps)
+                         no_region_points, _region_for(obj.bounds), n_initial=n_initial,
+                         max_wraps=max_wraps)
     out = Path(out or Path("runs") / obj.name)
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
@@ -295,8 +301,8 @@ def _finish(writer, isosurface, stop_reason, out):
 @click.option("--planes", "plane_count", type=int, default=6, show_default=True,
               help="Candidate planes for the recommendation (as in `posecom wrap`).")
 @session_options
-def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold, seed,
-             no_figures, save_iterations):
+def estimate(data, out, plane_count, no_arm_points, no_region_points, offset, grid_step,
+             threshold, seed, no_figures, save_iterations):
     """Estimate the shape from recorded wraps (a real robot's or `posecom wrap`'s) and print the
     recommended next plane."""
     from .explore import CandidatePlane, Iteration, assess
@@ -315,7 +321,7 @@ def estimate(data, out, plane_count, no_arm_points, offset, grid_step, threshold
         raise PosecomError(f"{data}: the wraps hold no contact or arm points")
     bounds = np.array([points.min(axis=0), points.max(axis=0)])
     settings = _settings("active", seed, threshold, grid_step, offset, no_arm_points,
-                         _region_for(bounds))
+                         no_region_points, _region_for(bounds))
     used = {o.key for o in observations}
     available = [c for c in candidate_planes(wrapping_planes(spec, plane_count))
                  if c.key not in used]

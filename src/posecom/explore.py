@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import ConfigError, DataError
 from .gpis.data import DEFAULT_OFFSET, training_set
-from .gpis.model import GPIS
+from .gpis.model import DEFAULT_BOUNDS, GPIS
 from .gpis.surface import DEFAULT_GRID_STEP, extract_isosurface, plane_uncertainties
 from .region import DEFAULT_REGION, check_region
 
@@ -23,13 +23,12 @@ STRATEGIES = ("active", "random", "sequential")
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
-#: GPIS bounds of a session: the estimator's defaults, but a length scale of at least 2 cm
-#: (a third of the objects' size). Dense contacts along each wrap let the likelihood prefer a
-#: length scale of a few millimetres that interpolates them; the posterior then returns to the
-#: zero prior mean within a centimetre of the data and the isosurface breaks into sheets all
-#: over the region. Measured by ``benchmarks/bench_session.py --length-scale-min``: median
-#: distance of the final estimate to the apple 18 mm with a 1 cm bound, 0.5 mm with 2 cm.
-SESSION_BOUNDS = ((0.05, 10.0), (0.02, 0.2), (1e-3, 1.0))
+#: GPIS bounds of a session: the estimator's defaults (l from 3 mm). With the paper's T alone a
+#: lower bound of 2 cm was needed (the likelihood chose a few millimetres, the posterior fell back
+#: to the zero prior mean between the wrap lines and the isosurface broke into sheets); with the
+#: region points the fitted l is 0.9-2.6 cm on its own and the estimates are better without the
+#: bound (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
+SESSION_BOUNDS = DEFAULT_BOUNDS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +72,9 @@ class SessionSettings:
         d of the generated points (m).
     use_arm_points : bool
         False for the contacts-only ablation.
+    region_points : bool
+        Add y = +1 points on the region's walls and ceiling to T
+        (:func:`posecom.gpis.data.region_points`); False gives the paper's T exactly.
     max_wraps : int, optional
         Stop after this many wraps at most.
     bounds : tuple, optional
@@ -88,6 +90,7 @@ class SessionSettings:
     grid_step: float = DEFAULT_GRID_STEP
     offset: float = DEFAULT_OFFSET
     use_arm_points: bool = True
+    region_points: bool = True
     max_wraps: int | None = None
     bounds: tuple = None
 
@@ -176,7 +179,8 @@ def assess(observations, available, settings, previous=None):
         If the wraps hold no contact point.
     """
     s = settings
-    T = training_set(observations, s.offset, s.use_arm_points)
+    T = training_set(observations, s.offset, s.use_arm_points,
+                     region=s.region if s.region_points else None)
     if T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")

@@ -9,7 +9,8 @@ from posecom.baselines import (
     vertex_normals,
 )
 from posecom.errors import ConfigError
-from posecom.gpis.data import DEFAULT_OFFSET, WrapObservation, training_set
+from posecom.explore import SESSION_BOUNDS
+from posecom.gpis.data import DEFAULT_OFFSET, WrapObservation, region_points, training_set
 
 CENTRE = np.array([0.05, 0.05, 0.03])
 RADIUS = 0.03
@@ -44,7 +45,7 @@ def test_estimate_after_40_probes_is_the_sphere(session):
     assert result.surfaces[-1].probes == 40 and not iso.empty
     err = np.abs(np.linalg.norm(iso.vertices - CENTRE, axis=1) - RADIUS)
     assert np.median(err) < 0.003
-    assert result.model.length_scale_ >= 0.02  # the session's bounds
+    assert result.settings.bounds == SESSION_BOUNDS  # the same GPIS as the wrap sessions
 
 
 def test_records_count_points_and_refits(session):
@@ -60,7 +61,9 @@ def test_records_count_points_and_refits(session):
     T = result.training_set
     hits = sum(r.outcome == "hit" for r in recs)
     free = sum(len(r.free_points) for r in recs)
-    assert len(T) == recs[-1].n_points == 3 * hits + free
+    walls = len(region_points(result.region))  # the session's region points, last in T
+    assert len(T) == recs[-1].n_points == 3 * hits + free + walls
+    assert np.count_nonzero(T.kind == "region") == walls and np.all(T.wrap[-walls:] == -1)
     assert np.all(np.diff([r.n_points for r in recs]) >= 0)
     assert recs[-1].n_contacts == hits
     for r in recs:
@@ -117,9 +120,10 @@ def test_misses_in_a_session_are_recorded_with_free_space(sphere):
     assert "miss" in outcomes and set(outcomes) <= {"miss", "table"}
     assert res.model is None and res.isosurface is None and res.surfaces == []
     T = res.training_set
-    assert set(T.kind) == {"free"} and np.all(T.y == 1.0)
-    assert [r.n_points for r in res.records] == list(np.cumsum([len(r.free_points)
-                                                                for r in res.records]))
+    assert set(T.kind) == {"free", "region"} and np.all(T.y == 1.0)
+    walls = len(region_points(region))
+    assert [r.n_points - walls for r in res.records] == list(np.cumsum(
+        [len(r.free_points) for r in res.records]))
     for r in res.records:
         assert np.all(np.isnan(r.contact)) and len(r.free_points) >= 1
         # Free points up to the stop, or up to d short of the table on a table touch.
@@ -141,6 +145,11 @@ def test_training_set_uses_the_session_rule_plus_free_points():
     assert np.array_equal(T.X[6:], free) and np.all(T.y[6:] == 1.0)
     assert list(T.kind[6:]) == ["free"] * 3
     assert list(T.wrap) == [2, 5] * 3 + [3, 3, 3]
+    region = np.array([[0.0, 0.1], [0.0, 0.1], [0.0, 0.08]])
+    with_walls = probe_training_set(p, n, [2, 5], free, [3, 3, 3], region=region)
+    assert np.array_equal(with_walls.X[:9], T.X)
+    np.testing.assert_array_equal(with_walls.X[9:], region_points(region))
+    assert set(with_walls.kind[9:]) == {"region"} and np.all(with_walls.y[9:] == 1.0)
 
 
 def test_vertex_normals_of_the_sphere_are_radial(sphere):

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from posecom.errors import DataError
-from posecom.gpis.data import WrapObservation, training_set
+from posecom.gpis.data import WrapObservation, region_points, training_set
 
 
 def observation(k=5, a=4, complete=True, seed=0):
@@ -16,7 +16,7 @@ def observation(k=5, a=4, complete=True, seed=0):
 def test_training_set_labels_and_offsets():
     obs = observation()
     T = training_set([obs, observation(3, 2, seed=1)], offset=0.004)
-    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 8}
+    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 8, "region": 0}
     first = T.wrap == 0
     c = T.X[first & (T.kind == "contact")]
     np.testing.assert_allclose(T.X[first & (T.kind == "above")], c + 0.004 * obs.contact_normals)
@@ -40,3 +40,39 @@ def test_bad_normals_and_offset():
         training_set([obs])
     with pytest.raises(DataError, match="positive"):
         training_set([observation()], offset=0.0)
+
+
+REGION = np.array([[0.0, 0.1], [0.0, 0.1], [0.0, 0.08]])
+
+
+def test_region_points_cover_walls_and_ceiling_but_not_the_floor():
+    P = region_points(REGION, spacing=0.02)
+    # 6 x 6 x 5 grid nodes minus the 4 x 4 inner columns' 4 nodes below the ceiling
+    assert P.shape == (6 * 6 * 5 - 4 * 4 * 4, 3)
+    assert len(np.unique(P, axis=0)) == len(P)
+    on_side = np.any(np.isclose(P[:, :2], 0.0) | np.isclose(P[:, :2], 0.1), axis=1)
+    on_ceiling = np.isclose(P[:, 2], 0.08)
+    assert np.all(on_side | on_ceiling)
+    assert not np.any((P[:, 2] == 0.0) & ~on_side)  # none on the floor's interior
+    # spacing is an upper bound: 0.03 gives 5 nodes over 0.1 (0.025 apart), 4 over 0.08
+    Q = region_points(REGION, spacing=0.03)
+    assert np.allclose(np.unique(Q[:, 0]), np.linspace(0.0, 0.1, 5))
+    assert np.allclose(np.unique(Q[:, 2]), np.linspace(0.0, 0.08, 4))
+
+
+def test_training_set_appends_region_points_last():
+    obs = observation()
+    T = training_set([obs], region=REGION)
+    plain = training_set([obs])
+    walls = region_points(REGION)
+    assert T.counts()["region"] == len(walls) and len(T) == len(plain) + len(walls)
+    np.testing.assert_array_equal(T.X[: len(plain)], plain.X)
+    np.testing.assert_array_equal(T.X[len(plain):], walls)
+    assert np.all(T.y[T.kind == "region"] == 1.0) and np.all(T.wrap[T.kind == "region"] == -1)
+    assert len(training_set([], region=REGION)) == 0  # no wraps, no points
+
+
+@pytest.mark.parametrize("spacing", [0.0, -0.01, np.nan])
+def test_region_points_reject_a_bad_spacing(spacing):
+    with pytest.raises(DataError, match="spacing"):
+        region_points(REGION, spacing)

@@ -5,6 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
+from posecom.gpis.likelihood import LogMarginalLikelihood
 from posecom.gpis.model import DEFAULT_BOUNDS, GPIS, NotFittedError
 
 sklearn_gp = pytest.importorskip("sklearn.gaussian_process")
@@ -101,8 +102,10 @@ def test_predict_matches_sklearn(data, hyper):
     np.testing.assert_allclose(std, s_l, rtol=1e-8, atol=1e-10)
 
 
-def test_optimum_at_least_as_good_as_sklearn(data, fitted):
+@pytest.mark.parametrize("optimizer", ["newton", "L-BFGS-B"])
+def test_optimum_at_least_as_good_as_sklearn(data, optimizer):
     X, y = data
+    fitted = GPIS(optimizer=optimizer).fit(X, y)
     g = GPIS()
     ref = sk_fit(sklearn_gpr(g.sigma_f, g.length_scale, g.sigma_n, n_restarts_optimizer=3,
                              random_state=0), X, y)
@@ -126,7 +129,9 @@ def test_gradient_matches_finite_differences(fitted, hyper):
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
 
 
-def test_optimum_is_stationary_or_at_a_bound(fitted):
+@pytest.mark.parametrize("optimizer", ["newton", "L-BFGS-B"])
+def test_optimum_is_stationary_or_at_a_bound(data, optimizer):
+    fitted = GPIS(optimizer=optimizer).fit(*data)
     _, grad = fitted.log_marginal_likelihood(fitted.theta_, eval_gradient=True)
     log_b = np.log(DEFAULT_BOUNDS)
     at_lo = np.isclose(fitted.theta_, log_b[:, 0]) & (grad <= 0)
@@ -136,21 +141,34 @@ def test_optimum_is_stationary_or_at_a_bound(fitted):
     assert np.all(fitted.theta_ >= log_b[:, 0]) and np.all(fitted.theta_ <= log_b[:, 1])
 
 
-def test_warm_start_reaches_the_same_optimum_faster():
+@pytest.mark.parametrize("optimizer", ["newton", "L-BFGS-B"])
+def test_warm_start_reaches_the_same_optimum_faster(optimizer):
     X, y = sphere_set(n=60, n_shell=40, seed=1)
     keep = np.random.default_rng(2).permutation(len(y))[: int(0.9 * len(y))]
-    previous = GPIS().fit(X[keep], y[keep])
-    cold = GPIS(n_restarts=0).fit(X, y)
-    warm = GPIS().fit(X, y, warm_start=previous)
+    previous = GPIS(optimizer=optimizer).fit(X[keep], y[keep])
+    cold = GPIS(n_restarts=0, optimizer=optimizer).fit(X, y)
+    warm = GPIS(optimizer=optimizer).fit(X, y, warm_start=previous)
     assert warm.log_marginal_likelihood_value_ == pytest.approx(
         cold.log_marginal_likelihood_value_, rel=1e-8)
     np.testing.assert_allclose(warm.theta_, cold.theta_, atol=1e-3)
     assert warm.n_fev_ < cold.n_fev_
     # a tuple of hyperparameters is the same start as the fitted GPIS
-    tup = GPIS().fit(X, y, warm_start=(previous.sigma_f_, previous.length_scale_,
-                                       previous.sigma_n_))
+    tup = GPIS(optimizer=optimizer).fit(X, y, warm_start=(
+        previous.sigma_f_, previous.length_scale_, previous.sigma_n_))
     assert tup.theta_ == pytest.approx(warm.theta_)
     assert tup.n_fev_ == warm.n_fev_
+
+
+def test_newton_and_lbfgsb_agree_and_newton_needs_fewer_evaluations():
+    X, y = sphere_set(n=80, n_shell=50, seed=3)
+    newton = GPIS(optimizer="newton").fit(X, y)
+    lbfgsb = GPIS(optimizer="L-BFGS-B").fit(X, y)
+    # within the LML's rounding (cond(K) ~ 1e10 here, sigma_f at its upper bound)
+    lml = lbfgsb.log_marginal_likelihood_value_
+    assert newton.log_marginal_likelihood_value_ >= lml - 1e-9 * abs(lml)
+    np.testing.assert_allclose(newton.theta_, lbfgsb.theta_, atol=1e-3)
+    assert newton.n_fev_ < lbfgsb.n_fev_
+    assert newton.n_hev_ >= 1 and lbfgsb.n_hev_ == 0
 
 
 def test_restarts_are_seeded(data):
@@ -200,14 +218,13 @@ def test_duplicate_points_and_tiny_noise_do_not_crash():
 
 def test_optimizer_backs_off_where_cholesky_fails(data, monkeypatch):
     """Where K is not positive definite the LML is -inf with a finite gradient; no crash."""
-    from posecom.gpis import model
-
-    factor = model._Likelihood._factor
+    factor = LogMarginalLikelihood._factor
     limit = np.log(0.005)
-    monkeypatch.setattr(model._Likelihood, "_factor",
+    monkeypatch.setattr(LogMarginalLikelihood, "_factor",
                         lambda self, theta: None if theta[2] < limit else factor(self, theta))
-    g = GPIS().fit(*data)
-    assert g.sigma_n_ >= 0.005 and np.isfinite(g.log_marginal_likelihood_value_)
+    for optimizer in ("newton", "L-BFGS-B"):
+        g = GPIS(optimizer=optimizer).fit(*data)
+        assert g.sigma_n_ >= 0.005 and np.isfinite(g.log_marginal_likelihood_value_)
     lml, grad = g.log_marginal_likelihood(np.log([1.0, 0.03, 0.001]), eval_gradient=True)
     assert lml == -np.inf and np.all(np.isfinite(grad))
 
@@ -253,7 +270,7 @@ def test_fit_returns_self_and_sets_fitted_attributes(data):
     assert g.fit(*data) is g
     new = set(vars(g)) - before
     assert {"X_train_", "y_train_", "sigma_f_", "length_scale_", "sigma_n_", "theta_",
-            "log_marginal_likelihood_value_", "L_", "alpha_", "n_iter_", "n_fev_"} <= new
+            "log_marginal_likelihood_value_", "L_", "alpha_", "n_iter_", "n_fev_", "n_hev_"} <= new
     assert all(name.endswith("_") for name in new)
     m = len(data[1])
     assert g.L_.shape == (m, m) and np.allclose(g.L_, np.tril(g.L_))
@@ -307,6 +324,7 @@ def test_bad_training_data_raises(X, y):
     {"sigma_n": 0.0, "optimize": False},
     {"n_restarts": -1},
     {"n_restarts": 1.5},
+    {"optimizer": "bfgs"},
 ])
 def test_bad_parameters_raise_in_fit(params):
     g = GPIS(**params)  # __init__ only stores

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..explore import SESSION_BOUNDS
-from ..gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, training_set
+from ..gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, region_points, training_set
 from ..gpis.model import GPIS
 from ..gpis.surface import DEFAULT_GRID_STEP, extract_isosurface
 from ..region import DEFAULT_REGION, check_region
@@ -72,6 +72,8 @@ class ProbeSettings:
         Height of the table plane; None for no table.
     bounds : tuple, optional
         GPIS hyperparameter bounds; :data:`posecom.explore.SESSION_BOUNDS` if omitted.
+    region_points : bool
+        Region points in T, as in the session (:func:`posecom.gpis.data.region_points`).
     """
 
     n_initial: int = 4
@@ -85,6 +87,7 @@ class ProbeSettings:
     exclusion_radius: float = 0.01
     table_z: float | None = 0.0
     bounds: tuple = None
+    region_points: bool = True
 
     def __post_init__(self):
         if self.bounds is None:
@@ -221,20 +224,26 @@ def vertex_normals(vertices, faces):
     return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
 
-def probe_training_set(points, normals, contact_probe, free, free_probe, offset=DEFAULT_OFFSET):
+def probe_training_set(points, normals, contact_probe, free, free_probe, offset=DEFAULT_OFFSET,
+                       region=None):
     """T of a probe session: the session's contact rule plus free points (y = +1, ``free``).
 
-    ``wrap`` of every row holds the index of the probe (motion) it came from.
+    ``wrap`` of every row holds the index of the probe (motion) it came from; the region
+    points of ``region`` (if given) come last, with -1.
     """
     obs = WrapObservation(-1, "probe", np.zeros(3), np.array([0.0, 0.0, 1.0]),
                           np.asarray(points, float).reshape(-1, 3),
                           np.asarray(normals, float).reshape(-1, 3), np.zeros((0, 3)), False)
     T = training_set([obs], offset, use_arm_points=False)
     free = np.asarray(free, float).reshape(-1, 3)
-    return TrainingSet(np.concatenate([T.X, free]), np.concatenate([T.y, np.ones(len(free))]),
-                       np.concatenate([T.kind, np.full(len(free), "free", dtype="<U7")]),
+    walls = np.zeros((0, 3)) if region is None else region_points(region)
+    return TrainingSet(np.concatenate([T.X, free, walls]),
+                       np.concatenate([T.y, np.ones(len(free) + len(walls))]),
+                       np.concatenate([T.kind, np.full(len(free), "free", dtype="<U7"),
+                                       np.full(len(walls), "region", dtype="<U7")]),
                        np.concatenate([np.tile(np.asarray(contact_probe, int), 3),
-                                       np.asarray(free_probe, int)]))
+                                       np.asarray(free_probe, int),
+                                       np.full(len(walls), -1)]))
 
 
 def _free_points(origin, direction, travel, spacing):
@@ -354,7 +363,8 @@ def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_p
         since_fit += 1
         changed = touch.outcome == "hit" or len(free) > 0
         if changed:
-            T = probe_training_set(P, N, P_id, F, F_id, s.offset)
+            T = probe_training_set(P, N, P_id, F, F_id, s.offset,
+                                   region if s.region_points else None)
         surface = None
         due = (since_fit >= s.refit_every or est.model is None or est.iso.empty
                or i == s.max_probes - 1)

@@ -7,6 +7,13 @@ from the simulated robot or a real one (``wraps.json``, see docs/wraps-json.md).
 T holds, per DESIGN.md: contact points with y = 0; arm points (backbone samples of a complete
 wrap's final configuration) with y = +1; and for each contact one generated point at +d n
 (y = +1) and one at -d n (y = -1). Every point keeps its kind and the wrap it came from.
+
+Beyond DESIGN.md, and on by default in a session: region points, y = +1 on the faces of the
+query region but its floor (the table), every 2 cm. The paper's region is "known to contain the
+object", so its walls are outside. Without them the zero-mean GPIS fitted to a 1 cm step
+(-1, 0, +1 across the surface) goes wrong away from the data on dense wraps: it falls back to 0
+between the wrap lines (sheets) or, with a long length scale, rings negative beyond the object (a
+false shell); docs/estimation.md, "Region points".
 """
 
 import dataclasses
@@ -14,17 +21,21 @@ import dataclasses
 import numpy as np
 
 from ..errors import DataError
+from ..region import check_region
 
-KINDS = ("contact", "arm", "above", "below")
-KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0}
+KINDS = ("contact", "arm", "above", "below", "region")
+KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0, "region": 1.0}
+
+#: Spacing (m) of the region points: about the length scale the sessions fit (0.9-2.6 cm), so
+#: the walls are covered without adding much to m (116 points on the paper's region).
+REGION_POINT_SPACING = 0.02
 
 #: Offset d (m) of the generated points along the contact normal: two arm radii, so the point
 #: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md,
-#: ``benchmarks/bench_session.py --offset``): with d = 2.5 mm the fitted sigma_f runs to its
-#: bound of 10, the estimate bulges into sheets (median error 12-18 mm on four objects) and the
-#: sphere needs 11 wraps to reach the paper's 0.15 threshold; with 5 mm it stops after 5-7
-#: wraps (seeds 0-4). The cost: through walls thinner than d (the vase's is 3 mm) the point
-#: below lands beyond the wall.
+#: ``benchmarks/bench_session.py --offset``): with d = 2.5 mm the likelihood picks l = 5-7 mm,
+#: the estimate breaks into sheets (median error 8-12 mm on four objects) and no session stops
+#: on the paper's 0.15 threshold; with 5 mm the sphere stops after 5-6 wraps (seeds 0-3). The
+#: cost: through walls thinner than d (the vase's is 3 mm) the point below lands beyond the wall.
 DEFAULT_OFFSET = 0.005
 
 
@@ -75,7 +86,8 @@ class TrainingSet:
     kind : ndarray of str, shape (m,)
         One of :data:`KINDS` per point.
     wrap : ndarray of int, shape (m,)
-        Index (order of conduct, from 0) of the wrap each point came from.
+        Index (order of conduct, from 0) of the wrap each point came from; -1 for region
+        points.
     """
 
     X: np.ndarray
@@ -99,7 +111,34 @@ def _check_unit(normals, what):
     return normals / norm[:, None]
 
 
-def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True):
+def region_points(region, spacing=REGION_POINT_SPACING):
+    """Points on the faces of a query region except its floor, about ``spacing`` apart.
+
+    Parameters
+    ----------
+    region : array-like, shape (3, 2)
+        Rows (min, max) per axis; the floor z = min is the table the object stands on, so it
+        gets no points.
+    spacing : float
+        Largest distance (m) between neighbouring points along an edge of the region.
+
+    Returns
+    -------
+    ndarray, shape (k, 3)
+        Grid points on the four walls and the ceiling, each once, in a fixed order.
+    """
+    region = check_region(region)
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise DataError(f"the region-point spacing must be a positive length (m), got {spacing}")
+    axes = [np.linspace(lo, hi, int(np.ceil((hi - lo) / spacing - 1e-9)) + 1)
+            for lo, hi in region]
+    P = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    low, high = region[:, 0] == P, region[:, 1] == P
+    on_wall = np.any(low[:, :2], axis=1) | np.any(high, axis=1)  # not the floor, low[:, 2]
+    return P[on_wall]
+
+
+def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None):
     """Build T from wraps in the order they were conducted.
 
     Parameters
@@ -109,6 +148,9 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True):
         d (m) for the generated points.
     use_arm_points : bool
         False gives the contacts-only ablation (paper section 4.2).
+    region : array-like, shape (3, 2), optional
+        Query region whose walls and ceiling get region points (y = +1, kind ``region``,
+        wrap -1) after the wraps' points; none if omitted (the paper's T).
 
     Returns
     -------
@@ -128,6 +170,11 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True):
             X.append(pts)
             kind.extend([name] * len(pts))
             wrap.extend([i] * len(pts))
+    if region is not None and X:
+        pts = region_points(region)
+        X.append(pts)
+        kind.extend(["region"] * len(pts))
+        wrap.extend([-1] * len(pts))
     X = np.concatenate(X) if X else np.zeros((0, 3))
     if not np.all(np.isfinite(X)):
         raise DataError("the wraps hold NaN or infinite coordinates; check the recorded data")
