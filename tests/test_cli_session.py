@@ -70,6 +70,9 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
     assert len(it["uncertainties"]) == 6
     assert it["chosen"]["plane"] in it["uncertainties"]
     assert (tmp_path / "e" / "estimate.ply").exists()
+    result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "f",
+                 "--region", 0.04, 0.06, 0.04, 0.06, 0, 0.03)
+    assert result.exit_code == 2 and "does not hold the recorded points" in result.output
 
 
 @pytest.mark.parametrize(("content", "message"), [
@@ -101,6 +104,28 @@ def test_bad_session_values_are_one_line(run, tmp_path):
     for args, message in ((("--threshold", -1), "threshold"), (("--grid-step", 0), "grid step"),
                           (("--initial", 0), "initial planes")):
         result = run("run", "--object", "sphere", "--out", tmp_path / "x", *args)
+        assert result.exit_code == 2, result.output
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0]
+
+
+def test_user_region_is_used_and_checked(run, tmp_path):
+    result = run("run", "--object", "sphere", "--out", tmp_path / "r", "--no-figures",
+                 "--max-wraps", 4, "--region", 0, 0.12, 0, 0.12, 0, 0.1)
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "r" / "session.json").read_text())
+    assert doc["settings"]["region"] == [[0.0, 0.12], [0.0, 0.12], [0.0, 0.1]]
+    # 7 x 7 x 6 grid nodes every 2 cm, less the 5 x 5 inner columns' 5 nodes under the ceiling
+    assert doc["iterations"][-1]["points"]["region"] == 7 * 7 * 6 - 5 * 5 * 5
+    result = run("run", "--object", "sphere", "--out", tmp_path / "x", "--no-region-points",
+                 "--max-wraps", 4, "--no-figures")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "x" / "session.json").read_text())
+    assert doc["settings"]["region_points"] is False
+    assert doc["iterations"][-1]["points"]["region"] == 0
+    for region, message in (((0, 0.1, 0, 0.1, 0, 0.05), "does not hold the object"),
+                            ((0, 0.1, 0, 0.1, 0.05, 0), "min < max")):
+        result = run("run", "--object", "sphere", "--out", tmp_path / "y", "--region", *region)
         assert result.exit_code == 2, result.output
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and message in lines[0]

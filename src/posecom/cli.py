@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .errors import MissingDependencyError, PosecomError
+from .errors import ConfigError, MissingDependencyError, PosecomError
 
 _TABLE = "{:>5} {:>5} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
@@ -158,6 +158,10 @@ def session_options(f):
     """Options of the estimation side, shared by ``run`` and ``estimate``."""
     f = click.option("--no-arm-points", is_flag=True,
                      help="Contacts only (the paper's section 4.2 ablation).")(f)
+    f = click.option("--region", nargs=6, type=float, default=None,
+                     metavar="XMIN XMAX YMIN YMAX ZMIN ZMAX",
+                     help="Query region known to contain the object (m), its floor on the "
+                          "table; default the paper's box, grown to hold the object.")(f)
     f = click.option("--no-region-points", is_flag=True,
                      help="The paper's T exactly: no y = +1 points on the region's walls "
                           "(docs/estimation.md).")(f)
@@ -189,13 +193,25 @@ def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, no_re
                            region=tuple(map(tuple, np.asarray(region).tolist())), **extra)
 
 
-def _region_for(bounds):
-    """The paper's region, or one grown to hold a user mesh that does not fit in it."""
+def _region_for(bounds, region=None, what="the object"):
+    """The user's region, else the paper's, else one grown to hold ``bounds`` (2, 3)."""
     from .gpis.surface import region_for_mesh_bounds
-    from .region import DEFAULT_REGION
+    from .region import DEFAULT_REGION, check_region
 
-    inside = np.all(bounds[0] >= DEFAULT_REGION[:, 0]) and np.all(bounds[1] <= DEFAULT_REGION[:, 1])
-    return DEFAULT_REGION if inside else region_for_mesh_bounds(bounds)
+    def holds(r):
+        return np.all(bounds[0] >= r[:, 0]) and np.all(bounds[1] <= r[:, 1])
+
+    if region:
+        try:
+            r = check_region(np.reshape(region, (3, 2)), "--region")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        if not holds(r):
+            lo, hi = np.round(bounds, 4).tolist()
+            raise ConfigError(f"--region does not hold {what} (from {lo} to {hi} m): the region "
+                              f"must contain the object, widen it")
+        return r
+    return DEFAULT_REGION if holds(DEFAULT_REGION) else region_for_mesh_bounds(bounds)
 
 
 @main.command()
@@ -214,8 +230,8 @@ def _region_for(bounds):
               help="Output folder; default runs/<object>.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, no_arm_points, no_region_points, offset, grid_step,
-        threshold, seed, no_figures, save_iterations):
+        max_wraps, skin_noise, out, no_arm_points, no_region_points, region, offset,
+        grid_step, threshold, seed, no_figures, save_iterations):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
@@ -233,8 +249,8 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
     settings = _settings(strategy, seed, threshold, grid_step, offset, no_arm_points,
-                         no_region_points, _region_for(obj.bounds), n_initial=n_initial,
-                         max_wraps=max_wraps)
+                         no_region_points, _region_for(obj.bounds, region),
+                         n_initial=n_initial, max_wraps=max_wraps)
     out = Path(out or Path("runs") / obj.name)
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
@@ -301,8 +317,8 @@ def _finish(writer, isosurface, stop_reason, out):
 @click.option("--planes", "plane_count", type=int, default=6, show_default=True,
               help="Candidate planes for the recommendation (as in `posecom wrap`).")
 @session_options
-def estimate(data, out, plane_count, no_arm_points, no_region_points, offset, grid_step,
-             threshold, seed, no_figures, save_iterations):
+def estimate(data, out, plane_count, no_arm_points, no_region_points, region, offset,
+             grid_step, threshold, seed, no_figures, save_iterations):
     """Estimate the shape from recorded wraps (a real robot's or `posecom wrap`'s) and print the
     recommended next plane."""
     from .explore import CandidatePlane, Iteration, assess
@@ -321,7 +337,7 @@ def estimate(data, out, plane_count, no_arm_points, no_region_points, offset, gr
         raise PosecomError(f"{data}: the wraps hold no contact or arm points")
     bounds = np.array([points.min(axis=0), points.max(axis=0)])
     settings = _settings("active", seed, threshold, grid_step, offset, no_arm_points,
-                         no_region_points, _region_for(bounds))
+                         no_region_points, _region_for(bounds, region, "the recorded points"))
     used = {o.key for o in observations}
     available = [c for c in candidate_planes(wrapping_planes(spec, plane_count))
                  if c.key not in used]
