@@ -84,3 +84,20 @@ def test_export(run, tmp_path):
     assert result.exit_code == 0
     mesh = trimesh.load(path)
     assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_region_for_keeps_the_paper_box_only_with_clearance_for_the_region_points():
+    from posecom.cli import _region_for
+    from posecom.errors import ConfigError
+    from posecom.region import DEFAULT_REGION
+
+    inside = np.array([[0.02, 0.02, 0.0], [0.08, 0.08, 0.075]])  # the bottle: 5 mm under the top
+    np.testing.assert_array_equal(_region_for(inside), DEFAULT_REGION)
+    touching = np.array([[0.02, 0.02, 0.0], [0.1, 0.08, 0.05]])  # inside, but on the x wall
+    grown = _region_for(touching)
+    np.testing.assert_allclose(grown[:, 1], [0.11, 0.09, 0.06])  # bounds + 1 cm
+    np.testing.assert_allclose(grown[:, 0], [0.01, 0.01, 0.0])  # never below the table
+    user = (0.0, 0.1, 0.0, 0.1, 0.0, 0.05)
+    np.testing.assert_array_equal(_region_for(touching, user), np.reshape(user, (3, 2)))
+    with pytest.raises(ConfigError, match="does not hold the object"):
+        _region_for(inside, user)

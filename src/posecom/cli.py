@@ -194,12 +194,18 @@ def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, no_re
 
 
 def _region_for(bounds, region=None, what="the object"):
-    """The user's region, else the paper's, else one grown to hold ``bounds`` (2, 3)."""
+    """The user's region, else the paper's, else one grown to hold ``bounds`` (2, 3).
+
+    The paper's region is kept only if the object stays ``DEFAULT_OFFSET`` (5 mm) clear of its
+    walls and ceiling, where the region points go; the user's must just hold the object.
+    """
+    from .gpis.data import DEFAULT_OFFSET
     from .gpis.surface import region_for_mesh_bounds
     from .region import DEFAULT_REGION, check_region
 
-    def holds(r):
-        return np.all(bounds[0] >= r[:, 0]) and np.all(bounds[1] <= r[:, 1])
+    def holds(r, clearance=0.0):
+        lo = r[:, 0] + np.array([clearance, clearance, 0.0])  # the floor is the table
+        return np.all(bounds[0] >= lo - 1e-9) and np.all(bounds[1] <= r[:, 1] - clearance + 1e-9)
 
     if region:
         try:
@@ -211,7 +217,9 @@ def _region_for(bounds, region=None, what="the object"):
             raise ConfigError(f"--region does not hold {what} (from {lo} to {hi} m): the region "
                               f"must contain the object, widen it")
         return r
-    return DEFAULT_REGION if holds(DEFAULT_REGION) else region_for_mesh_bounds(bounds)
+    if holds(DEFAULT_REGION, DEFAULT_OFFSET):
+        return DEFAULT_REGION
+    return region_for_mesh_bounds(bounds)
 
 
 @main.command()
