@@ -184,3 +184,24 @@ def test_next_target_after_a_refit_is_the_most_uncertain_usable_vertex(session):
         assert np.allclose(nxt.direction, -n[best])
         checked += 1
     assert checked == 9
+
+
+def test_random_probes_aim_at_a_known_contact_once_there_is_one():
+    from posecom.baselines.probe import _random_motion
+
+    region = np.array([[0.0, 0.1], [0.0, 0.1], [0.0, 0.08]])
+    centre, radius = region.mean(axis=1), 0.5 * np.linalg.norm(region[:, 1] - region[:, 0])
+    contacts = [np.array([0.04, 0.05, 0.02]), np.array([0.06, 0.05, 0.03])]
+    rng = np.random.default_rng(0)
+    for initial, known in ((True, contacts), (False, contacts), (False, [])):
+        target, origin, direction, stroke = _random_motion(rng, region, initial, known)
+        assert np.isclose(np.linalg.norm(origin - centre), radius) and origin[2] >= centre[2]
+        assert np.isclose(np.linalg.norm(direction), 1.0)
+        np.testing.assert_allclose(origin + direction * np.linalg.norm(target - origin), target)
+        assert stroke > np.linalg.norm(target - origin)  # the stroke goes past the target
+        if initial:
+            np.testing.assert_array_equal(target, centre)
+        elif known:
+            assert any(np.array_equal(target, c) for c in known)
+        else:
+            assert np.all(target >= region[:, 0]) and np.all(target <= region[:, 1])

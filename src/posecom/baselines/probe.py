@@ -22,8 +22,10 @@ shares the session's estimator. Choices (metres, world frame, table z = 0):
   role arm points play for a wrap); a table stroke's last d is left out, as the table point is
   often at the object's foot, where +1 would contradict the contacts.
 - **Initial probes**: seeded moves from random points of the upper half of the sphere around
-  the region, aimed at its centre. Until a contact exists (or when no vertex is usable) probes
-  are random too, aimed at a uniform random point of the region.
+  the region, aimed at its centre. When no vertex is usable (no contact yet, or an estimate with
+  no surface, as a few contacts on a thin object give) probes are random too: from the same
+  sphere, aimed at a random earlier contact (the object is there), or at a uniform random point
+  of the region before the first contact.
 - **Next target**: GPIS with :data:`posecom.explore.SESSION_BOUNDS`, supported isosurface; its
   vertex of largest posterior std whose start is above the table and farther than
   ``exclusion_radius`` from targets tried since the last extraction and from blocked targets.
@@ -295,15 +297,24 @@ def _choose(est, s, avoid):
     return int(np.argmax(np.where(ok, est.std, -np.inf)))
 
 
-def _random_motion(rng, region, initial):
-    """A random probe from the upper half of the region's circumscribed sphere."""
+def _random_motion(rng, region, initial, contacts=()):
+    """A random probe from the upper half of the region's circumscribed sphere.
+
+    Aimed at the region's centre (``initial``), else at a random one of ``contacts``, else at a
+    uniform random point of the region.
+    """
     centre = region.mean(axis=1)
     radius = 0.5 * float(np.linalg.norm(region[:, 1] - region[:, 0]))
     u = rng.standard_normal(3)
     u /= np.linalg.norm(u)
     u[2] = abs(u[2])
     origin = centre + radius * u
-    target = centre if initial else rng.uniform(region[:, 0], region[:, 1])
+    if initial:
+        target = centre
+    elif len(contacts):
+        target = np.asarray(contacts[int(rng.integers(len(contacts)))], float)
+    else:
+        target = rng.uniform(region[:, 0], region[:, 1])
     length = float(np.linalg.norm(target - origin))
     return target, origin, (target - origin) / length, length + radius
 
@@ -340,7 +351,7 @@ def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_p
         j = None if i < s.n_initial else _choose(est, s, tried + blocked)
         if j is None:
             why = "initial" if i < s.n_initial else "random"
-            target, origin, direction, stroke = _random_motion(rng, region, why == "initial")
+            target, origin, direction, stroke = _random_motion(rng, region, why == "initial", P)
             target_std = np.nan
         else:
             why, target, target_std = "active", est.iso.vertices[j].copy(), float(est.std[j])
