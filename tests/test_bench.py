@@ -21,7 +21,7 @@ def test_bench_quick_tables(run, tmp_path):
     (t1,) = read_csv(out / "table1.csv")
     assert t1["object"] == "sphere"
     assert 50 <= number(t1["contact points"]) <= 600
-    assert 20 <= number(t1["arm points"]) <= 200
+    assert 20 <= number(t1["arm points"]) <= 300  # 12 wraps of 10-25 arm points
     assert 4 <= number(t1["wraps"]) <= 12
     assert 0 < number(t1["T_wrap ms"]) < 500
     (t2,) = read_csv(out / "table2.csv")
@@ -47,7 +47,8 @@ def test_bench_quick_tables(run, tmp_path):
 
 def test_evaluate_a_run(run, tmp_path):
     out = tmp_path / "r"
-    assert run("run", "--object", "sphere", "--out", out, "--no-figures").exit_code == 0
+    assert run("run", "--object", "sphere", "--out", out, "--no-figures",
+               "--region", "paper").exit_code == 0
     result = run("evaluate", out)
     assert result.exit_code == 0, result.output
     metrics = json.loads((out / "metrics.json").read_text())

@@ -72,7 +72,7 @@ def test_far_away_mesh_is_refused(run, tmp_path):
     box.apply_translation([10.0, 10.0, 0.025])
     path = tmp_path / "far.stl"
     box.export(path)
-    result = run("wrap", "--mesh", path, "--all")
+    result = run("wrap", "--mesh", path, "--all", "--keep-position")
     assert result.exit_code == 2 and "out of reach" in result.output
 
 
@@ -86,18 +86,32 @@ def test_export(run, tmp_path):
     assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-6)
 
 
-def test_region_for_keeps_the_paper_box_only_with_clearance_for_the_region_points():
-    from posecom.cli import _region_for
-    from posecom.errors import ConfigError
-    from posecom.region import DEFAULT_REGION
+def test_regions_by_name_and_by_numbers():
+    from posecom.region import PAPER_REGION, WORKSPACE_REGION, resolve_region
 
-    inside = np.array([[0.02, 0.02, 0.0], [0.08, 0.08, 0.075]])  # the bottle: 5 mm under the top
-    np.testing.assert_array_equal(_region_for(inside), DEFAULT_REGION)
-    touching = np.array([[0.02, 0.02, 0.0], [0.1, 0.08, 0.05]])  # inside, but on the x wall
-    grown = _region_for(touching)
-    np.testing.assert_allclose(grown[:, 1], [0.11, 0.09, 0.06])  # bounds + 1 cm
-    np.testing.assert_allclose(grown[:, 0], [0.01, 0.01, 0.0])  # never below the table
-    user = (0.0, 0.1, 0.0, 0.1, 0.0, 0.05)
-    np.testing.assert_array_equal(_region_for(touching, user), np.reshape(user, (3, 2)))
-    with pytest.raises(ConfigError, match="does not hold the object"):
-        _region_for(inside, user)
+    np.testing.assert_array_equal(resolve_region(None), WORKSPACE_REGION)
+    np.testing.assert_array_equal(resolve_region("paper"), PAPER_REGION)
+    np.testing.assert_array_equal(resolve_region("0,0.1, 0,0.2 0 0.3"),
+                                  [[0, 0.1], [0, 0.2], [0, 0.3]])
+    for bad, message in (("box", "must be one of"), ("0,1,0,1", "six numbers"),
+                         ("0,1,0,1,1,0", "min < max")):
+        with pytest.raises(ValueError, match=message):
+            resolve_region(bad)
+
+
+def test_two_meshes_of_different_sizes_get_the_same_region(run, tmp_path):
+    # The region is part of the setup, never computed from the object (issue: a real robot's
+    # user does not know the object's bounds).
+    import json
+
+    import trimesh
+
+    regions = []
+    for height in (0.08, 0.20):
+        path = tmp_path / f"cyl{height}.stl"
+        trimesh.creation.cylinder(radius=0.03, height=height, sections=32).export(path)
+        out = tmp_path / f"r{height}"
+        result = run("run", "--mesh", path, "--max-wraps", 4, "--no-figures", "--out", out)
+        assert result.exit_code == 0, result.output
+        regions.append(json.loads((out / "session.json").read_text())["settings"]["region"])
+    assert regions[0] == regions[1] == [[0.0, 0.2], [0.0, 0.2], [0.0, 0.3]]

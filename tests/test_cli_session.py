@@ -9,7 +9,7 @@ from posecom.report.estimate import read_estimate_ply
 def test_run_writes_every_output(run, tmp_path):
     out = tmp_path / "r"
     result = run("run", "--object", "pentagon", "--max-wraps", 5, "--out", out,
-                 "--save-iterations")
+                 "--save-iterations", "--region", "paper", "--prior", "zero")
     assert result.exit_code == 0, result.output
     assert "stopped: max wraps after 5 wraps" in result.output
     doc = json.loads((out / "session.json").read_text())
@@ -61,7 +61,7 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
                  "--no-figures")
     assert result.exit_code == 0, result.output
     result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "e",
-                 "--no-figures")
+                 "--no-figures", "--region", "paper")
     assert result.exit_code == 0, result.output
     assert "next plane:" in result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
@@ -70,9 +70,12 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
     assert len(it["uncertainties"]) == 6
     assert it["chosen"]["plane"] in it["uncertainties"]
     assert (tmp_path / "e" / "estimate.ply").exists()
+    # Points outside the region stay data but do not grow it: a warning, the region kept.
     result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "f",
-                 "--region", 0.04, 0.06, 0.04, 0.06, 0, 0.03)
-    assert result.exit_code == 2 and "does not hold the recorded points" in result.output
+                 "--region", "0.03,0.07,0.03,0.07,0,0.05", "--no-figures")
+    assert "recorded points lie outside the query region" in result.output
+    doc = json.loads((tmp_path / "f" / "session.json").read_text())
+    assert doc["settings"]["region"] == [[0.03, 0.07], [0.03, 0.07], [0.0, 0.05]]
 
 
 @pytest.mark.parametrize(("content", "message"), [
@@ -111,21 +114,21 @@ def test_bad_session_values_are_one_line(run, tmp_path):
 
 def test_user_region_is_used_and_checked(run, tmp_path):
     result = run("run", "--object", "sphere", "--out", tmp_path / "r", "--no-figures",
-                 "--max-wraps", 4, "--region", 0, 0.12, 0, 0.12, 0, 0.1)
+                 "--max-wraps", 4, "--region", "0,0.12,0,0.12,0,0.1", "--region-points")
     assert result.exit_code == 0, result.output
     doc = json.loads((tmp_path / "r" / "session.json").read_text())
     assert doc["settings"]["region"] == [[0.0, 0.12], [0.0, 0.12], [0.0, 0.1]]
     # 7 x 7 x 6 grid nodes every 2 cm, less the 5 x 5 inner columns' 5 nodes under the ceiling
     assert doc["iterations"][-1]["points"]["region"] == 7 * 7 * 6 - 5 * 5 * 5
     result = run("run", "--object", "sphere", "--out", tmp_path / "x", "--no-region-points",
-                 "--max-wraps", 4, "--no-figures")
+                 "--max-wraps", 4, "--no-figures", "--region", "paper", "--prior", "zero")
     assert result.exit_code == 0, result.output
     doc = json.loads((tmp_path / "x" / "session.json").read_text())
     assert doc["settings"]["region_points"] is False
     assert doc["iterations"][-1]["points"]["region"] == 0
-    for region, message in (((0, 0.1, 0, 0.1, 0, 0.05), "does not hold the object"),
-                            ((0, 0.1, 0, 0.1, 0.05, 0), "min < max")):
-        result = run("run", "--object", "sphere", "--out", tmp_path / "y", "--region", *region)
+    for region, message in (("0,0.1,0,0.1,0,0.05", "does not fit the query region"),
+                            ("0,0.1,0,0.1,0.05,0", "min < max")):
+        result = run("run", "--object", "sphere", "--out", tmp_path / "y", "--region", region)
         assert result.exit_code == 2, result.output
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and message in lines[0]

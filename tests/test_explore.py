@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from posecom.errors import ConfigError, DataError
-from posecom.explore import Session, SessionSettings
+from posecom.explore import PAPER_METHOD, Session, SessionSettings
 from posecom.io import observation_from_record
 from posecom.simulate import candidate_planes
 from posecom.wrapping.planes import wrapping_planes
@@ -101,7 +101,7 @@ def test_bad_settings(kwargs):
 def simulated(obj, spec, **settings):
     from posecom.simulate import simulated_session
 
-    return simulated_session(obj, spec, SessionSettings(**settings))[0]
+    return simulated_session(obj, spec, SessionSettings(**{**PAPER_METHOD, **settings}))[0]
 
 
 def test_sphere_stops_on_the_threshold(scene_objects, default_spec):

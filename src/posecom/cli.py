@@ -72,10 +72,11 @@ def load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up):
 def object_options(f):
     """The options that choose and place the object, shared by the commands."""
     f = click.option("--y-up", is_flag=True, help="The mesh is y-up: turn it z-up.")(f)
-    f = click.option("--recentre", is_flag=True,
-                     help="Put the footprint centre at (0.05, 0.05) m on the table.")(f)
+    f = click.option("--recentre/--keep-position", default=True, show_default=True,
+                     help="Place a --mesh on the table beside the arm, 2 cm clear of the base "
+                          "axis (docs/conventions.md), or keep the file's coordinates.")(f)
     f = click.option("--fit-region", is_flag=True,
-                     help="Scale the mesh uniformly to fit the query region.")(f)
+                     help="Scale the mesh uniformly to fit the paper's 10 x 10 x 8 cm box.")(f)
     f = click.option("--scale", type=float, default=1.0, show_default=True,
                      help="Multiply the mesh coordinates (e.g. 0.001 for millimetres).")(f)
     f = click.option("--mesh", type=click.Path(dir_okay=False),
@@ -158,13 +159,25 @@ def session_options(f):
     """Options of the estimation side, shared by ``run`` and ``estimate``."""
     f = click.option("--no-arm-points", is_flag=True,
                      help="Contacts only (the paper's section 4.2 ablation).")(f)
-    f = click.option("--region", nargs=6, type=float, default=None,
-                     metavar="XMIN XMAX YMIN YMAX ZMIN ZMAX",
+    f = click.option("--region", default="workspace", show_default=True,
+                     metavar="NAME|XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
                      help="Query region known to contain the object (m), its floor on the "
-                          "table; default the paper's box, grown to hold the object.")(f)
-    f = click.option("--no-region-points", is_flag=True,
-                     help="The paper's T exactly: no y = +1 points on the region's walls "
-                          "(docs/estimation.md).")(f)
+                          "table: 'workspace' (0.2 x 0.2 x 0.3 m beside the arm), 'paper' "
+                          "(the paper's 0.1 x 0.1 x 0.08 m) or six numbers.")(f)
+    f = click.option("--planes", "plane_count", type=int, default=None,
+                     help="Number of wrapping planes (tilts); default from the region "
+                          "(docs/conventions.md).")(f)
+    f = click.option("--prior", type=click.Choice(["sphere", "zero"]), default="sphere",
+                     show_default=True,
+                     help="GPIS prior mean: a sphere fitted to the contacts, or the paper's "
+                          "zero mean (docs/estimation.md).")(f)
+    f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
+                     default="coverage", show_default=True,
+                     help="Stopping rule: 'coverage' needs a closed estimate and a measured "
+                          "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
+    f = click.option("--region-points/--no-region-points", default=None,
+                     help="y = +1 points on the region's walls (docs/estimation.md); default "
+                          "on with the zero prior, off with the sphere prior.")(f)
     f = click.option("--offset", type=float, default=None,
                      help="d of the generated points along the contact normal (m); "
                           "default 0.005.")(f)
@@ -179,47 +192,31 @@ def session_options(f):
     return f
 
 
-def _settings(strategy, seed, threshold, grid_step, offset, no_arm_points, no_region_points,
-              region, **extra):
-    from .explore import SessionSettings
-    from .gpis.data import DEFAULT_OFFSET
-    from .gpis.surface import DEFAULT_GRID_STEP
+def _settings(options, **extra):
+    """SessionSettings from the session options (the rules live in posecom.explore)."""
+    from .explore import settings_from_options
 
-    return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
-                           grid_step=DEFAULT_GRID_STEP if grid_step is None else grid_step,
-                           offset=DEFAULT_OFFSET if offset is None else offset,
-                           use_arm_points=not no_arm_points,
-                           region_points=not no_region_points,
-                           region=tuple(map(tuple, np.asarray(region).tolist())), **extra)
+    try:
+        return settings_from_options(**options, **extra)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
 
 
-def _region_for(bounds, region=None, what="the object"):
-    """The user's region, else the paper's, else one grown to hold ``bounds`` (2, 3).
+def _session_setup(spec, options, **extra):
+    """(settings, candidate planes) of a session from its options."""
+    from .simulate import planes_for
 
-    The paper's region is kept only if the object stays ``DEFAULT_OFFSET`` (5 mm) clear of its
-    walls and ceiling, where the region points go; the user's must just hold the object.
-    """
-    from .gpis.data import DEFAULT_OFFSET
-    from .gpis.surface import region_for_mesh_bounds
-    from .region import DEFAULT_REGION, check_region
+    plane_count = options.pop("plane_count")
+    settings = _settings(options, **extra)
+    return settings, planes_for(spec, settings.region, plane_count)
 
-    def holds(r, clearance=0.0):
-        lo = r[:, 0] + np.array([clearance, clearance, 0.0])  # the floor is the table
-        return np.all(bounds[0] >= lo - 1e-9) and np.all(bounds[1] <= r[:, 1] - clearance + 1e-9)
 
-    if region:
-        try:
-            r = check_region(np.reshape(region, (3, 2)), "--region")
-        except ValueError as err:
-            raise ConfigError(str(err)) from None
-        if not holds(r):
-            lo, hi = np.round(bounds, 4).tolist()
-            raise ConfigError(f"--region does not hold {what} (from {lo} to {hi} m): the region "
-                              f"must contain the object, widen it")
-        return r
-    if holds(DEFAULT_REGION, DEFAULT_OFFSET):
-        return DEFAULT_REGION
-    return region_for_mesh_bounds(bounds)
+_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "prior", "stop_rule",
+                 "region_points", "offset", "grid_step", "threshold", "seed")
+
+
+def _pop_session_options(kwargs):
+    return {k: kwargs.pop(k) for k in _SESSION_KEYS}
 
 
 @main.command()
@@ -238,8 +235,7 @@ def _region_for(bounds, region=None, what="the object"):
               help="Output folder; default runs/<object>.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, no_arm_points, no_region_points, region, offset,
-        grid_step, threshold, seed, no_figures, save_iterations):
+        max_wraps, skin_noise, out, no_figures, save_iterations, **options):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
@@ -247,35 +243,76 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     """
     import time
 
-    from .io import wraps_document, write_json
     from .robot.spec import load_spec
-    from .scene.objects import check_placement
     from .session_io import SessionWriter, summary_line
     from .simulate import simulated_session
 
     spec = load_spec(config)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
-    check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
-    settings = _settings(strategy, seed, threshold, grid_step, offset, no_arm_points,
-                         no_region_points, _region_for(obj.bounds, region),
-                         n_initial=n_initial, max_wraps=max_wraps)
+    if min(skin_noise) < 0:
+        raise PosecomError(f"--skin-noise stds must be >= 0, got {skin_noise}")
+    settings, planes = _session_setup(spec, _pop_session_options(options), strategy=strategy,
+                                      n_initial=n_initial, max_wraps=max_wraps)
+    _check_scene(obj, spec, settings.region, planes)
     out = Path(out or Path("runs") / obj.name)
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
-              "robot": spec.to_dict(), "settings": settings.to_dict()}
-    header["skin_noise"] = {"position_std": skin_noise[0], "normal_std": skin_noise[1]}
-    if min(skin_noise) < 0:
-        raise PosecomError(f"--skin-noise stds must be >= 0, got {skin_noise}")
-    observe = None
-    if any(skin_noise):
-        from .noise import perturb_observation
-
-        noise_rng = np.random.default_rng(seed + 7919)
-
-        def observe(obs):
-            return perturb_observation(obs, skin_noise[0], skin_noise[1], noise_rng)
-
+              "robot": spec.to_dict(), "settings": settings.to_dict(),
+              "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
+
+    def progress(record, session):
+        click.echo(summary_line(record, len(session.candidates)))
+        writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
+                         settings.n_initial)
+
+    click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed "
+               f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
+               f"{len(planes)} candidate wraps -> {out}/")
+    click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
+               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
+    start = time.perf_counter()
+    try:
+        session, _ = simulated_session(
+            obj, spec, settings, planes=planes, on_iteration=progress,
+            on_wrap=_wrap_saver(out, spec, obj, no_figures),
+            observe=_skin(skin_noise, settings.seed))
+    except PosecomError as err:
+        writer.fail(str(err))
+        raise
+    _finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
+    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
+               f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
+    if session.stop_reason_ != "threshold" and session.continue_reason_:
+        click.echo(f"warning: the estimate is not known to be complete: "
+                   f"{session.continue_reason_}", err=True)
+
+
+def _check_scene(obj, spec, region, planes):
+    """The simulator's checks of the scene: reach, base, region, the arm's initial poses."""
+    from .scene.objects import check_placement
+    from .simulate import check_object_in_region
+    from .wrapping.clearance import check_initial_clearance
+
+    check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
+    check_object_in_region(obj, region)
+    check_initial_clearance(obj, spec, planes)
+
+
+def _skin(skin_noise, seed):
+    """The observe hook of a noisy tactile skin, or None."""
+    if not any(skin_noise):
+        return None
+    from .noise import noise_rng, perturb_observation
+
+    rng = noise_rng(seed)
+    return lambda obs: perturb_observation(obs, skin_noise[0], skin_noise[1], rng)
+
+
+def _wrap_saver(out, spec, obj, no_figures):
+    """on_wrap hook: rewrite wraps.json after every wrap and draw the wrap."""
+    from .io import wraps_document, write_json
+
     done = []
 
     def wrapped(result, index):
@@ -288,24 +325,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
             key = f"{result.plane.index}{result.plane.direction}"
             plot_wrap(result, obj.mesh, spec, out / "figures" / f"wrap_{index:02d}_{key}.png")
 
-    def progress(record, session):
-        click.echo(summary_line(record, len(session.candidates)))
-        writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
-                         settings.n_initial)
-
-    click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed {seed} -> {out}/")
-    click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
-               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
-    start = time.perf_counter()
-    try:
-        session, _ = simulated_session(obj, spec, settings, on_wrap=wrapped,
-                                       on_iteration=progress, observe=observe)
-    except PosecomError as err:
-        writer.fail(str(err))
-        raise
-    _finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
-    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
-               f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
+    return wrapped
 
 
 def _finish(writer, isosurface, stop_reason, out):
@@ -322,75 +342,47 @@ def _finish(writer, isosurface, stop_reason, out):
               help="Recorded wraps (the wraps.json schema, docs/wraps-json.md).")
 @click.option("--out", type=click.Path(file_okay=False), default="runs/estimate",
               show_default=True, help="Output folder.")
-@click.option("--planes", "plane_count", type=int, default=6, show_default=True,
-              help="Candidate planes for the recommendation (as in `posecom wrap`).")
 @session_options
-def estimate(data, out, plane_count, no_arm_points, no_region_points, region, offset,
-             grid_step, threshold, seed, no_figures, save_iterations):
+def estimate(data, out, no_figures, save_iterations, **options):
     """Estimate the shape from recorded wraps (a real robot's or `posecom wrap`'s) and print the
     recommended next plane."""
-    from .explore import CandidatePlane, Iteration, assess
+    from .explore import estimate_recorded
     from .io import read_wraps
     from .robot.spec import get_preset, spec_from_dict
     from .session_io import SessionWriter
     from .simulate import candidate_planes
-    from .wrapping.planes import wrapping_planes
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
-    points = np.concatenate([o.contact_points for o in observations] +
-                            [o.arm_points for o in observations])
-    if len(points) == 0:
-        raise PosecomError(f"{data}: the wraps hold no contact or arm points")
-    bounds = np.array([points.min(axis=0), points.max(axis=0)])
-    settings = _settings("active", seed, threshold, grid_step, offset, no_arm_points,
-                         no_region_points, _region_for(bounds, region, "the recorded points"))
-    used = {o.key for o in observations}
-    available = [c for c in candidate_planes(wrapping_planes(spec, plane_count))
-                 if c.key not in used]
+    settings, planes = _session_setup(spec, _pop_session_options(options))
     header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
               "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
     try:
-        a = assess(observations, available, settings)
+        r = estimate_recorded(observations, candidate_planes(planes), settings)
     except PosecomError as err:
         writer.fail(str(err))
         raise
-    best = a.best(available)
-    u = a.uncertainties
-    last = observations[-1]
-    chosen = None if best is None else {"plane": available[best].key, "u": float(u[best]),
-                                        "max_u": float(u[best])}
-    record = Iteration(
-        number=len(observations),
-        plane=CandidatePlane(last.plane_index, last.direction, last.plane_point,
-                             last.plane_normal, last.tilt),
-        why="recorded", status="complete" if last.complete else "partial",
-        points=a.training_set.counts(),
-        hyperparameters={"sigma_f": a.model.sigma_f_, "length_scale": a.model.length_scale_,
-                         "sigma_n": a.model.sigma_n_},
-        log_marginal_likelihood=float(a.model.log_marginal_likelihood_value_),
-        uncertainties={p.key: float(v) for p, v in zip(available, u, strict=True)},
-        chosen=chosen, surface_vertices=len(a.isosurface.vertices), wrap_time_ms=0.0,
-        fit_time_s=a.fit_time_s, query_time_s=a.query_time_s)
-    writer.iteration(record, a.training_set, a.isosurface, n_initial=0)
-    if best is None:
-        stop = "planes exhausted" if not available else "no plane cuts the estimate"
+    if r.outside:
+        click.echo(f"warning: {r.outside} recorded points lie outside the query region "
+                   f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
+                   err=True)
+    writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
+    _finish(writer, r.assessment.isosurface, r.stop, out)
+    a = r.assessment
+    click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
+               f"({a.training_set.counts()}); fit {a.fit_time_s:.2f} s; wrote {out}/")
+    if r.next_plane is None:
+        click.echo(f"no recommendation: {r.stop}")
     else:
-        stop = "threshold" if u[best] < threshold else None
-    _finish(writer, a.isosurface, stop, out)
-    counts = a.training_set.counts()
-    click.echo(f"{len(observations)} wraps, {len(a.training_set)} points ({counts}); fit "
-               f"{a.fit_time_s:.2f} s; wrote {out}/")
-    if best is None:
-        click.echo(f"no recommendation: {stop}")
-    else:
-        p = available[best]
-        verdict = ("below the threshold: the estimate is done" if u[best] < threshold
-                   else "wrap it next")
-        click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} deg, "
-                   f"{p.direction}), u = {u[best]:.3f} ({verdict})")
+        p = r.next_plane
+        u = r.record.chosen["u"]
+        click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} "
+                   f"deg, {p.direction}), u = {'-' if u is None else f'{u:.3f}'} (wrap it "
+                   f"next: {r.why_not_done})")
+    if r.stop == "threshold":
+        click.echo("the estimate is known: every plane is below the threshold")
 
 
 @main.command()

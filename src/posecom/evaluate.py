@@ -20,8 +20,8 @@ import numpy as np
 from . import metrics
 from .explore import SessionSettings
 from .scene.geometry import SurfaceDistance
-from .simulate import simulated_session
-from .wrapping.planes import wrapping_planes
+from .region import resolve_region
+from .simulate import planes_for, simulated_session
 from .wrapping.planner import plan_wrap
 
 #: The paper's checkpoints (Table 2): wraps used for intermediate models 1, 2 and the final one.
@@ -43,17 +43,20 @@ class GroundTruth:
     contacts: np.ndarray  # all contact points of those wraps, (k, 3)
     samples: np.ndarray = None  # surface samples of the true mesh, (m, 3)
     samples_reachable: np.ndarray = None  # which samples are in the reachable part, (m,)
+    region: np.ndarray = None  # the query region of the sessions, (3, 2)
     _voxels: dict = dataclasses.field(default_factory=dict)  # region key -> (centres, inside)
 
     @classmethod
-    def of(cls, obj, spec, samples=5000, seed=0):
-        planes = wrapping_planes(spec)
+    def of(cls, obj, spec, samples=5000, seed=0, region="paper"):
+        """The truth of ``obj``; its wraps are those of the session's plane set on ``region``
+        (a name or a box, :func:`posecom.region.resolve_region`)."""
+        planes = planes_for(spec, resolve_region(region))
         wraps = [plan_wrap(obj.distance, spec, p) for p in planes]
         contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
         points = metrics.sample_surface(obj.vertices, obj.faces, samples,
                                         np.random.default_rng(seed))
         return cls(obj, spec, planes, wraps, contacts, points,
-                   metrics.reachable_mask(points, contacts))
+                   metrics.reachable_mask(points, contacts), resolve_region(region))
 
     def reachable(self, points):
         return metrics.reachable_mask(points, self.contacts)
@@ -137,8 +140,10 @@ class RunScore:
 
 
 def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.0),
-                 checkpoints=None, grid_step=None, samples=None, table2=True):
+                 checkpoints=None, grid_step=None, samples=None, table2=True, **settings):
     """Run one session on the simulated robot and score it after every wrap.
+
+    The session runs on the truth's region (its plane set, :meth:`GroundTruth.of`).
 
     Parameters
     ----------
@@ -158,25 +163,30 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
         Surface samples of each estimate (as many as the truth's by default).
     table2 : bool
         Replan the wraps on the reconstructed meshes at the checkpoints.
+    **settings
+        Further :class:`SessionSettings` fields (``prior``, ``stop``, ...).
 
     Returns
     -------
     RunScore
     """
-    from .noise import perturb_observation
+    from .noise import noise_rng, perturb_observation
 
     name = truth.obj.name
     checkpoints = tuple(checkpoints or PAPER_CHECKPOINTS.get(name, DEFAULT_CHECKPOINTS))
     kwargs = {} if grid_step is None else {"grid_step": grid_step}
-    settings = SessionSettings(strategy=method, seed=seed, use_arm_points=arm_points, **kwargs)
-    rng = np.random.default_rng(seed + 7919)
+    region = tuple(map(tuple, truth.region.tolist()))
+    settings = SessionSettings(strategy=method, seed=seed, use_arm_points=arm_points,
+                               region=region, **kwargs, **settings)
+    rng = noise_rng(seed)
     observe = None
     if any(noise):
         def observe(obs):
             return perturb_observation(obs, noise[0], noise[1], rng)
 
     start = time.perf_counter()
-    session, results = simulated_session(truth.obj, truth.spec, settings, observe=observe)
+    session, results = simulated_session(truth.obj, truth.spec, settings, planes=truth.planes,
+                                         observe=observe)
     curve, scored = [], {}
     done = len(session.iterations)
     # A session that stops early scores its last estimate at the later checkpoints.
@@ -232,8 +242,9 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
         raise DataError(f"{run_dir}: not a finished run ({err}); run `posecom run` first") \
             from None
     spec = spec or spec_from_dict(session.get("robot", {}), source=str(run_dir))
-    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec, samples)
     region = np.asarray(session["settings"]["region"], float)
+    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec, samples,
+                           region=region)
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
     result = {"run": str(run_dir), "object": truth.obj.name,
               "wraps": len(session.get("iterations", [])), **surface_scores(iso, truth),

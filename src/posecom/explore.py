@@ -17,9 +17,17 @@ from .errors import ConfigError, DataError
 from .gpis.data import DEFAULT_OFFSET, training_set
 from .gpis.model import DEFAULT_BOUNDS, GPIS
 from .gpis.surface import DEFAULT_GRID_STEP, extract_isosurface, plane_uncertainties
-from .region import DEFAULT_REGION, check_region
+from .region import PAPER_REGION, WORKSPACE_REGION, check_region
+from .stopping import DEFAULT_STOP, STOP_RULES, check_stop
 
 STRATEGIES = ("active", "random", "sequential")
+
+#: Restarts of a session's cold fits (the first and the final one), and the subsample (rows)
+#: they run on: a single start from GPIS's fixed guess can end in a poor local optimum (the
+#: sphere, paper setup: LML 17 against 127 on the warm path); 4 starts on all of T cost 14 s at
+#: m = 1565, on 400 rows about 1 s (docs/estimation.md, "The final fit").
+COLD_RESTARTS = 4
+COLD_SUBSAMPLE = 400
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
@@ -65,38 +73,53 @@ class SessionSettings:
     seed : int
         Seeds the initial planes, the ``random`` strategy and the GPIS restarts.
     region : array-like, shape (3, 2), optional
-        Query region; the paper's 10 x 10 x 8 cm box if omitted.
+        Query region (m); the default workspace box if omitted (:mod:`posecom.region`).
     grid_step : float
         Grid step of the isosurface (m).
     offset : float
         d of the generated points (m).
     use_arm_points : bool
         False for the contacts-only ablation.
-    region_points : bool
+    region_points : bool, optional
         Add y = +1 points on the region's walls and ceiling to T
-        (:func:`posecom.gpis.data.region_points`); False gives the paper's T exactly.
+        (:func:`posecom.gpis.data.region_points`); False gives the paper's T exactly. Default
+        (None): on with the zero prior mean, which needs them far from the data, off with the
+        sphere prior, which is +1 there already (docs/estimation.md).
     max_wraps : int, optional
         Stop after this many wraps at most.
     bounds : tuple, optional
         GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); see
         :data:`SESSION_BOUNDS`.
+    prior : str
+        Prior mean of the GPIS (:data:`posecom.gpis.prior.PRIORS`).
+    stop : str
+        Stopping rule (:mod:`posecom.stopping`): ``coverage`` or the paper's.
+    final_fit : str
+        ``cold``: the final estimate is a fit on the final T from the fixed start, a function
+        of the data alone (``posecom estimate`` on the wraps gives the same); ``warm``: the
+        last steering fit, warm-started along the session (depends on the order of the fits).
     """
 
     strategy: str = "active"
     n_initial: int = DEFAULT_INITIAL
     threshold: float = DEFAULT_THRESHOLD
     seed: int = 0
-    region: tuple = tuple(map(tuple, DEFAULT_REGION.tolist()))
+    region: tuple = tuple(map(tuple, WORKSPACE_REGION.tolist()))
     grid_step: float = DEFAULT_GRID_STEP
     offset: float = DEFAULT_OFFSET
     use_arm_points: bool = True
-    region_points: bool = True
+    region_points: bool | None = None
     max_wraps: int | None = None
     bounds: tuple = None
+    prior: str = "sphere"
+    stop: str = DEFAULT_STOP
+    final_fit: str = "cold"
 
     def __post_init__(self):
         if self.bounds is None:
             object.__setattr__(self, "bounds", SESSION_BOUNDS)
+        if self.region_points is None:
+            object.__setattr__(self, "region_points", self.prior == "zero")
         if self.strategy not in STRATEGIES:
             raise ConfigError(f"strategy must be one of {', '.join(STRATEGIES)}, "
                               f"got {self.strategy!r}")
@@ -106,6 +129,15 @@ class SessionSettings:
             raise ConfigError(f"threshold must be a positive number, got {self.threshold}")
         if not (np.isfinite(self.grid_step) and self.grid_step > 0):
             raise ConfigError(f"grid step must be a positive length (m), got {self.grid_step}")
+        if self.final_fit not in ("cold", "warm"):
+            raise ConfigError(f"final fit must be 'cold' or 'warm', got {self.final_fit!r}")
+        if self.stop not in STOP_RULES:
+            raise ConfigError(f"stop rule must be one of {', '.join(STOP_RULES)}, "
+                              f"got {self.stop!r}")
+        from .gpis.prior import PRIORS
+
+        if self.prior not in PRIORS:
+            raise ConfigError(f"prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
         if self.max_wraps is not None and self.max_wraps < 1:
             raise ConfigError(f"max wraps must be >= 1, got {self.max_wraps}")
         try:
@@ -118,6 +150,30 @@ class SessionSettings:
         d = dataclasses.asdict(self)
         d["region"] = [list(r) for r in self.region]
         return d
+
+
+#: The paper's method on the paper's box: zero prior mean, the paper's stopping rule, the
+#: paper's query region (with the region points, docs/estimation.md). ``SessionSettings(
+#: **PAPER_METHOD)`` reproduces the paper's tables; the defaults are this project's.
+PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
+                "stop": "paper"}
+
+
+def settings_from_options(*, region=None, prior="sphere", stop_rule=DEFAULT_STOP,
+                          region_points=None, offset=None, grid_step=None,
+                          threshold=DEFAULT_THRESHOLD, seed=0, no_arm_points=False,
+                          strategy="active", **extra):
+    """SessionSettings from the command line's words (``None`` keeps each default).
+
+    ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`).
+    """
+    from .region import resolve_region
+
+    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points}
+    return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
+                           use_arm_points=not no_arm_points, prior=prior, stop=stop_rule,
+                           region=tuple(map(tuple, resolve_region(region).tolist())),
+                           **{k: v for k, v in values.items() if v is not None}, **extra)
 
 
 @dataclasses.dataclass
@@ -169,9 +225,19 @@ class Assessment:
         best = int(np.argmax(ranked))
         return best if np.isfinite(ranked[best]) else None
 
+    def check_stop(self, settings):
+        """(stop, why not) on the settings' threshold and rule (:func:`posecom.stopping`)."""
+        return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
+                          settings.threshold, settings.stop)
+
 
 def assess(observations, available, settings, previous=None):
-    """Build T, fit the GPIS (warm-started from ``previous``), extract, measure each plane.
+    """Build T, fit the GPIS, extract the isosurface, measure each available plane.
+
+    The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
+    steering fits between wraps) or, if None, from the fixed starts of a cold fit, so that
+    the estimate is a function of T and the settings alone (the final estimate of a session and
+    of ``posecom estimate`` on its wraps).
 
     Raises
     ------
@@ -185,7 +251,10 @@ def assess(observations, available, settings, previous=None):
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
     start = time.perf_counter()
-    model = GPIS(bounds=s.bounds, random_state=s.seed).fit(T.X, T.y, warm_start=previous)
+    # A cold fit (no previous) depends on T alone: fixed restarts (not the session's seed)
+    # on a subsample, then the full data from the best (GPIS.restart_subsample).
+    model = GPIS(bounds=s.bounds, random_state=0, prior=s.prior, n_restarts=COLD_RESTARTS,
+                 restart_subsample=COLD_SUBSAMPLE).fit(T.X, T.y, warm_start=previous)
     fit_time = time.perf_counter() - start
     start = time.perf_counter()
     iso = extract_isosurface(model, np.array(s.region), s.grid_step,
@@ -193,6 +262,22 @@ def assess(observations, available, settings, previous=None):
     u, _ = plane_uncertainties(model, iso, [(p.point, p.normal) for p in available])
     return Assessment(T, model, iso, np.asarray(u, float), fit_time,
                       time.perf_counter() - start)
+
+
+def iteration_record(number, plane, why, observation, a, available, chosen, wrap_ms):
+    """The :class:`Iteration` of one assessment (shared by sessions and recorded data)."""
+    model = a.model
+    return Iteration(
+        number=number, plane=plane, why=why,
+        status="complete" if observation.complete else "partial",
+        points=a.training_set.counts(),
+        hyperparameters={"sigma_f": model.sigma_f_, "length_scale": model.length_scale_,
+                         "sigma_n": model.sigma_n_},
+        log_marginal_likelihood=float(model.log_marginal_likelihood_value_),
+        uncertainties={p.key: float(v) for p, v in zip(available, a.uncertainties,
+                                                        strict=True)},
+        chosen=chosen, surface_vertices=len(a.isosurface.vertices), wrap_time_ms=wrap_ms,
+        fit_time_s=a.fit_time_s, query_time_s=a.query_time_s)
 
 
 class Session:
@@ -212,8 +297,12 @@ class Session:
     iterations, observations : list
     training_set_ : TrainingSet
     model_ : GPIS
-    isosurfaces_ : list of Isosurface, one per iteration
+        The final estimate's model: a cold fit on the final T (:func:`assess`), so the same
+        wraps give the same estimate whatever the order of the fits.
+    isosurfaces_ : list of Isosurface, one per iteration (the last one the final estimate)
     stop_reason_ : str
+    continue_reason_ : str
+        Why the last threshold check did not stop ("" if it did, or was never made).
     """
 
     def __init__(self, candidates, wrap, settings=None, on_iteration=None):
@@ -224,6 +313,31 @@ class Session:
         self.iterations, self.observations, self.isosurfaces_ = [], [], []
         self.model_ = self.training_set_ = None
         self.stop_reason_ = None
+        self.continue_reason_ = ""
+
+    def _decide(self, a, available, initial, rng):
+        """(next plane, why, chosen record, stop reason) after an assessment."""
+        s, done = self.settings, len(self.observations)
+        if done < s.n_initial:
+            return initial[done], "initial", None, None
+        if not available:
+            return None, None, None, "planes exhausted"
+        if s.max_wraps is not None and done >= s.max_wraps:
+            return None, None, None, "max wraps"
+        stop, self.continue_reason_ = a.check_stop(s)
+        if stop:
+            return None, None, None, "threshold"
+        u, best = a.uncertainties, a.best(available)
+        if s.strategy == "active":
+            plane = available[0 if best is None else best]
+        elif s.strategy == "random":
+            plane = available[int(rng.integers(len(available)))]
+        else:
+            plane = available[0]
+        i = available.index(plane)
+        chosen = {"plane": plane.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
+                  "max_u": None if best is None else float(u[best])}
+        return plane, s.strategy, chosen, None
 
     def run(self):
         s = self.settings
@@ -239,44 +353,13 @@ class Session:
             self.observations.append(observation)
             available.remove(plane)
             a = assess(self.observations, available, s, self.model_)
+            next_plane, next_why, chosen, stop = self._decide(a, available, initial, rng)
+            if stop is not None and s.final_fit == "cold":  # a function of the final T alone
+                a = assess(self.observations, available, s)
             self.model_, self.training_set_ = a.model, a.training_set
             self.isosurfaces_.append(a.isosurface)
-            u = a.uncertainties
-            done = len(self.observations)
-            next_plane, next_why, chosen, stop = None, None, None, None
-            if done < s.n_initial:
-                next_plane, next_why = initial[done], "initial"
-            elif not available:
-                stop = "planes exhausted"
-            elif s.max_wraps is not None and done >= s.max_wraps:
-                stop = "max wraps"
-            else:
-                best = a.best(available)
-                if best is not None and u[best] < s.threshold:
-                    stop = "threshold"
-                else:
-                    if s.strategy == "active":
-                        next_plane = available[0 if best is None else best]
-                    elif s.strategy == "random":
-                        next_plane = available[int(rng.integers(len(available)))]
-                    else:
-                        next_plane = available[0]
-                    next_why = s.strategy
-                    i = available.index(next_plane)
-                    chosen = {"plane": next_plane.key,
-                              "u": float(u[i]) if np.isfinite(u[i]) else None,
-                              "max_u": None if best is None else float(u[best])}
-            model = a.model
-            record = Iteration(
-                number=done, plane=plane, why=why,
-                status="complete" if observation.complete else "partial",
-                points=a.training_set.counts(),
-                hyperparameters={"sigma_f": model.sigma_f_, "length_scale": model.length_scale_,
-                                 "sigma_n": model.sigma_n_},
-                log_marginal_likelihood=float(model.log_marginal_likelihood_value_),
-                uncertainties={p.key: float(v) for p, v in zip(available, u, strict=True)},
-                chosen=chosen, surface_vertices=len(a.isosurface.vertices),
-                wrap_time_ms=wrap_ms, fit_time_s=a.fit_time_s, query_time_s=a.query_time_s)
+            record = iteration_record(len(self.observations), plane, why, observation, a,
+                                      available, chosen, wrap_ms)
             self.iterations.append(record)
             if self.on_iteration is not None:
                 self.on_iteration(record)
@@ -284,3 +367,65 @@ class Session:
                 self.stop_reason_ = stop
                 return self
             plane, why = next_plane, next_why
+
+
+@dataclasses.dataclass
+class RecordedEstimate:
+    """The estimate from recorded wraps and what to do next (:func:`estimate_recorded`)."""
+
+    assessment: Assessment
+    record: Iteration
+    stop: str | None
+    next_plane: CandidatePlane | None
+    why_not_done: str
+    outside: int
+
+
+def estimate_recorded(observations, candidates, settings):
+    """The estimate of a set of recorded wraps, as a session's final estimate would be.
+
+    One cold fit on T (:func:`assess` without a warm start), so a session's wraps replayed give
+    that session's final estimate; the candidates not yet wrapped are measured, and the stop
+    rule of the settings says whether the shape is known or which plane to wrap next.
+
+    Parameters
+    ----------
+    observations : sequence of WrapObservation
+        In the order they were made.
+    candidates : sequence of CandidatePlane
+        The robot's wrap set; those already wrapped (by key) are left out.
+    settings : SessionSettings
+
+    Returns
+    -------
+    RecordedEstimate
+        ``outside`` counts the recorded points outside the query region: they stay in T but
+        do not grow the region.
+    """
+    if not observations:
+        raise DataError("the recorded data hold no wraps")
+    used = {o.key for o in observations}
+    available = [c for c in candidates if c.key not in used]
+    a = assess(observations, available, settings)
+    best = a.best(available)
+    stop, why = a.check_stop(settings)
+    if not available:
+        stop, why = "planes exhausted", ""
+    else:
+        stop = "threshold" if stop else None
+    nxt = None if stop else available[0 if best is None else best]
+    chosen = None
+    if nxt is not None:
+        i = available.index(nxt)
+        u = a.uncertainties
+        chosen = {"plane": nxt.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
+                  "max_u": None if best is None else float(u[best])}
+    last = observations[-1]
+    plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
+                           last.plane_normal, last.tilt)
+    record = iteration_record(len(observations), plane, "recorded", last, a, available,
+                              chosen, 0.0)
+    region = np.asarray(settings.region)
+    X = a.training_set.X[a.training_set.kind != "region"]
+    outside = int(np.count_nonzero(np.any((X < region[:, 0]) | (X > region[:, 1]), axis=1)))
+    return RecordedEstimate(a, record, stop, nxt, why, outside)

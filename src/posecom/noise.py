@@ -36,6 +36,16 @@ __all__ = ["perturb_contacts", "perturb_observation"]
 _UNIT_TOL = 1e-3
 
 
+#: Offset of the skin-noise generator's seed from the session's seed, so that the noise draws
+#: are not those of the session's own generator (initial planes, restarts).
+NOISE_SEED_OFFSET = 7919
+
+
+def noise_rng(seed):
+    """The skin-noise generator of a session with ``seed`` (the same in runs and the bench)."""
+    return np.random.default_rng(seed + NOISE_SEED_OFFSET)
+
+
 def _check_std(value, name):
     value = float(value)
     if not np.isfinite(value) or value < 0:

@@ -6,10 +6,50 @@ that same schema (``WrapResult.to_dict`` then :func:`posecom.io.observation_from
 simulated session and a real robot's recorded one take one path.
 """
 
+import numpy as np
+
+from .errors import MeshError
 from .explore import CandidatePlane, Session
 from .io import observation_from_record
-from .wrapping.planes import wrapping_planes
+from .region import region_name
+from .wrapping.planes import planes_for_region, wrapping_planes
 from .wrapping.planner import plan_wrap
+
+#: Clearance (m) an object keeps from the region's walls and ceiling in a simulated session:
+#: the estimate must close inside the region (posecom.stopping).
+REGION_CLEARANCE = 0.005
+
+
+def planes_for(spec, region, count=None):
+    """The wrap set of a session on a region.
+
+    The region's planes (:func:`posecom.wrapping.planes.planes_for_region`: from the table
+    toward the plane orthogonal to it, their count from the region's size), or ``count`` tilts
+    over the same tilt range. The named ``paper`` region keeps the wrap set its tables were
+    made with (:func:`posecom.wrapping.planes.wrapping_planes`: 6 tilts over 10-50 deg, the
+    paper's 12 wraps), so that docs/results.md stays reproducible.
+    """
+    if count is None and region_name(region) == "paper":
+        return wrapping_planes(spec)
+    return planes_for_region(spec, region, count=count)
+
+
+def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
+    """Refuse a simulated object that the stated query region does not hold.
+
+    The region is the user's statement of where the object is; the simulator checks that the
+    scene agrees with it (the estimator never sees the object's bounds).
+    """
+    region = np.asarray(region, float)
+    lo, hi = obj.bounds
+    low = region[:, 0] + [clearance, clearance, -1e-9]  # the floor is the table
+    if np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance):
+        return
+    size = np.round(1e3 * (hi - lo)).astype(int).tolist()
+    raise MeshError(f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
+                    f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m) does not fit "
+                    f"the query region {region.tolist()} with {clearance * 1e3:g} mm to spare; "
+                    f"give a larger --region, or --scale the mesh down")
 
 
 def candidate_planes(planes):
@@ -27,7 +67,7 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
     spec : RobotSpec
     settings : SessionSettings
     planes : list of WrapPlane, optional
-        The wrap set; the default 12 wraps if omitted.
+        The wrap set; the region's planes (:func:`planes_for`) if omitted.
     on_wrap : callable, optional
         ``on_wrap(result, index)`` after each wrap (``index`` counts from 1).
     on_iteration : callable, optional
@@ -43,7 +83,7 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
     results : list of WrapResult
         The wraps in the order made.
     """
-    planes = wrapping_planes(spec) if planes is None else planes
+    planes = planes_for(spec, settings.region) if planes is None else planes
     by_key = {f"{p.index}{p.direction}": p for p in planes}
     results = []
 

@@ -21,6 +21,7 @@ from posecom.scene.objects import (
     fit_limits,
     list_objects,
     load_mesh,
+    place_on_table,
 )
 
 HAS_PYBULLET = importlib.util.find_spec("pybullet_data") is not None
@@ -199,6 +200,35 @@ def test_fit_region_scales_to_the_limit_and_recentre_places(tmp_path):
     assert tall.extents[2] == pytest.approx(0.075)
 
 
+def test_load_mesh_places_on_the_table_by_default(tmp_path):
+    path = write_box(tmp_path / "box.obj", extents=(0.04, 0.06, 0.03), offset=(1.0, -2.0, 0.5))
+    obj = load_mesh(path)
+    np.testing.assert_allclose(obj.bounds, [[0.03, 0.02, 0.0], [0.07, 0.08, 0.03]], atol=1e-12)
+    raw = load_mesh(path, recentre=False)  # the file's coordinates
+    np.testing.assert_allclose(raw.bounds, [[0.98, -2.03, 0.485], [1.02, -1.97, 0.515]],
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize(("extents", "centre"), [
+    ((0.06, 0.06, 0.05), (0.05, 0.05)),    # built-in size: (0.05, 0.05) as before
+    ((0.10, 0.10, 0.25), (0.07, 0.07)),    # a 10 cm can keeps 2 cm from the base axis
+    ((0.02, 0.12, 0.05), (0.05, 0.08)),    # each axis on its own
+])
+def test_place_on_table(extents, centre):
+    v = trimesh.creation.box(extents=extents).vertices + [-0.3, 0.2, -1.0]
+    T = place_on_table(v)
+    np.testing.assert_array_equal(T[:3, :3], np.eye(3))
+    placed = v + T[:3, 3]
+    lo, hi = placed.min(axis=0), placed.max(axis=0)
+    np.testing.assert_allclose((lo[:2] + hi[:2]) / 2, centre, atol=1e-12)
+    assert lo[2] == pytest.approx(0.0, abs=1e-12) and np.all(lo[:2] >= 0.02 - 1e-12)
+    for obj in ("bottle", "apple", "sphere", "vase"):  # built-ins: symmetric footprints stay put
+        np.testing.assert_allclose(place_on_table(builtin_object(obj).vertices)[:3, 3], 0,
+                                   atol=1e-12)
+    with pytest.raises(ValueError, match="shape"):
+        place_on_table(np.zeros((0, 3)))
+
+
 def test_scene_files_are_concatenated(tmp_path):
     scene = trimesh.Scene([trimesh.creation.box(extents=(0.02, 0.02, 0.02)),
                            trimesh.creation.icosphere(radius=0.01).apply_translation([0.05, 0, 0])])
@@ -249,7 +279,8 @@ def test_missing_file_and_bad_scale(tmp_path):
 
 # --------------------------------------------------------------------------- placement
 def placed_box(tmp_path, extents, offset, name="box.stl"):
-    return load_mesh(write_box(tmp_path / name, extents=extents, offset=offset))
+    """A box where the file puts it (``recentre=False``), to test placements that fail."""
+    return load_mesh(write_box(tmp_path / name, extents=extents, offset=offset), recentre=False)
 
 
 def test_check_placement(tmp_path, builtins):
@@ -280,7 +311,7 @@ def test_export_round_trip(tmp_path, builtins, suffix):
     obj = builtins["apple"]
     path = tmp_path / f"apple{suffix}"
     export_object(obj, path)
-    back = load_mesh(path)
+    back = load_mesh(path, recentre=False)
     assert len(back.faces) == len(obj.faces)
     atol = 1e-12 if suffix == ".obj" else 1e-8  # binary STL and PLY store float32
     assert len(back.vertices) == len(obj.vertices)

@@ -21,6 +21,7 @@ from scipy.spatial.distance import cdist
 from posecom.errors import PosecomError
 from posecom.gpis.likelihood import LogMarginalLikelihood
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton
+from posecom.gpis.prior import make_prior
 from posecom.validation import check_array, check_points
 
 try:  # optional (a scikit-learn dependency): pins BLAS to one thread during the fit
@@ -36,7 +37,7 @@ OPTIMIZERS = {"newton": maximize_newton, "L-BFGS-B": maximize_lbfgsb}
 
 _CHUNK = 4096  # query rows per block in predict, bounds memory to ~ _CHUNK * m floats
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
-                "random_state", "optimizer")
+                "random_state", "optimizer", "prior", "restart_subsample")
 
 
 def _one_blas_thread():
@@ -84,6 +85,16 @@ class GPIS:
         ``"newton"``: projected Newton ascent with the analytic Hessian
         (:func:`posecom.gpis.optimize.maximize_newton`), 2-3 likelihood evaluations from a warm
         start; ``"L-BFGS-B"``: scipy's, with the analytic gradient, as scikit-learn does.
+    prior : {"zero", "sphere"} or prior object, default="zero"
+        Prior mean m(x) (:mod:`posecom.gpis.prior`): ``"zero"`` is the paper's; ``"sphere"``
+        a clipped signed distance to a sphere fitted to the y = 0 points. The GP is fitted to
+        y - m(X) and ``predict`` adds m back; the std does not depend on it.
+    restart_subsample : int, optional
+        Cold fits with restarts on more points than this run every start on a subsample of
+        this many rows (evenly spaced in lexicographic order of X, so it does not depend on the
+        order of the rows), then one local optimisation on all rows from the best of them and
+        one from the initial guess; the higher likelihood wins. ``None``: every start on all
+        rows.
 
     Attributes
     ----------
@@ -99,13 +110,16 @@ class GPIS:
         Lower Cholesky factor of K = K_f + sigma_n^2 I.
     alpha_ : ndarray of shape (m,)
         K^-1 y.
+    prior_ : prior object
+        The fitted prior mean.
     n_iter_, n_fev_, n_hev_ : int
         Optimizer iterations, LML evaluations (Cholesky factorisations) and Hessian
         evaluations, summed over all starts (0 if not optimized).
     """
 
     def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
-                 n_restarts=3, random_state=0, optimizer="newton"):
+                 n_restarts=3, random_state=0, optimizer="newton", prior="zero",
+                 restart_subsample=None):
         self.sigma_f = sigma_f
         self.length_scale = length_scale
         self.sigma_n = sigma_n
@@ -114,6 +128,8 @@ class GPIS:
         self.n_restarts = n_restarts
         self.random_state = random_state
         self.optimizer = optimizer
+        self.prior = prior
+        self.restart_subsample = restart_subsample
 
     def get_params(self, deep=True):
         """Return the constructor parameters as a dict (scikit-learn convention)."""
@@ -203,9 +219,10 @@ class GPIS:
 
         X = X.copy()
         y = y.copy()
+        prior = make_prior(self.prior).fit(X, y)
         self.n_iter_ = self.n_fev_ = self.n_hev_ = 0
         with _one_blas_thread():
-            lik = LogMarginalLikelihood(X, y)
+            lik = LogMarginalLikelihood(X, y - prior(X))
             if self.optimize:
                 log_bounds = self._log_bounds()
                 starts = [np.clip(theta0, log_bounds[:, 0], log_bounds[:, 1])]
@@ -213,14 +230,26 @@ class GPIS:
                     rng = np.random.default_rng(self.random_state)
                     starts += list(rng.uniform(log_bounds[:, 0], log_bounds[:, 1],
                                                size=(self.n_restarts, 3)))
+                    starts = self._subsample_starts(X, y - prior(X), starts, log_bounds)
                 theta = self._best_of(lik, starts, log_bounds)
             else:
                 theta = theta0
             self.L_, self.alpha_, self.log_marginal_likelihood_value_ = lik.fitted_state(theta)
-        self.X_train_, self.y_train_ = X, y
+        self.X_train_, self.y_train_, self.prior_ = X, y, prior
         self.theta_ = np.asarray(theta, dtype=np.float64).copy()
         self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))
         return self
+
+    def _subsample_starts(self, X, r, starts, log_bounds):
+        """The starts of the full fit: all of them, or the fixed one and the best of them on a
+        subsample (``restart_subsample``)."""
+        k = self.restart_subsample
+        if k is None or len(X) <= k:
+            return starts
+        order = np.lexsort(X.T[::-1])  # by x, then y, then z: independent of the row order
+        rows = order[np.linspace(0, len(X) - 1, int(k)).round().astype(int)]
+        best = self._best_of(LogMarginalLikelihood(X[rows], r[rows]), starts, log_bounds)
+        return [starts[0], best]
 
     def _best_of(self, lik, starts, log_bounds):
         """Maximise from each start with ``self.optimizer``; return the best theta."""
@@ -260,10 +289,54 @@ class GPIS:
             return self.log_marginal_likelihood_value_
         theta = check_array(theta, (3,), "theta")
         with _one_blas_thread():
-            lik = LogMarginalLikelihood(self.X_train_, self.y_train_)
+            lik = LogMarginalLikelihood(self.X_train_, self.y_train_ - self.prior_(self.X_train_))
             return lik(theta, eval_gradient=eval_gradient)
 
     # -- prediction -------------------------------------------------------------------------
+
+    def mean_cutoff(self, atol):
+        """Distance (m) beyond which the data move the posterior mean by less than ``atol``.
+
+        Each term of k*^T alpha is at most sigma_f^2 exp(-r^2 / 2 l^2) |alpha_i| at a
+        distance >= r from every training point, so the sum is below ``atol`` beyond
+        r = l sqrt(2 ln(sigma_f^2 sum|alpha| / atol)); there the mean is the prior's.
+        """
+        self._check_fitted()
+        total = self.sigma_f_ ** 2 * float(np.abs(self.alpha_).sum())
+        if not total > atol:
+            return 0.0
+        return self.length_scale_ * float(np.sqrt(2.0 * np.log(total / atol)))
+
+    def predict_mean(self, X, atol=1e-4):
+        """Posterior mean, exact to ``atol`` (units of y), skipping rows far from the data.
+
+        Rows farther than :meth:`mean_cutoff` from every training point get the prior mean
+        (the error bound is proven there); the others the full k*^T alpha + m(x). On a
+        region much larger than the object most grid points are far from the data.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, 3)
+        atol : float
+            Largest error allowed (units of y), > 0.
+
+        Returns
+        -------
+        mean : ndarray of shape (n,)
+        """
+        from scipy.spatial import cKDTree
+
+        self._check_fitted()
+        X = check_points(X, "X")
+        if not (np.isfinite(atol) and atol > 0):
+            raise ValueError(f"Expected atol > 0, got {atol}")
+        if not hasattr(self, "_tree"):
+            self._tree = cKDTree(self.X_train_)
+        near = np.isfinite(self._tree.query(X, distance_upper_bound=self.mean_cutoff(atol))[0])
+        mean = self.prior_(X)
+        if np.any(near):
+            mean[near] = self.predict(X[near])
+        return mean
 
     def predict(self, X, return_std=False):
         """Posterior mean (paper eq. 3) and, optionally, standard deviation (eq. 4).
@@ -298,7 +371,7 @@ class GPIS:
             Ks *= scale
             np.exp(Ks, out=Ks)
             Ks *= sf2
-            mean[block] = Ks @ self.alpha_
+            mean[block] = Ks @ self.alpha_ + self.prior_(X[block])
             if return_std:
                 # R&W Alg. 2.1, lines 5-6: v = L \ k*, V[f*] = k** - v^T v
                 V = solve_triangular(self.L_, Ks.T, lower=True, check_finite=False,

@@ -136,8 +136,17 @@ def region_for_mesh_bounds(bounds, margin=DEFAULT_MESH_MARGIN):
     return check_region(region)
 
 
+#: Largest error (units of y) of the grid mean where the estimator can bound it
+#: (``predict_mean``, e.g. :meth:`posecom.gpis.model.GPIS.predict_mean`): about 0.5 um of
+#: surface position for a mean that changes by 1 over the offset d = 5 mm.
+GRID_MEAN_ATOL = 1e-4
+
+
 def _predict_chunk(estimator, points, return_std):
-    out = estimator.predict(points, return_std=return_std)
+    if not return_std and hasattr(estimator, "predict_mean"):
+        out = estimator.predict_mean(points, GRID_MEAN_ATOL)
+    else:
+        out = estimator.predict(points, return_std=return_std)
     mean, std = out if return_std else (out, None)
     k = points.shape[0]
     mean = np.asarray(mean, dtype=np.float64).reshape(-1)

@@ -4,8 +4,9 @@ Every object is a :class:`SceneObject` whose ``mesh`` is in the world frame (rob
 origin, z up, table plane z = 0, metres). The built-ins are made in code (the bunny comes from the
 ``pybullet`` wheel) and sized for the simulated robot: footprint within x, y in [0.02, 0.08],
 height at most 0.075, standing on the table (min z = 0) centred at (0.05, 0.05).
-``load_mesh`` reads any file trimesh reads and can apply the same fit; ``check_placement`` tells
-whether the robot can work on an object, and ``export_object`` writes the placed mesh.
+``load_mesh`` reads any file trimesh reads, can apply the same fit, and by default stands the mesh
+on the table clear of the base axis (``place_on_table``); ``check_placement`` tells whether the
+robot can work on an object, and ``export_object`` writes the placed mesh.
 """
 
 import dataclasses
@@ -22,10 +23,11 @@ from scipy.interpolate import PchipInterpolator
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
 from posecom.region import DEFAULT_REGION, check_region
 from posecom.scene.geometry import SurfaceDistance, profile_arc, profile_line, revolve
+from posecom.wrapping.planes import AXIS_CLEARANCE
 
 __all__ = ["BUILTIN_OBJECTS", "DEFAULT_OBJECT", "DEFAULT_REACH", "DEFAULT_CLEARANCE",
            "ObjectInfo", "SceneObject", "builtin_object", "check_placement", "export_object",
-           "fit_limits", "list_objects", "load_mesh"]
+           "fit_limits", "list_objects", "load_mesh", "place_on_table"]
 
 #: The built-in objects, in the order of the paper's Fig. 9.
 BUILTIN_OBJECTS = ("bottle", "apple", "sphere", "bunny", "pentagon", "vase")
@@ -323,15 +325,49 @@ def _apply(transform, v):
     return v @ transform[:3, :3].T + transform[:3, 3]
 
 
-def load_mesh(path, *, scale=1.0, fit_region=False, recentre=False, y_up=False,
+def place_on_table(vertices):
+    """The translation that stands a mesh on the table, clear of the base axis.
+
+    The footprint (bounding box in x, y) is centred at
+    ``(max(0.05, hx + AXIS_CLEARANCE), max(0.05, hy + AXIS_CLEARANCE))`` and min z goes to 0,
+    where hx, hy are the footprint half-extents and :data:`AXIS_CLEARANCE` is 0.02 m. Objects
+    up to 3 cm in half-width (the built-ins) land at (0.05, 0.05); wider ones move out so their
+    footprint keeps 2 cm from the base axis (x axis) and from the y axis.
+
+    Parameters
+    ----------
+    vertices : array-like, shape (V, 3)
+        Mesh vertices (m), in the frame the translation applies to.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        Homogeneous translation.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] == 0:
+        raise ValueError(f"Expected vertices of shape (V, 3) with V >= 1, got {v.shape}")
+    vmin, vmax = v.min(axis=0), v.max(axis=0)
+    half = (vmax[:2] - vmin[:2]) / 2
+    centre = np.maximum(_CENTRE_XY, half + AXIS_CLEARANCE)
+    T = np.eye(4)
+    T[:2, 3] = centre - (vmin[:2] + vmax[:2]) / 2
+    T[2, 3] = -vmin[2]
+    return T
+
+
+def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
               region=DEFAULT_REGION, name=None):
     """Read a mesh file (metres) and place it in the world frame.
 
     The steps, in order: ``y_up`` (+90 deg about x, so +y becomes +z), ``scale`` (about the
     origin), ``fit_region`` (the largest uniform scale, up or down, about the centre of the
     bounding box's bottom, that makes the footprint fit the box of :func:`fit_limits` and the
-    height at most its limit; pair it with ``recentre`` to also move it there), ``recentre``
-    (footprint centre to the centre of the region in x, y; min z to the table z = 0).
+    height at most its limit; with ``recentre`` it then lies inside that box for any region that
+    starts at 0 in x and y and is at least 0.1 m wide there, e.g. the default), ``recentre``
+    (on by default: the translation of :func:`place_on_table`, min z to the table z = 0 and
+    the footprint centre at (0.05, 0.05) m, farther out for footprints wider than 6 cm so they
+    keep 2 cm from the base axis; pass ``recentre=False`` to keep the file's coordinates).
     Duplicate vertices and faces, degenerate and unreferenced elements are removed silently;
     open (non-watertight) meshes are fine.
 
@@ -342,9 +378,9 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=False, y_up=False,
     scale : float
         Factor applied to the coordinates (e.g. 0.001 for a file in millimetres).
     fit_region, recentre, y_up : bool
-        See above.
+        See above; ``recentre`` defaults to True.
     region : array-like, shape (3, 2)
-        Query region for ``fit_region`` and ``recentre``.
+        Query region (m) for ``fit_region``.
     name : str, optional
         Object name; defaults to the file stem.
 
@@ -384,11 +420,7 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=False, y_up=False,
         S[:3, 3] = c - s * c
         T = S @ T
     if recentre:
-        region = check_region(region)
-        v = _apply(T, v0)
-        vmin, vmax = v.min(axis=0), v.max(axis=0)
-        T[:2, 3] += region[:2].mean(axis=1) - (vmin[:2] + vmax[:2]) / 2
-        T[2, 3] -= vmin[2]
+        T = place_on_table(_apply(T, v0)) @ T
     world = _apply(T, v0)
     if recentre:  # make min z exactly 0, keeping the transform consistent
         zmin = world[:, 2].min()

@@ -7,6 +7,9 @@ side of the plane) from a straight initial arm along the base axis, passing betw
 axis and the object first; ``cw`` wraps start with the first section curled up on the base side
 and turn right, reaching the top of the cross-section first. In-plane coordinates (u, w):
 u along the base tangent, w along the plane's in-plane direction away from the table edge.
+
+Plane sets: :func:`wrapping_planes` takes an explicit count and tilt range (the paper's 12 wraps
+by default); :func:`planes_for_region` derives both from a query region (docs/conventions.md).
 """
 
 import dataclasses
@@ -15,6 +18,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from ..region import check_region
 from ..robot.spec import RobotSpec
 
 DIRECTIONS = ("ccw", "cw")
@@ -22,6 +26,21 @@ DIRECTIONS = ("ccw", "cw")
 #: Default tilt range (rad): planes cut the built-in objects between about 1 cm and 6 cm high.
 DEFAULT_TILT_RANGE = (math.radians(10.0), math.radians(50.0))
 DEFAULT_PLANE_COUNT = 6
+
+#: Height (m) of the lowest region plane above the table at the region's far side: low enough to
+#: cut an object's foot, high enough that the arm (r 2.5 mm) does not lie on the table.
+LOW_PLANE_HEIGHT = 0.01
+#: Smallest distance (m) from the base axis at which the region's near edge is counted: the gap
+#: that default placement (``posecom.scene.objects.place_on_table``) keeps, so the highest plane
+#: still passes over the top of an object standing there.
+AXIS_CLEARANCE = 0.02
+#: Upper bound on a region plane's tilt (rad): a plane closer to vertical cuts the region only in
+#: a thin sliver above the base axis.
+MAX_REGION_TILT = math.radians(85.0)
+#: Largest gap (m) between adjacent region planes at the region's farthest point from the base
+#: axis. Counts of 6 tilts for the paper's region need a value in [0.0314, 0.0393); 0.035 sits in
+#: the middle, so that count does not hinge on rounding.
+PLANE_SPACING = 0.035
 
 #: Turning angle of the first section in a ``cw`` initial configuration (rad).
 CW_RISER_ANGLE = math.radians(100.0)
@@ -158,3 +177,82 @@ def wrapping_planes(spec: RobotSpec, count=DEFAULT_PLANE_COUNT, tilt_range=DEFAU
     tilts = np.linspace(lo, hi, count) if count > 1 else np.array([0.5 * (lo + hi)])
     base = spec.base
     return [WrapPlane(i, float(t), d, base) for i, t in enumerate(tilts) for d in directions]
+
+
+def _region_tilts(spec, region, spacing):
+    """Tilt range (rad) and plane count of :func:`planes_for_region`; see its docstring."""
+    region = check_region(region)
+    if not (isinstance(spacing, int | float) and math.isfinite(spacing) and spacing > 0):
+        raise ConfigError(f"plane spacing must be a positive number (m), got {spacing!r}")
+    corners = np.stack(np.meshgrid(*region, indexing="ij"), axis=-1).reshape(-1, 3)
+    # Base-frame coordinates; columns: across the table (y), up (z), along the base axis.
+    local = (corners - spec.base[:3, 3]) @ spec.base[:3, :3]
+    y_min, y_far = local[:, 0].min(), local[:, 0].max()
+    z_max = local[:, 1].max()
+    if y_far <= 0.0 or z_max <= 0.0:
+        raise ConfigError(f"region {region.tolist()} must reach above the table (z > 0) on the "
+                          f"wrapping side of the base axis (y > 0); move or enlarge it")
+    lo = math.atan(LOW_PLANE_HEIGHT / y_far)
+    hi = min(math.atan(z_max / max(y_min, AXIS_CLEARANCE)), MAX_REGION_TILT)
+    if hi < lo:
+        raise ConfigError(f"region {region.tolist()} is too low for wrapping planes (its top "
+                          f"edge lies under the plane {LOW_PLANE_HEIGHT} m above the table at "
+                          f"its far side); raise its top")
+    rho_max = math.hypot(np.abs(local[:, 0]).max(), z_max)
+    count = math.ceil((hi - lo) * rho_max / spacing - 1e-9) + 1
+    return lo, hi, count
+
+
+def planes_for_region(spec: RobotSpec, region, spacing=PLANE_SPACING, directions=DIRECTIONS,
+                      count=None):
+    """Wrapping planes that cover a query region, from the table plane up (paper Fig. 4).
+
+    With y the distance from the base axis across the table and z the height (the region's
+    corners in the base frame; world y, z for the default base tangent +x):
+
+    - lowest tilt: the plane :data:`LOW_PLANE_HEIGHT` (1 cm) above the table at the region's far
+      side, ``alpha_lo = atan(0.01 / y_max)``;
+    - highest tilt: the plane through the region's top edge, its near edge counted at least
+      :data:`AXIS_CLEARANCE` (2 cm) from the axis,
+      ``alpha_hi = min(atan(z_max / max(y_min, 0.02)), 85 deg)``;
+    - count: the fewest evenly spaced tilts whose planes are at most ``spacing`` apart at the
+      region's farthest point from the axis, ``rho_max = hypot(max |y|, z_max)``:
+      ``n = ceil((alpha_hi - alpha_lo) * rho_max / spacing) + 1``.
+
+    So every point of the region between the lowest and highest plane lies within
+    ``spacing / 2`` of a plane. With the default spacing (0.035 m):
+
+    - paper region [[0, 0.1], [0, 0.1], [0, 0.08]]: tilts 5.71 to 75.96 deg, rho_max 0.128 m,
+      6 tilts (14.05 deg apart; 12 wraps, the paper's count);
+    - workspace [[0, 0.2], [0, 0.2], [0, 0.3]]: tilts 2.86 to 85 deg (capped; atan 15 =
+      86.2 deg), rho_max 0.361 m, 16 tilts (5.48 deg, 3.45 cm apart at rho_max; 32 wraps).
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    region : array-like, shape (3, 2)
+        Query region, rows (min, max) of x, y, z in the world (m).
+    spacing : float
+        Largest gap between adjacent planes at ``rho_max`` (m).
+    directions : sequence of str
+        Subset of ``("ccw", "cw")``.
+    count : int, optional
+        Number of tilts over the same range instead of the one from ``spacing``.
+
+    Returns
+    -------
+    wraps : list of WrapPlane
+        Indexed by tilt from the table up, each tilt in every direction (as
+        :func:`wrapping_planes`, which takes an explicit count and tilt range instead).
+
+    Raises
+    ------
+    ConfigError
+        If ``spacing`` is not positive, or the region does not reach above the table on the
+        wrapping side of the base axis. ``ValueError`` for a malformed region.
+    """
+    lo, hi, n = _region_tilts(spec, region, spacing)
+    count = n if count is None else count
+    if count == 1:  # a single tilt: wrapping_planes takes the middle of the range
+        return wrapping_planes(spec, 1, (lo, lo), directions)
+    return wrapping_planes(spec, count, (lo, hi), directions)

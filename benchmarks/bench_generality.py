@@ -1,0 +1,43 @@
+"""Sessions on the generality test set (objects nobody tuned on), scored against the truth.
+
+    python benchmarks/bench_generality.py [--jobs 2] [--objects can mug ...] [--out table.md]
+                                          [--seed 0] [--max-wraps N]
+
+Runs one simulated session per member of posecom.scene.testset.generality_set() (or the
+``--objects`` given) with the query region set to the workspace box x, y in [0, 0.2] m,
+z in [0, 0.3] m, and prints the Markdown table: object, extents, wraps, stop reason,
+F-score@5 mm, Chamfer distance, session time, then the median / minimum F-score line. The
+table is also written to ``--out`` if given.
+"""
+
+import argparse
+import sys
+import time
+
+from posecom.generality import format_table, run_set, write_table
+from posecom.scene.testset import WORKSPACE, generality_set
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--objects", nargs="+", metavar="NAME",
+                        help="a subset of the set's members (default: all)")
+    parser.add_argument("--out", help="also write the Markdown table to this file")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-wraps", type=int, default=None)
+    args = parser.parse_args(argv)
+    names = args.objects or generality_set()
+    kwargs = {"region": WORKSPACE}
+    if args.max_wraps is not None:
+        kwargs["max_wraps"] = args.max_wraps
+    start = time.perf_counter()
+    rows = run_set(names, jobs=args.jobs, echo=lambda line: print(line, file=sys.stderr),
+                   seed=args.seed, **kwargs)
+    wall = time.perf_counter() - start
+    text = write_table(rows, args.out) if args.out else format_table(rows)
+    print(text + f"\nWall time {wall:.0f} s with {args.jobs} job(s), region {WORKSPACE}.")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""Score simulated sessions on the generality test set (:mod:`posecom.scene.testset`).
+
+:func:`score_object` runs one session on the simulated robot and scores its final estimate
+against the true mesh (:func:`posecom.evaluate.surface_scores`); :func:`run_set` does it for a
+list of members in worker processes, and :func:`write_table` writes the Markdown table with a
+summary line. Session settings are passed straight through to
+:class:`~posecom.explore.SessionSettings`, so this module needs to know none of them.
+"""
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, PosecomError
+
+__all__ = ["COLUMNS", "EARLY_F5", "format_table", "run_set", "score_object", "summary",
+           "write_table"]
+
+#: Keys of every row, in table order.
+COLUMNS = ("object", "extents_cm", "wraps", "stop_reason", "f5", "chamfer_mm", "time_s")
+#: F-score@5 mm below which a session that stopped on its threshold counts as stopped early.
+EARLY_F5 = 0.80
+_HEADER = ("object", "extents (cm)", "wraps", "stop reason", "F-score@5 mm", "Chamfer (mm)",
+           "time (s)")
+
+
+def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, samples=5000):
+    """Run one simulated session on ``obj`` and score its final estimate.
+
+    Parameters
+    ----------
+    obj : SceneObject
+        The placed object (world frame, m).
+    settings_kwargs : dict
+        Keyword arguments of :class:`~posecom.explore.SessionSettings` except ``seed``.
+    seed : int
+        The session's seed.
+    spec : RobotSpec, optional
+        The robot; the ``"default"`` preset if omitted.
+    planes_factory : callable, optional
+        ``planes_factory(spec, region) -> list of WrapPlane``, ``region`` the settings' (3, 2)
+        query region (m); the default wrap set if omitted.
+    samples : int
+        Surface samples of the true mesh and of the estimate.
+
+    Returns
+    -------
+    dict
+        The :data:`COLUMNS`: ``extents_cm`` (3,) tuple (cm), ``wraps`` made, ``stop_reason``
+        (``"error: <message>"`` when a PosecomError stopped the session; then ``f5`` is 0 and
+        ``chamfer_mm`` NaN), ``f5`` in [0, 1], ``chamfer_mm`` (mm) and ``time_s``, the session's
+        wall time (s); plus ``f2``, ``f10`` and ``reach_f5``.
+    """
+    from .evaluate import GroundTruth, surface_scores
+    from .explore import SessionSettings
+    from .robot.spec import get_preset
+    from .simulate import simulated_session
+
+    if "seed" in settings_kwargs:
+        raise ValueError("pass the seed as score_object(..., seed=...), not in settings_kwargs")
+    row = _blank_row(obj.name, tuple(float(e) for e in np.round(obj.extents * 100, 1)))
+    start = time.perf_counter()
+    try:
+        spec = get_preset("default") if spec is None else spec
+        settings = SessionSettings(seed=seed, **settings_kwargs)
+        planes = None if planes_factory is None else planes_factory(spec, np.asarray(
+            settings.region, dtype=np.float64))
+        session, _ = simulated_session(obj, spec, settings, planes=planes)
+        row["time_s"] = time.perf_counter() - start
+        row["wraps"], row["stop_reason"] = len(session.iterations), session.stop_reason_
+        scores = surface_scores(session.isosurfaces_[-1], GroundTruth.of(obj, spec, samples))
+    except PosecomError as err:
+        row["time_s"] = time.perf_counter() - start
+        row["stop_reason"] = f"error: {err}"
+        return row
+    row.update({k: float(scores[k]) for k in ("f5", "chamfer_mm", "f2", "f10", "reach_f5")})
+    return row
+
+
+def _blank_row(name, extents_cm, stop_reason=""):
+    """A row before (or without) a session: no wraps, F-scores 0, Chamfer NaN."""
+    return {"object": name, "extents_cm": extents_cm, "wraps": 0, "stop_reason": stop_reason,
+            "f5": 0.0, "chamfer_mm": math.nan, "time_s": 0.0, "f2": 0.0, "f10": 0.0,
+            "reach_f5": 0.0}
+
+
+def _score_named(name, settings_kwargs, seed, spec, planes_factory):
+    """Build the member ``name`` and score it (module level, so worker processes can run it)."""
+    from .scene.testset import testset_object
+
+    try:
+        obj = testset_object(name)
+    except PosecomError as err:
+        return _blank_row(name, (math.nan,) * 3, f"error: {err}")
+    return score_object(obj, settings_kwargs, seed, spec, planes_factory)
+
+
+def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None,
+            **settings_kwargs):
+    """Score a session on each member of the test set, in ``jobs`` worker processes.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Members (:func:`posecom.scene.testset.generality_set`).
+    jobs : int
+        Worker processes (1 runs in this process).
+    echo : callable or None
+        Called with one line per finished member.
+    seed, spec, planes_factory
+        As in :func:`score_object`; with ``jobs > 1``, ``planes_factory`` must be picklable
+        (a module-level function).
+    **settings_kwargs
+        Passed to :class:`~posecom.explore.SessionSettings` unchanged.
+
+    Returns
+    -------
+    list of dict
+        One row per name, in the order of ``names`` (:func:`score_object`'s keys).
+
+    Raises
+    ------
+    ConfigError
+        For a name that is not a member, before any session runs.
+    """
+    from .scene.testset import GENERATED, generality_set
+
+    names = list(names)
+    unknown = [n for n in names if n not in GENERATED]
+    if unknown:
+        valid = generality_set()
+        bad = [n for n in unknown if n not in valid]
+        if bad:
+            raise ConfigError(f"unknown test-set member(s) {', '.join(bad)}; choose among "
+                              f"{', '.join(valid)}")
+    rows = [None] * len(names)
+    start = time.perf_counter()
+
+    def report(i, row):
+        rows[i] = row
+        if echo is not None:
+            done = sum(r is not None for r in rows)
+            echo(f"[{done:>2}/{len(names)}] {row['object']:<14} {row['wraps']:>2} wraps, "
+                 f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
+                 f"(total {time.perf_counter() - start:6.1f} s)")
+
+    args = [(n, settings_kwargs, seed, spec, planes_factory) for n in names]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(jobs) as pool:
+            futures = {pool.submit(_score_named, *a): i for i, a in enumerate(args)}
+            for future in as_completed(futures):
+                report(futures[future], future.result())
+    else:
+        for i, a in enumerate(args):
+            report(i, _score_named(*a))
+    return rows
+
+
+def _cell(value, digits):
+    return "—" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def summary(rows):
+    """The summary line: median and minimum F-score@5 mm, early threshold stops."""
+    f5 = np.array([r["f5"] for r in rows], dtype=np.float64)
+    early = sum(r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5 for r in rows)
+    if not len(f5):
+        return "No sessions."
+    return (f"{len(rows)} sessions: median F-score@5 mm {np.median(f5):.3f}, minimum "
+            f"{f5.min():.3f}; {early} stopped on \"threshold\" with F-score@5 mm < {EARLY_F5:.2f}.")
+
+
+def format_table(rows):
+    """Markdown of the rows (:data:`COLUMNS`) and the :func:`summary` line below them."""
+    lines = ["| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
+    for r in rows:
+        ext = " x ".join(_cell(e, 1) for e in r["extents_cm"])
+        cells = (r["object"], ext, str(r["wraps"]), r["stop_reason"].replace("|", "/"),
+                 _cell(r["f5"], 3), _cell(r["chamfer_mm"], 2), _cell(r["time_s"], 1))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\n" + summary(rows) + "\n"
+
+
+def write_table(rows, path_md):
+    """Write :func:`format_table` of ``rows`` to the Markdown file ``path_md``; returns it."""
+    text = format_table(rows)
+    Path(path_md).write_text(text)
+    return text

@@ -1,0 +1,85 @@
+"""When the shape is known: the stopping rules of a session (paper section 3.4 and beyond).
+
+The paper stops when the largest uncertainty measure u of the available planes is below a
+threshold (0.15). Read literally that rule has two holes, measured on objects it was not tuned
+on (docs/estimation.md, "Stopping"): a plane whose cut of the estimate is empty has no u and is
+ignored, so an estimate that covers only the part already touched looks certain; and u is a
+posterior std in the units of y, which is only comparable with 0.15 while the fitted signal std
+sigma_f is about 1 (the zero prior mean). With a prior mean the GP models a residual, sigma_f
+is fitted far below 1, and every std is small whether or not the shape is known.
+
+``coverage`` (the default) stops only when
+
+- the estimate is a closed surface inside the query region: the posterior mean is positive
+  (outside) at every grid point of the region's walls and ceiling (the floor is the table);
+- every available plane has a measured u: its cut of the estimate is not empty;
+- the largest u, relative to the fitted sigma_f (the prior std, so u / sigma_f is 1 where the
+  data say nothing), is below the threshold.
+
+``paper`` is the paper's rule on the absolute u, planes without a cut ignored.
+"""
+
+import numpy as np
+
+STOP_RULES = ("coverage", "paper")
+DEFAULT_STOP = "coverage"
+
+
+def surface_closed(grid_mean):
+    """Whether the estimate stays inside the region: mean > 0 on its walls and ceiling.
+
+    Parameters
+    ----------
+    grid_mean : ndarray, shape (nx, ny, nz)
+        Posterior mean on the region's grid (z index 0 is the floor, the table).
+
+    Returns
+    -------
+    bool
+    """
+    g = np.asarray(grid_mean)
+    faces = (g[0], g[-1], g[:, 0], g[:, -1], g[:, :, -1])
+    return bool(all(np.all(f > 0) for f in faces))
+
+
+def relative_uncertainties(u, sigma_f):
+    """u / sigma_f: the share of the prior std left on each plane (NaN stays NaN)."""
+    return np.asarray(u, float) / float(sigma_f)
+
+
+def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
+    """Whether a session may stop on the threshold, and why not if it may not.
+
+    Parameters
+    ----------
+    uncertainties : ndarray, shape (p,)
+        The paper's u (mean posterior std along the plane's cut) of every available plane;
+        NaN where the plane does not cut the estimate.
+    sigma_f : float
+        Fitted signal std of the GPIS.
+    grid_mean : ndarray, shape (nx, ny, nz)
+        Posterior mean on the region's grid.
+    threshold : float
+    rule : {"coverage", "paper"}
+
+    Returns
+    -------
+    stop : bool
+    reason : str
+        Why the session goes on ("" when it stops): the first unmet condition.
+    """
+    u = np.asarray(uncertainties, float)
+    if rule == "paper":
+        finite = u[np.isfinite(u)]
+        if finite.size and finite.max() < threshold:
+            return True, ""
+        return False, "no measured plane" if not finite.size else "u above the threshold"
+    if rule != "coverage":
+        raise ValueError(f"Expected a stop rule among {STOP_RULES}, got {rule!r}")
+    if not surface_closed(grid_mean):
+        return False, "the estimate runs into the region's walls"
+    if not np.all(np.isfinite(u)):
+        return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
+    if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
+        return False, "u / sigma_f above the threshold"
+    return True, ""

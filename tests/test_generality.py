@@ -1,0 +1,56 @@
+"""The generality runner: one scored session, the table and its summary line."""
+
+import math
+
+import numpy as np
+import pytest
+
+from posecom.errors import ConfigError
+from posecom.generality import COLUMNS, run_set, score_object, summary, write_table
+from posecom.scene import testset
+
+SMALL = {"region": ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3)), "max_wraps": 4, "grid_step": 0.01}
+
+
+@pytest.mark.slow  # one session and its ground truth: ~10 s on a shared 2-core machine
+def test_score_object_gives_a_full_row():
+    row = score_object(testset.testset_object("ellipsoid"), SMALL)
+    assert set(COLUMNS) <= set(row)
+    assert isinstance(row["f5"], float) and 0.0 <= row["f5"] <= 1.0
+    assert row["wraps"] == 4 and row["stop_reason"] == "max wraps"
+    assert np.isfinite(row["chamfer_mm"]) and row["time_s"] > 0
+    assert row["extents_cm"] == (8.0, 6.0, 5.0)
+
+
+def test_a_failing_session_is_recorded_not_dropped():
+    row = score_object(testset.testset_object("can"), dict(SMALL, n_initial=99))
+    assert row["stop_reason"].startswith("error: ") and row["f5"] == 0.0
+    assert math.isnan(row["chamfer_mm"])
+
+
+def test_run_set_rejects_unknown_names_and_seed_in_settings():
+    with pytest.raises(ConfigError, match="nope"):
+        run_set(["can", "nope"], jobs=1, echo=None)
+    with pytest.raises(ValueError, match="seed"):
+        score_object(testset.testset_object("can"), {"seed": 1})
+
+
+def test_write_table(tmp_path):
+    f5 = [0.91, 0.42, 0.75, 0.99, 0.0]
+    stops = ["threshold", "threshold", "max wraps", "planes exhausted", "error: bad | mesh"]
+    rows = [{"object": f"o{i}", "extents_cm": (1.0, 2.5, 3.0), "wraps": 6, "stop_reason": s,
+             "f5": f, "chamfer_mm": math.nan if s.startswith("error") else 3.21, "time_s": 4.56}
+            for i, (f, s) in enumerate(zip(f5, stops, strict=True))]
+    path = tmp_path / "generality.md"
+    text = write_table(rows, path)
+    assert path.read_text() == text
+    lines = text.splitlines()
+    assert lines[0].startswith("| object | extents (cm) | wraps | stop reason | F-score@5 mm")
+    assert len([ln for ln in lines if ln.startswith("| o") and not ln.startswith("| object")]) == 5
+    assert "| o0 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.910 | 3.21 | 4.6 |" in lines
+    assert "error: bad / mesh" in text  # a '|' in a message does not break the table
+    last = lines[-1]
+    assert last == summary(rows)
+    assert f"median F-score@5 mm {np.median(f5):.3f}" in last
+    assert f"minimum {np.min(f5):.3f}" in last
+    assert "; 1 stopped on \"threshold\" with F-score@5 mm < 0.80" in last
