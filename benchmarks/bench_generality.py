@@ -15,7 +15,8 @@ import sys
 import time
 
 from posecom.generality import format_table, run_set, write_table
-from posecom.scene.testset import WORKSPACE, generality_set
+from posecom.region import resolve_region
+from posecom.scene.testset import generality_set
 
 
 def main(argv=None):
@@ -26,9 +27,17 @@ def main(argv=None):
     parser.add_argument("--out", help="also write the Markdown table to this file")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-wraps", type=int, default=None)
+    parser.add_argument("--region", default="workspace",
+                        help="query region: a name (workspace, paper) or six numbers")
+    parser.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
+                        help="a SessionSettings field, e.g. prior=zero, stop=paper, "
+                             "final_fit=warm, region_points=true (repeatable)")
     args = parser.parse_args(argv)
     names = args.objects or generality_set()
-    kwargs = {"region": WORKSPACE}
+    kwargs = {"region": tuple(map(tuple, resolve_region(args.region).tolist()))}
+    for item in args.setting:
+        key, _, value = item.partition("=")
+        kwargs[key] = {"true": True, "false": False}.get(value.lower(), value)
     if args.max_wraps is not None:
         kwargs["max_wraps"] = args.max_wraps
     start = time.perf_counter()
@@ -36,7 +45,9 @@ def main(argv=None):
                    seed=args.seed, **kwargs)
     wall = time.perf_counter() - start
     text = write_table(rows, args.out) if args.out else format_table(rows)
-    print(text + f"\nWall time {wall:.0f} s with {args.jobs} job(s), region {WORKSPACE}.")
+    extra = {k: v for k, v in kwargs.items() if k != "region"}
+    print(text + f"\nWall time {wall:.0f} s with {args.jobs} job(s), region {args.region}, "
+          f"settings {extra or 'default'}.")
 
 
 if __name__ == "__main__":

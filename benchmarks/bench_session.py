@@ -2,7 +2,10 @@
 
     python benchmarks/bench_session.py [--repeats 3] [--strategy active] [--seed 0]
                                        [--length-scale-min 0.02] [--offset 0.005]
-                                       [--no-region-points] [--threshold 0.15]
+                                       [--region-points | --no-region-points]
+                                       [--threshold 0.15] [--region workspace|paper|6 numbers]
+                                       [--prior sphere|zero] [--stop coverage|paper]
+                                       [--final-fit cold|warm] [--objects a,b]
 
 Prints the wraps made, the stop reason, the points in T, the final hyperparameters, the
 distance of the final estimate's vertices to the true mesh (median and 90th percentile, mm),
@@ -14,6 +17,7 @@ import time
 
 import numpy as np
 
+from posecom.evaluate import GroundTruth, surface_scores
 from posecom.explore import SESSION_BOUNDS, SessionSettings
 from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
@@ -28,27 +32,34 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--length-scale-min", type=float, default=SESSION_BOUNDS[1][0])
     parser.add_argument("--offset", type=float, default=DEFAULT_OFFSET)
-    parser.add_argument("--no-region-points", action="store_true",
-                        help="the paper's T, without y = +1 points on the region's walls")
+    parser.add_argument("--region-points", action=argparse.BooleanOptionalAction, default=None,
+                        help="y = +1 points on the region's walls (default: with the zero prior)")
+    parser.add_argument("--region", default="workspace")
+    parser.add_argument("--prior", default="sphere")
+    parser.add_argument("--stop", default="coverage")
+    parser.add_argument("--final-fit", default="cold")
+    parser.add_argument("--objects", default=",".join(BUILTIN_OBJECTS))
     parser.add_argument("--threshold", type=float, default=0.15,
                         help="stop rule; a tiny value such as 1e-9 makes every session use "
                              "all 12 planes")
     args = parser.parse_args()
     bounds = (SESSION_BOUNDS[0], (args.length_scale_min, SESSION_BOUNDS[1][1]), SESSION_BOUNDS[2])
     settings = SessionSettings(strategy=args.strategy, seed=args.seed, bounds=bounds,
-                               offset=args.offset, region_points=not args.no_region_points,
-                               threshold=args.threshold)
+                               offset=args.offset, region_points=args.region_points,
+                               threshold=args.threshold, region=args.region, prior=args.prior,
+                               stop=args.stop, final_fit=args.final_fit)
     spec = get_preset("default")
     print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
-          f"{args.length_scale_min} m, offset {args.offset} m, region points "
-          f"{'off' if args.no_region_points else 'on'}, threshold {args.threshold}, "
+          f"{args.length_scale_min} m, offset {args.offset} m, region {args.region}, prior "
+          f"{args.prior}, stop {args.stop}, final fit {args.final_fit}, region points "
+          f"{'on' if settings.region_points else 'off'}, threshold {args.threshold}, "
           f"{args.repeats} runs")
     header = (f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'l (m)':>7} "
               f"{'sigma_f':>7} {'sigma_n':>7} {'err50 mm':>8} {'err90 mm':>8} "
-              f"{'fit s':>6} {'session s':>9} {'goal s':>6}")
+              f"{'F5':>5} {'fit s':>6} {'session s':>9} {'goal s':>6}")
     print(header)
     print("-" * len(header))
-    for name in BUILTIN_OBJECTS:
+    for name in args.objects.split(","):
         obj = builtin_object(name)
         _ = obj.distance
         times, s = [], None
@@ -58,11 +69,12 @@ def main():
             times.append(time.perf_counter() - start)
         iso, m = s.isosurfaces_[-1], s.model_
         err = obj.distance.distance(iso.vertices) * 1e3 if len(iso.vertices) else [np.nan]
+        f5 = surface_scores(iso, GroundTruth.of(obj, spec, 5000, region=args.region))["f5"]
         fit = sum(it.fit_time_s for it in s.iterations)
         print(f"{name:<9} {len(s.iterations):>5} {s.stop_reason_:<17} "
               f"{len(s.training_set_):>6} {m.length_scale_:>7.4f} {m.sigma_f_:>7.2f} "
               f"{m.sigma_n_:>7.3f} {np.median(err):>8.1f} {np.percentile(err, 90):>8.1f} "
-              f"{fit:>6.2f} {np.median(times):>9.2f} {10:>6}")
+              f"{f5:>5.3f} {fit:>6.2f} {np.median(times):>9.2f} {10:>6}")
 
 
 if __name__ == "__main__":

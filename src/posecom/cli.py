@@ -264,7 +264,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     def progress(record, session):
         click.echo(summary_line(record, len(session.candidates)))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
-                         settings.n_initial)
+                         settings.n_initial, model=session.model_)
 
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
@@ -295,8 +295,8 @@ def _check_scene(obj, spec, region, planes):
     from .wrapping.clearance import check_initial_clearance
 
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
-    check_object_in_region(obj, region)
     check_initial_clearance(obj, spec, planes)
+    check_object_in_region(obj, region)
 
 
 def _skin(skin_noise, seed):
@@ -413,14 +413,23 @@ def evaluate(run_dir):
 @click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes.")
 @click.option("--from-runs", type=click.Path(dir_okay=False), default=None,
               help="Only rewrite the tables and plots from an earlier runs.json.")
+@click.option("--set", "test_set", type=click.Choice(["paper", "generality"]), default="paper",
+              show_default=True,
+              help="'paper': the six objects on the paper's box (Tables 1-2, ablations); "
+                   "'generality': 24 objects nobody tuned on, in the default workspace "
+                   "(docs/results.md).")
 @click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
-def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, out):
+def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, test_set, out):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
     import time
 
     from .bench import load_scores, run_grid, write_reports
     from .robot.spec import get_preset
     from .scene.objects import BUILTIN_OBJECTS
+
+    if test_set == "generality":
+        _bench_generality(out, jobs)
+        return
 
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
@@ -440,3 +449,22 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, out)
                       noise_object=noise_object or None, echo=click.echo, jobs=max(jobs, 1))
     write_reports(scores, out, get_preset("default"))
     click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s; wrote {out}/")
+
+
+def _bench_generality(out, jobs):
+    """``posecom bench --set generality``: the test set's table (docs/results.md)."""
+    import time
+
+    from .generality import run_set, write_table
+    from .scene.testset import generality_set
+
+    names = generality_set()
+    click.echo(f"{len(names)} objects of the generality set, default settings, {jobs} jobs")
+    start = time.perf_counter()
+    rows = run_set(names, jobs=max(jobs, 1), echo=click.echo)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = write_table(rows, out / "generality.md")
+    click.echo(text.strip().splitlines()[-1])
+    click.echo(f"{len(rows)} sessions in {time.perf_counter() - start:.0f} s; wrote "
+               f"{out / 'generality.md'}")

@@ -19,8 +19,8 @@ import numpy as np
 
 from . import metrics
 from .explore import SessionSettings
-from .scene.geometry import SurfaceDistance
 from .region import resolve_region
+from .scene.geometry import SurfaceDistance
 from .simulate import planes_for, simulated_session
 from .wrapping.planner import plan_wrap
 

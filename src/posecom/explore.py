@@ -17,7 +17,7 @@ from .errors import ConfigError, DataError
 from .gpis.data import DEFAULT_OFFSET, training_set
 from .gpis.model import DEFAULT_BOUNDS, GPIS
 from .gpis.surface import DEFAULT_GRID_STEP, extract_isosurface, plane_uncertainties
-from .region import PAPER_REGION, WORKSPACE_REGION, check_region
+from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
 from .stopping import DEFAULT_STOP, STOP_RULES, check_stop
 
 STRATEGIES = ("active", "random", "sequential")
@@ -72,8 +72,10 @@ class SessionSettings:
         Stop when the largest uncertainty measure of the available planes is below it.
     seed : int
         Seeds the initial planes, the ``random`` strategy and the GPIS restarts.
-    region : array-like, shape (3, 2), optional
-        Query region (m); the default workspace box if omitted (:mod:`posecom.region`).
+    region : str or array-like, shape (3, 2), optional
+        Query region (m): a name (``workspace``, ``paper``), six numbers or (min, max) rows;
+        the default workspace box if omitted (:func:`posecom.region.resolve_region`). Never
+        computed from the object.
     grid_step : float
         Grid step of the isosurface (m).
     offset : float
@@ -141,7 +143,7 @@ class SessionSettings:
         if self.max_wraps is not None and self.max_wraps < 1:
             raise ConfigError(f"max wraps must be >= 1, got {self.max_wraps}")
         try:
-            region = check_region(self.region)
+            region = resolve_region(self.region)
         except ValueError as err:
             raise ConfigError(str(err)) from None
         object.__setattr__(self, "region", tuple(map(tuple, region.tolist())))
@@ -167,12 +169,10 @@ def settings_from_options(*, region=None, prior="sphere", stop_rule=DEFAULT_STOP
 
     ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`).
     """
-    from .region import resolve_region
-
-    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points}
+    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points,
+              "region": region}
     return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
                            use_arm_points=not no_arm_points, prior=prior, stop=stop_rule,
-                           region=tuple(map(tuple, resolve_region(region).tolist())),
                            **{k: v for k, v in values.items() if v is not None}, **extra)
 
 
@@ -225,19 +225,27 @@ class Assessment:
         best = int(np.argmax(ranked))
         return best if np.isfinite(ranked[best]) else None
 
+    def chosen(self, plane, available):
+        """The record of a chosen next plane: its key, its u and the largest u."""
+        u, best = self.uncertainties, self.best(available)
+        i = available.index(plane)
+        return {"plane": plane.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
+                "max_u": None if best is None else float(u[best])}
+
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule (:func:`posecom.stopping`)."""
         return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
                           settings.threshold, settings.stop)
 
 
-def assess(observations, available, settings, previous=None):
+def assess(observations, available, settings, previous=None, vertex_std=True):
     """Build T, fit the GPIS, extract the isosurface, measure each available plane.
 
     The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
     steering fits between wraps) or, if None, from the fixed starts of a cold fit, so that
     the estimate is a function of T and the settings alone (the final estimate of a session and
-    of ``posecom estimate`` on its wraps).
+    of ``posecom estimate`` on its wraps). ``vertex_std=False`` leaves the isosurface's
+    vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`).
 
     Raises
     ------
@@ -258,7 +266,7 @@ def assess(observations, available, settings, previous=None):
     fit_time = time.perf_counter() - start
     start = time.perf_counter()
     iso = extract_isosurface(model, np.array(s.region), s.grid_step,
-                             support=T.X[T.kind == "contact"])
+                             support=T.X[T.kind == "contact"], vertex_std=vertex_std)
     u, _ = plane_uncertainties(model, iso, [(p.point, p.normal) for p in available])
     return Assessment(T, model, iso, np.asarray(u, float), fit_time,
                       time.perf_counter() - start)
@@ -327,17 +335,14 @@ class Session:
         stop, self.continue_reason_ = a.check_stop(s)
         if stop:
             return None, None, None, "threshold"
-        u, best = a.uncertainties, a.best(available)
+        best = a.best(available)
         if s.strategy == "active":
             plane = available[0 if best is None else best]
         elif s.strategy == "random":
             plane = available[int(rng.integers(len(available)))]
         else:
             plane = available[0]
-        i = available.index(plane)
-        chosen = {"plane": plane.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
-                  "max_u": None if best is None else float(u[best])}
-        return plane, s.strategy, chosen, None
+        return plane, s.strategy, a.chosen(plane, available), None
 
     def run(self):
         s = self.settings
@@ -352,10 +357,12 @@ class Session:
             observation, wrap_ms = self.wrap(plane)
             self.observations.append(observation)
             available.remove(plane)
-            a = assess(self.observations, available, s, self.model_)
+            a = assess(self.observations, available, s, self.model_, vertex_std=False)
             next_plane, next_why, chosen, stop = self._decide(a, available, initial, rng)
             if stop is not None and s.final_fit == "cold":  # a function of the final T alone
                 a = assess(self.observations, available, s)
+            elif stop is not None:
+                a.isosurface = a.isosurface.with_std(a.model)
             self.model_, self.training_set_ = a.model, a.training_set
             self.isosurfaces_.append(a.isosurface)
             record = iteration_record(len(self.observations), plane, why, observation, a,
@@ -414,12 +421,7 @@ def estimate_recorded(observations, candidates, settings):
     else:
         stop = "threshold" if stop else None
     nxt = None if stop else available[0 if best is None else best]
-    chosen = None
-    if nxt is not None:
-        i = available.index(nxt)
-        u = a.uncertainties
-        chosen = {"plane": nxt.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
-                  "max_u": None if best is None else float(u[best])}
+    chosen = None if nxt is None else a.chosen(nxt, available)
     last = observations[-1]
     plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
                            last.plane_normal, last.tilt)
@@ -427,5 +429,5 @@ def estimate_recorded(observations, candidates, settings):
                               chosen, 0.0)
     region = np.asarray(settings.region)
     X = a.training_set.X[a.training_set.kind != "region"]
-    outside = int(np.count_nonzero(np.any((X < region[:, 0]) | (X > region[:, 1]), axis=1)))
+    outside = int(np.count_nonzero(np.any((region[:, 0] > X) | (region[:, 1] < X), axis=1)))
     return RecordedEstimate(a, record, stop, nxt, why, outside)

@@ -46,8 +46,14 @@ class SessionWriter:
     def write(self):
         write_json(self.out / "session.json", self.document())
 
-    def iteration(self, record, training_set, isosurface, n_initial):
-        """Record one iteration and write what it produced."""
+    def iteration(self, record, training_set, isosurface, n_initial, model=None):
+        """Record one iteration and write what it produced.
+
+        ``model`` gives the isosurface its vertex std when an output needs it and the
+        session did not compute it (:meth:`posecom.gpis.surface.Isosurface.with_std`).
+        """
+        if model is not None and (self.save_iterations or self.figures):
+            isosurface = isosurface.with_std(model)
         self.iterations.append(record.to_dict())
         self.write()
         write_points_npz(self.out / "points.npz", training_set)

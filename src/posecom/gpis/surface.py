@@ -6,6 +6,7 @@ mean is negative inside the object and positive outside; all lengths are metres 
 (z up, table z = 0).
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +70,18 @@ class Isosurface:
     def empty(self):
         """bool: True when the mean has no zero crossing in the region (no vertices)."""
         return self.vertices.shape[0] == 0
+
+    @property
+    def has_std(self):
+        """bool: False when the vertex std was not computed (``vertex_std=False``)."""
+        return not (len(self.std) and np.isnan(self.std[0]))
+
+    def with_std(self, estimator):
+        """This isosurface with the vertex std of ``estimator`` (itself if it has one)."""
+        if self.has_std:
+            return self
+        _, std = _predict(estimator, self.vertices, True)
+        return dataclasses.replace(self, std=std)
 
 
 def _check_step(step, name="step"):
@@ -212,7 +225,7 @@ def supported_components(vertices, faces, support, radius):
 
 
 def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP, support=None,
-                       support_radius=None):
+                       support_radius=None, vertex_std=True):
     """Zero-mean isosurface of an estimator over a region, with the posterior std at its vertices.
 
     Parameters
@@ -229,6 +242,10 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
         (:func:`supported_components`); all components if omitted.
     support_radius : float, optional
         Distance for ``support``; default twice the largest grid spacing.
+    vertex_std : bool
+        Predict the std at the vertices; if False it is NaN (:meth:`Isosurface.with_std`
+        adds it later), which saves a (v x m) triangular solve when only the plane cuts need
+        the std.
 
     Returns
     -------
@@ -260,7 +277,10 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
         if len(vertices) == 0:
             return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
                               grid_mean, region, step, spacing)
-    _, std = _predict(estimator, vertices, True)
+    if vertex_std:
+        _, std = _predict(estimator, vertices, True)
+    else:
+        std = np.full(len(vertices), np.nan)
     return Isosurface(vertices, faces, std, grid_mean, region, step, spacing)
 
 

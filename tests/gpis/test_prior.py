@@ -1,0 +1,107 @@
+"""The GPIS prior means: the sphere fit, the prior's form, and the GP on the residual."""
+
+import numpy as np
+import pytest
+
+from posecom.gpis.model import GPIS
+from posecom.gpis.prior import SphereMean, ZeroMean, fit_sphere, make_prior
+
+
+def _sphere_points(centre, radius, n, rng, cap=None):
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if cap is not None:  # only the lower part, as wraps low on an object see it
+        u = u[u[:, 2] < cap]
+    return centre + radius * u
+
+
+def test_fit_sphere_is_exact_on_a_sphere_and_on_a_cap():
+    rng = np.random.default_rng(1)
+    c, r = np.array([0.05, 0.07, 0.03]), 0.031
+    for cap in (None, -0.3):
+        centre, radius = fit_sphere(_sphere_points(c, r, 200, rng, cap))
+        np.testing.assert_allclose(centre, c, atol=1e-12)
+        assert radius == pytest.approx(r, abs=1e-12)
+
+
+def test_fit_sphere_falls_back_on_coplanar_or_few_points():
+    ring = np.column_stack([np.cos(np.arange(8)), np.sin(np.arange(8)), np.zeros(8)])
+    centre, radius = fit_sphere(ring)  # coplanar: no unique sphere
+    np.testing.assert_allclose(centre, ring.mean(axis=0))
+    assert radius == pytest.approx(np.sqrt(np.mean(np.sum((ring - centre) ** 2, axis=1))))
+    centre, radius = fit_sphere(ring[:2])
+    np.testing.assert_allclose(centre, ring[:2].mean(axis=0))
+    with pytest.raises(ValueError, match="at least one point"):
+        fit_sphere(np.zeros((0, 3)))
+
+
+def test_sphere_mean_is_the_clipped_signed_distance():
+    rng = np.random.default_rng(2)
+    c, r, w = np.array([0.05, 0.05, 0.03]), 0.03, 0.005
+    X = _sphere_points(c, r, 50, rng)
+    prior = SphereMean(width=w).fit(X, np.zeros(50))
+    probe = c + np.array([[0, 0, 0], [r + 0.5 * w, 0, 0], [r + 3 * w, 0, 0], [r - 0.2 * w, 0, 0]])
+    np.testing.assert_allclose(prior(probe), [-1.0, 0.5, 1.0, -0.2], atol=1e-9)
+    with pytest.raises(ValueError, match="contact points"):
+        SphereMean().fit(X, np.ones(50))
+
+
+def test_make_prior():
+    assert isinstance(make_prior(None), ZeroMean) and isinstance(make_prior("sphere"), SphereMean)
+    mine = SphereMean(width=0.01)
+    copy = make_prior(mine)
+    assert copy is not mine and copy.width == 0.01
+    with pytest.raises(ValueError, match="among"):
+        make_prior("plane")
+
+
+def test_gp_with_a_prior_is_the_zero_mean_gp_on_the_residual():
+    # Fixed hyperparameters: predict(x) = m(x) + GP_0(y - m(X))(x), std unchanged.
+    rng = np.random.default_rng(3)
+    X = rng.uniform(0.0, 0.1, (80, 3))
+    y = rng.choice([-1.0, 0.0, 1.0], 80)
+    hyper = {"sigma_f": 0.7, "length_scale": 0.02, "sigma_n": 0.05, "optimize": False}
+    with_prior = GPIS(prior="sphere", **hyper).fit(X, y)
+    m = with_prior.prior_
+    residual = GPIS(**hyper).fit(X, y - m(X))
+    Q = rng.uniform(-0.05, 0.15, (300, 3))
+    mean, std = with_prior.predict(Q, return_std=True)
+    ref_mean, ref_std = residual.predict(Q, return_std=True)
+    np.testing.assert_allclose(mean, ref_mean + m(Q), atol=1e-10)
+    np.testing.assert_allclose(std, ref_std, atol=1e-12)
+    # Far from the data the mean is the prior's: outside the sphere, +1.
+    far = np.array([[0.5, 0.5, 0.5]])
+    assert with_prior.predict(far)[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_predict_mean_is_exact_to_its_tolerance():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(0.03, 0.07, (300, 3))
+    y = rng.choice([-1.0, 0.0, 1.0], 300)
+    for prior, scale in (("zero", 0.005), ("sphere", 0.01), ("sphere", 0.05)):
+        gp = GPIS(prior=prior, length_scale=scale, sigma_n=0.02, optimize=False).fit(X, y)
+        Q = rng.uniform(-0.1, 0.3, (5000, 3))
+        for atol in (1e-3, 1e-6):
+            np.testing.assert_allclose(gp.predict_mean(Q, atol), gp.predict(Q), rtol=0,
+                                       atol=atol)
+        # The cutoff is finite and, past it, rows take the prior alone.
+        assert 0 < gp.mean_cutoff(1e-4) < np.inf
+    with pytest.raises(ValueError, match="atol"):
+        gp.predict_mean(Q, 0.0)
+
+
+def test_subsampled_restarts_do_not_depend_on_the_row_order():
+    rng = np.random.default_rng(5)
+    c = np.array([0.05, 0.05, 0.03])
+    P = _sphere_points(c, 0.03, 150, rng)
+    n = (P - c) / 0.03
+    X = np.vstack([P, P + 0.005 * n, P - 0.005 * n])
+    y = np.concatenate([np.zeros(150), np.ones(150), -np.ones(150)])
+    perm = rng.permutation(len(y))
+    kw = {"prior": "sphere", "n_restarts": 3, "restart_subsample": 120}
+    a = GPIS(**kw).fit(X, y)
+    b = GPIS(**kw).fit(X[perm], y[perm])
+    np.testing.assert_allclose(a.theta_, b.theta_, rtol=0, atol=1e-6)
+    # The subsample only picks the start: the optimum is at least the fixed start's own.
+    single = GPIS(prior="sphere", n_restarts=0).fit(X, y)
+    assert a.log_marginal_likelihood_value_ >= single.log_marginal_likelihood_value_ - 1e-6

@@ -1,0 +1,71 @@
+"""Issue 8's session rules end to end: same data same estimate, no early certainty, refusals."""
+
+import json
+
+import numpy as np
+import pytest
+
+from posecom.explore import SessionSettings
+from posecom.metrics import mesh_chamfer
+from posecom.report.estimate import read_estimate_ply
+
+
+@pytest.mark.parametrize("name", ["vase", "sphere"])
+def test_estimate_on_a_runs_wraps_gives_the_runs_estimate(run, tmp_path, name):
+    out, est = tmp_path / "run", tmp_path / "est"
+    result = run("run", "--object", name, "--max-wraps", 6, "--no-figures", "--out", out)
+    assert result.exit_code == 0, result.output
+    result = run("estimate", "--data", out / "wraps.json", "--no-figures", "--out", est)
+    assert result.exit_code == 0, result.output
+    a, b = read_estimate_ply(out / "estimate.ply"), read_estimate_ply(est / "estimate.ply")
+    assert mesh_chamfer(a[0], a[1], b[0], b[1]) <= 1e-3
+    ran = json.loads((out / "session.json").read_text())["iterations"][-1]
+    redone = json.loads((est / "session.json").read_text())["iterations"][-1]
+    assert ran["hyperparameters"] == pytest.approx(redone["hyperparameters"], rel=1e-6)
+
+
+def test_the_final_estimate_does_not_depend_on_the_order_of_the_fits(scene_objects,
+                                                                     default_spec):
+    from posecom.explore import assess
+    from posecom.simulate import simulated_session
+
+    settings = SessionSettings(max_wraps=6, region="paper")
+    session, _ = simulated_session(scene_objects("apple"), default_spec, settings)
+    shuffled = session.observations[::-1]
+    assert len(shuffled) >= 4
+    other = assess(shuffled, [], settings)  # one cold fit on the same wraps in another order
+    np.testing.assert_allclose(other.model.theta_, session.model_.theta_, atol=1e-5)
+
+
+def test_a_tall_object_is_not_certain_after_its_initial_wraps(default_spec):
+    pytest.importorskip("trimesh")
+    from posecom.scene.testset import testset_object as member
+    from posecom.simulate import simulated_session
+
+    obj = member("tall_bottle")  # 23 cm: the initial wraps see a part of it
+    session, _ = simulated_session(obj, default_spec, SessionSettings(max_wraps=5))
+    assert session.stop_reason_ == "max wraps"
+    assert session.continue_reason_  # the rule said why it went on after wrap 4
+
+
+def test_an_object_that_blocks_the_arm_is_refused(run, tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box([0.10, 0.10, 0.05])
+    box.apply_translation([0.08, 0.04, 0.025])  # spans y in [-0.01, 0.09]: over the base axis
+    path = tmp_path / "box.stl"
+    box.export(path)
+    result = run("run", "--mesh", path, "--keep-position", "--out", tmp_path / "r")
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "blocks the arm's initial configuration" in lines[0]
+    # The default placement moves it 2 cm clear of the base axis and it runs.
+    result = run("run", "--mesh", path, "--max-wraps", 4, "--no-figures", "--out",
+                 tmp_path / "s")
+    assert result.exit_code == 0, result.output
+
+
+def test_an_object_the_region_does_not_hold_is_refused(run, tmp_path):
+    result = run("run", "--object", "sphere", "--region", "0,0.05,0,0.1,0,0.08", "--out",
+                 tmp_path / "r")
+    assert result.exit_code == 2 and "does not fit the query region" in result.output

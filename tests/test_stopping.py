@@ -1,0 +1,42 @@
+"""The stopping rules: closed estimates, planes without a cut, u relative to sigma_f."""
+
+import numpy as np
+import pytest
+
+from posecom.stopping import check_stop, surface_closed
+
+
+def _grid(inside_box=True):
+    g = np.ones((6, 6, 6))
+    g[2:4, 2:4, 0:3] = -1.0  # an object standing on the floor (z index 0)
+    if not inside_box:
+        g[2:4, 2:4, 5] = -1.0  # ... that runs into the ceiling
+    return g
+
+
+def test_surface_closed_ignores_the_floor_only():
+    assert surface_closed(_grid())
+    assert not surface_closed(_grid(inside_box=False))
+    g = _grid()
+    g[0, 3, 2] = 0.0  # on a wall: 0 is not outside
+    assert not surface_closed(g)
+
+
+def test_coverage_rule():
+    closed = _grid()
+    u = np.array([0.05, 0.1])
+    assert check_stop(u, 1.0, closed, 0.15) == (True, "")
+    stop, why = check_stop(u, 0.5, closed, 0.15)  # relative 0.2: not yet
+    assert not stop and "sigma_f" in why
+    stop, why = check_stop(np.array([0.05, np.nan]), 1.0, closed, 0.15)
+    assert not stop and "1 planes do not cut the estimate" in why
+    stop, why = check_stop(u, 1.0, _grid(inside_box=False), 0.15)
+    assert not stop and "walls" in why
+
+
+def test_paper_rule_ignores_planes_without_a_cut_and_uses_absolute_u():
+    u = np.array([0.05, np.nan])
+    assert check_stop(u, 0.01, _grid(inside_box=False), 0.15, "paper") == (True, "")
+    assert not check_stop(np.array([np.nan]), 1.0, _grid(), 0.15, "paper")[0]
+    with pytest.raises(ValueError, match="stop rule"):
+        check_stop(u, 1.0, _grid(), 0.15, "soon")
