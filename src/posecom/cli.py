@@ -167,17 +167,18 @@ def session_options(f):
     f = click.option("--planes", "plane_count", type=int, default=None,
                      help="Number of wrapping planes (tilts); default from the region "
                           "(docs/conventions.md).")(f)
-    f = click.option("--prior", type=click.Choice(["sphere", "zero"]), default="sphere",
-                     show_default=True,
-                     help="GPIS prior mean: a sphere fitted to the contacts, or the paper's "
-                          "zero mean (docs/estimation.md).")(f)
+    f = click.option("--prior", type=click.Choice(["hull", "sphere", "ellipsoid", "zero"]),
+                     default="hull", show_default=True,
+                     help="GPIS prior mean: the convex hull of the contacts, a sphere or an "
+                          "ellipsoid fitted to them, or the paper's zero mean "
+                          "(docs/estimation.md).")(f)
     f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
                      default="coverage", show_default=True,
                      help="Stopping rule: 'coverage' needs a closed estimate and a measured "
                           "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
     f = click.option("--region-points/--no-region-points", default=None,
                      help="y = +1 points on the region's walls (docs/estimation.md); default "
-                          "on with the zero prior, off with the sphere prior.")(f)
+                          "on with the zero prior only.")(f)
     f = click.option("--offset", type=float, default=None,
                      help="d of the generated points along the contact normal (m); "
                           "default 0.005.")(f)

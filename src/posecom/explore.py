@@ -18,7 +18,7 @@ from .gpis.data import DEFAULT_OFFSET, training_set
 from .gpis.model import DEFAULT_BOUNDS, GPIS
 from .gpis.surface import DEFAULT_GRID_STEP, extract_isosurface, plane_uncertainties
 from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
-from .stopping import DEFAULT_STOP, STOP_RULES, check_stop
+from .stopping import DEFAULT_STOP, STOP_RULES, check_stop, relative_uncertainties
 
 STRATEGIES = ("active", "random", "sequential")
 
@@ -31,12 +31,27 @@ COLD_SUBSAMPLE = 400
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
-#: GPIS bounds of a session: the estimator's defaults (l from 3 mm). With the paper's T alone a
-#: lower bound of 2 cm was needed (the likelihood chose a few millimetres, the posterior fell back
-#: to the zero prior mean between the wrap lines and the isosurface broke into sheets); with the
-#: region points the fitted l is 0.9-2.6 cm on its own and the estimates are better without the
-#: bound (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
+#: GPIS bounds of a session with the zero prior mean: the estimator's defaults (l from 3 mm).
+#: With the paper's T alone a lower bound of 2 cm was needed (the likelihood chose a few
+#: millimetres, the posterior fell back to the zero prior mean between the wrap lines and the
+#: isosurface broke into sheets); with the region points the fitted l is 0.9-2.6 cm on its own
+#: (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
 SESSION_BOUNDS = DEFAULT_BOUNDS
+
+#: With a geometric prior the length scale is kept >= this many offsets d: the targets are a
+#: step of width 2 d across the surface (-1 at -d, 0, +1 at +d), so structure finer than 2 d
+#: is the labelling's, not the object's. Without the floor, dense wraps pull the likelihood
+#: to l ~ d with sigma_n ~ 0.003 (the bottle after 26 of 32 wraps: l 4.6 mm), and the estimate
+#: falls back to the prior between the wrap lines (docs/estimation.md, "Length scale").
+LENGTH_SCALE_FLOOR_OFFSETS = 2.0
+
+
+def session_bounds(prior, offset):
+    """GPIS hyperparameter bounds of a session (:data:`SESSION_BOUNDS`, floor on l)."""
+    if prior == "zero":
+        return SESSION_BOUNDS
+    (f, (l_lo, l_hi), n) = SESSION_BOUNDS
+    return (f, (max(l_lo, LENGTH_SCALE_FLOOR_OFFSETS * offset), l_hi), n)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,8 +105,8 @@ class SessionSettings:
     max_wraps : int, optional
         Stop after this many wraps at most.
     bounds : tuple, optional
-        GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); see
-        :data:`SESSION_BOUNDS`.
+        GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); default
+        :func:`session_bounds` (l >= 2 d with a geometric prior).
     prior : str
         Prior mean of the GPIS (:data:`posecom.gpis.prior.PRIORS`).
     stop : str
@@ -113,13 +128,13 @@ class SessionSettings:
     region_points: bool | None = None
     max_wraps: int | None = None
     bounds: tuple = None
-    prior: str = "sphere"
+    prior: str = "hull"
     stop: str = DEFAULT_STOP
     final_fit: str = "cold"
 
     def __post_init__(self):
         if self.bounds is None:
-            object.__setattr__(self, "bounds", SESSION_BOUNDS)
+            object.__setattr__(self, "bounds", session_bounds(self.prior, self.offset))
         if self.region_points is None:
             object.__setattr__(self, "region_points", self.prior == "zero")
         if self.strategy not in STRATEGIES:
@@ -161,7 +176,7 @@ PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "ze
                 "stop": "paper"}
 
 
-def settings_from_options(*, region=None, prior="sphere", stop_rule=DEFAULT_STOP,
+def settings_from_options(*, region=None, prior="hull", stop_rule=DEFAULT_STOP,
                           region_points=None, offset=None, grid_step=None,
                           threshold=DEFAULT_THRESHOLD, seed=0, no_arm_points=False,
                           strategy="active", **extra):
@@ -193,6 +208,7 @@ class Iteration:
     wrap_time_ms: float
     fit_time_s: float
     query_time_s: float
+    continue_reason: str = ""
 
     def to_dict(self):
         return {"iteration": self.number, "plane": self.plane.to_dict(), "why": self.why,
@@ -203,7 +219,7 @@ class Iteration:
                                   for k, v in self.uncertainties.items()},
                 "chosen": self.chosen, "surface_vertices": self.surface_vertices,
                 "wrap_time_ms": self.wrap_time_ms, "fit_time_s": self.fit_time_s,
-                "query_time_s": self.query_time_s}
+                "query_time_s": self.query_time_s, "continue_reason": self.continue_reason}
 
 
 @dataclasses.dataclass
@@ -224,6 +240,25 @@ class Assessment:
         ranked = np.where(np.isfinite(self.uncertainties), self.uncertainties, -np.inf)
         best = int(np.argmax(ranked))
         return best if np.isfinite(ranked[best]) else None
+
+    def active_choice(self, settings):
+        """Index of the plane the active strategy wraps next.
+
+        The paper's: the plane of largest u. Under the ``coverage`` rule, once every measured
+        plane is below the threshold (u / sigma_f), a plane that does not cut the estimate is
+        wrapped next (the lowest such index): it is what stands between the estimate and a
+        stop, and wrapping it last of all would exhaust the planes first. With no measured
+        plane, the first one.
+        """
+        u = self.uncertainties
+        best = self.best(range(len(u)))
+        if best is None:
+            return 0
+        unmeasured = np.flatnonzero(~np.isfinite(u))
+        if (settings.stop == "coverage" and unmeasured.size
+                and relative_uncertainties(u[best], self.model.sigma_f_) < settings.threshold):
+            return int(unmeasured[0])
+        return best
 
     def chosen(self, plane, available):
         """The record of a chosen next plane: its key, its u and the largest u."""
@@ -337,7 +372,7 @@ class Session:
             return None, None, None, "threshold"
         best = a.best(available)
         if s.strategy == "active":
-            plane = available[0 if best is None else best]
+            plane = available[a.active_choice(s)]
         elif s.strategy == "random":
             plane = available[int(rng.integers(len(available)))]
         else:
@@ -367,6 +402,7 @@ class Session:
             self.isosurfaces_.append(a.isosurface)
             record = iteration_record(len(self.observations), plane, why, observation, a,
                                       available, chosen, wrap_ms)
+            record.continue_reason = self.continue_reason_ if stop is None else ""
             self.iterations.append(record)
             if self.on_iteration is not None:
                 self.on_iteration(record)
@@ -420,7 +456,7 @@ def estimate_recorded(observations, candidates, settings):
         stop, why = "planes exhausted", ""
     else:
         stop = "threshold" if stop else None
-    nxt = None if stop else available[0 if best is None else best]
+    nxt = None if stop else available[a.active_choice(settings)]
     chosen = None if nxt is None else a.chosen(nxt, available)
     last = observations[-1]
     plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,

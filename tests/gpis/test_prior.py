@@ -105,3 +105,76 @@ def test_subsampled_restarts_do_not_depend_on_the_row_order():
     # The subsample only picks the start: the optimum is at least the fixed start's own.
     single = GPIS(prior="sphere", n_restarts=0).fit(X, y)
     assert a.log_marginal_likelihood_value_ >= single.log_marginal_likelihood_value_ - 1e-6
+
+
+def test_fit_ellipsoid_is_exact_on_an_axis_aligned_ellipsoid_and_its_lower_part():
+    from posecom.gpis.prior import fit_ellipsoid
+
+    rng = np.random.default_rng(6)
+    u = rng.normal(size=(400, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    c, radii = np.array([0.05, 0.06, 0.1]), np.array([0.03, 0.035, 0.11])
+    P = c + u * radii
+    for points in (P, P[P[:, 2] < 0.08]):  # the whole, and what low wraps see
+        centre, r = fit_ellipsoid(points)
+        np.testing.assert_allclose(centre, c, atol=1e-10)
+        np.testing.assert_allclose(r, radii, atol=1e-10)
+    # A hyperboloid (one negative coefficient) falls back to the sphere fit.
+    t = rng.uniform(0, 2 * np.pi, 200)
+    h = rng.uniform(-1, 1, 200)
+    hyper = np.column_stack([np.cosh(h) * np.cos(t), np.cosh(h) * np.sin(t), np.sinh(h)])
+    centre, r = fit_ellipsoid(hyper)
+    assert np.allclose(r, r[0])
+
+
+def test_ellipsoid_mean_is_exact_on_the_axes():
+    from posecom.gpis.prior import EllipsoidMean
+
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=(200, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    c, radii = np.array([0.05, 0.06, 0.1]), np.array([0.03, 0.035, 0.11])
+    prior = EllipsoidMean(width=0.005).fit(c + u * radii, np.zeros(200))
+    probe = c + np.array([[0.03 + 0.0025, 0, 0], [0, 0, 0.11 - 0.001], [0, 0, 0], [0, 0, 0.2]])
+    np.testing.assert_allclose(prior(probe), [0.5, -0.2, -1.0, 1.0], atol=1e-9)
+
+
+def test_session_bounds_floor_the_length_scale_at_two_offsets():
+    from posecom.explore import SESSION_BOUNDS, SessionSettings
+
+    assert SessionSettings(prior="zero").bounds == SESSION_BOUNDS
+    assert SessionSettings(prior="sphere").bounds[1] == (0.01, SESSION_BOUNDS[1][1])
+    assert SessionSettings(prior="ellipsoid", offset=0.004).bounds[1][0] == pytest.approx(0.008)
+
+
+def test_hull_mean_is_the_signed_distance_to_the_contacts_hull():
+    from posecom.gpis.prior import HullMean
+
+    rng = np.random.default_rng(8)
+    # Contacts on the faces of a 4 x 6 x 8 cm box at (0.05, 0.05, 0.04).
+    lo, hi = np.array([0.03, 0.02, 0.0]), np.array([0.07, 0.08, 0.08])
+    P = rng.uniform(lo, hi, (600, 3))
+    axis = rng.integers(0, 3, 600)
+    P[np.arange(600), axis] = np.where(rng.random(600) < 0.5, lo[axis], hi[axis])
+    P = np.vstack([P, np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(3, -1).T])
+    prior = HullMean(width=0.005).fit(P, np.zeros(len(P)))
+    assert prior.equations_ is not None
+    inside = np.array([[0.05, 0.05, 0.04], [0.031, 0.05, 0.04], [0.05, 0.05, 0.078]])
+    np.testing.assert_allclose(prior.signed_distance(inside), [-0.02, -0.001, -0.002],
+                               atol=1e-12)
+    outside = np.array([[0.075, 0.05, 0.04], [0.05, 0.05, 0.2]])  # beyond a face
+    np.testing.assert_allclose(prior.signed_distance(outside), [0.005, 0.12], atol=1e-12)
+    np.testing.assert_allclose(prior(np.vstack([inside, outside])),
+                               [-1.0, -0.2, -0.4, 1.0, 1.0], atol=1e-9)
+
+
+def test_hull_mean_falls_back_to_the_sphere_on_one_wraps_coplanar_contacts():
+    from posecom.gpis.prior import HullMean, SphereMean
+
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    ring = np.column_stack([0.05 + 0.03 * np.cos(t), 0.05 + 0.03 * np.sin(t), np.full(40, 0.02)])
+    hull = HullMean().fit(ring, np.zeros(40))
+    assert hull.equations_ is None
+    sphere = SphereMean().fit(ring, np.zeros(40))
+    Q = np.random.default_rng(9).uniform(0, 0.1, (50, 3))
+    np.testing.assert_allclose(hull(Q), sphere(Q))

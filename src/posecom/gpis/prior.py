@@ -127,8 +127,143 @@ class SphereMean:
                 "radius": self.radius_}
 
 
+def fit_ellipsoid(points):
+    """Least-squares axis-aligned ellipsoid through points (algebraic fit).
+
+    a x^2 + b y^2 + c z^2 + d x + e y + f z = 1 (in coordinates centred on the centroid) is
+    linear in its 6 coefficients; it is an ellipsoid when a, b, c > 0 and the right-hand side
+    after completing the squares is positive. Exact for points on an axis-aligned ellipsoid.
+
+    Parameters
+    ----------
+    points : ndarray, shape (k, 3)
+
+    Returns
+    -------
+    centre : ndarray, shape (3,)
+    radii : ndarray, shape (3,)
+        Semi-axes (m) along x, y, z. Falls back to the sphere fit (three equal radii) when the
+        points do not determine an ellipsoid (fewer than 6, degenerate, or a hyperboloid).
+    """
+    P = check_points(points, "points")
+    centre, radius = fit_sphere(P)
+    sphere = centre, np.full(3, radius)
+    if len(P) < 6:
+        return sphere
+    mu = P.mean(axis=0)
+    Q = P - mu
+    A = np.column_stack([Q * Q, Q])
+    sol, _, rank, sv = np.linalg.lstsq(A, np.ones(len(Q)), rcond=None)
+    if rank < 6 or sv[-1] < 1e-9 * sv[0] or np.any(sol[:3] <= 0):
+        return sphere
+    quad, lin = sol[:3], sol[3:]
+    c = -lin / (2.0 * quad)
+    rhs = 1.0 + np.sum(quad * c * c)
+    if not rhs > 0:
+        return sphere
+    return mu + c, np.sqrt(rhs / quad)
+
+
+class EllipsoidMean(SphereMean):
+    """m(x) = clip(s(x) / w, -1, 1) for the axis-aligned ellipsoid fitted to the contacts.
+
+    s(x) is the distance from x to the ellipsoid along the ray from its centre,
+    |x - c| (1 - 1 / |(x - c) / radii|): exact on the axes and for a sphere, and of the right
+    sign everywhere.
+
+    Attributes
+    ----------
+    centre_ : ndarray, shape (3,)
+    radii_ : ndarray, shape (3,)
+    """
+
+    name = "ellipsoid"
+
+    def fit(self, X, y):
+        """Fit the ellipsoid to the rows of ``X`` with ``y == 0``; returns self."""
+        super().fit(X, y)
+        X = check_points(X, "X")
+        self.centre_, self.radii_ = fit_ellipsoid(X[np.asarray(y) == 0])
+        self.radius_ = float(self.radii_.min())
+        return self
+
+    def signed_distance(self, X):
+        d = np.asarray(X, float) - self.centre_
+        r = np.linalg.norm(d, axis=1)
+        q = np.linalg.norm(d / self.radii_, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = r * (1.0 - 1.0 / q)
+        return np.where(q > 0, s, -self.radii_.min())
+
+    def to_dict(self):
+        return {"name": self.name, "width": self.width, "centre": self.centre_.tolist(),
+                "radii": self.radii_.tolist()}
+
+
+#: Rows per block when a prior is evaluated against the hull's facets (bounds the memory of
+#: the (rows x facets) product to ~64 MB at 1000 facets).
+_HULL_CHUNK = 8192
+
+
+class HullMean(SphereMean):
+    """m(x) = clip(s(x) / w, -1, 1) for the convex hull of the contacts.
+
+    s(x) = max over the hull's facets of n . x + b (outward unit normals): the exact signed
+    distance inside the hull, and a lower bound of it outside (exact where the closest point
+    is inside a facet), so its sign is exact everywhere. The hull claims "inside" only where
+    contacts enclose it: a wrap's contacts surround the cross-section it wrapped, so away from
+    the wraps the prior is +1 (outside), unlike a sphere fitted to an elongated object, which
+    extends far beyond the data. While the contacts are coplanar (one wrap) or too few for a
+    3-D hull, the sphere fit stands in.
+
+    Attributes
+    ----------
+    equations_ : ndarray, shape (f, 4)
+        Facet planes (n, b) of the hull; None when the sphere stands in.
+    """
+
+    name = "hull"
+
+    def fit(self, X, y):
+        """Fit the hull of the rows of ``X`` with ``y == 0``; returns self."""
+        from scipy.spatial import ConvexHull, QhullError
+
+        super().fit(X, y)
+        surface = check_points(X, "X")[np.asarray(y) == 0]
+        self.equations_ = None
+        if len(surface) >= 4:
+            try:
+                hull = ConvexHull(surface)
+            except QhullError:  # coplanar or degenerate: the sphere stands in
+                return self
+            if hull.volume > MIN_HULL_VOLUME:
+                self.equations_ = hull.equations
+        return self
+
+    def signed_distance(self, X):
+        if self.equations_ is None:
+            return super().signed_distance(X)
+        X = np.asarray(X, float)
+        n, b = self.equations_[:, :3], self.equations_[:, 3]
+        out = np.empty(len(X))
+        for i in range(0, len(X), _HULL_CHUNK):
+            out[i:i + _HULL_CHUNK] = (X[i:i + _HULL_CHUNK] @ n.T + b).max(axis=1)
+        return out
+
+    def to_dict(self):
+        d = {"name": self.name, "width": self.width}
+        if self.equations_ is None:
+            d.update(fallback="sphere", centre=self.centre_.tolist(), radius=self.radius_)
+        else:
+            d["facets"] = int(len(self.equations_))
+        return d
+
+
+#: Smallest hull volume (m^3) taken as 3-D: contacts of one wrap lie in its plane.
+MIN_HULL_VOLUME = 1e-9
+
 #: The prior means by name (``GPIS(prior=...)``, ``posecom run --prior``).
-PRIORS = {"zero": ZeroMean, "sphere": SphereMean}
+PRIORS = {"zero": ZeroMean, "sphere": SphereMean, "ellipsoid": EllipsoidMean, "hull": HullMean}
 
 
 def make_prior(prior):
