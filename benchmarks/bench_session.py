@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from posecom.evaluate import GroundTruth, surface_scores
-from posecom.explore import SESSION_BOUNDS, SessionSettings
+from posecom.explore import SessionSettings, session_bounds
 from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
@@ -30,12 +30,14 @@ def main():
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--strategy", default="active")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--length-scale-min", type=float, default=SESSION_BOUNDS[1][0])
+    parser.add_argument("--length-scale-min", type=float, default=None,
+                        help="lower bound of l (m); default the session's (posecom.explore."
+                             "session_bounds)")
     parser.add_argument("--offset", type=float, default=DEFAULT_OFFSET)
     parser.add_argument("--region-points", action=argparse.BooleanOptionalAction, default=None,
                         help="y = +1 points on the region's walls (default: with the zero prior)")
     parser.add_argument("--region", default="workspace")
-    parser.add_argument("--prior", default="sphere")
+    parser.add_argument("--prior", default="hull")
     parser.add_argument("--stop", default="coverage")
     parser.add_argument("--final-fit", default="cold")
     parser.add_argument("--objects", default=",".join(BUILTIN_OBJECTS))
@@ -43,14 +45,17 @@ def main():
                         help="stop rule; a tiny value such as 1e-9 makes every session use "
                              "all 12 planes")
     args = parser.parse_args()
-    bounds = (SESSION_BOUNDS[0], (args.length_scale_min, SESSION_BOUNDS[1][1]), SESSION_BOUNDS[2])
+    bounds = None
+    if args.length_scale_min is not None:
+        f, (_, l_hi), n = session_bounds(args.prior, args.offset)
+        bounds = (f, (args.length_scale_min, l_hi), n)
     settings = SessionSettings(strategy=args.strategy, seed=args.seed, bounds=bounds,
                                offset=args.offset, region_points=args.region_points,
                                threshold=args.threshold, region=args.region, prior=args.prior,
                                stop=args.stop, final_fit=args.final_fit)
     spec = get_preset("default")
     print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
-          f"{args.length_scale_min} m, offset {args.offset} m, region {args.region}, prior "
+          f"{settings.bounds[1][0]} m, offset {args.offset} m, region {args.region}, prior "
           f"{args.prior}, stop {args.stop}, final fit {args.final_fit}, region points "
           f"{'on' if settings.region_points else 'off'}, threshold {args.threshold}, "
           f"{args.repeats} runs")

@@ -47,8 +47,8 @@ def test_bench_quick_tables(run, tmp_path):
 
 def test_evaluate_a_run(run, tmp_path):
     out = tmp_path / "r"
-    assert run("run", "--object", "sphere", "--out", out, "--no-figures",
-               "--region", "paper").exit_code == 0
+    assert run("run", "--object", "sphere", "--out", out, "--no-figures", "--region", "paper",
+               "--prior", "zero", "--stop", "paper").exit_code == 0
     result = run("evaluate", out)
     assert result.exit_code == 0, result.output
     metrics = json.loads((out / "metrics.json").read_text())

@@ -138,7 +138,7 @@ def test_no_surface_in_the_region_keeps_what_was_done(run, tmp_path, monkeypatch
     import posecom.explore as explore
     from posecom.gpis.surface import Isosurface
 
-    def nothing(model, region, step, support=None):
+    def nothing(model, region, step, support=None, vertex_std=True):
         return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), int), np.zeros(0),
                           np.zeros((2, 2, 2)), np.asarray(region), step, np.full(3, step))
 

@@ -73,7 +73,12 @@ def test_same_seed_same_session(sphere_wraps):
 
 def test_threshold_stops_the_session(sphere_wraps):
     _, records, candidates = sphere_wraps
-    session = Session(candidates, replay(records, []), SessionSettings(threshold=10.0)).run()
+    session = Session(candidates, replay(records, []),
+                      SessionSettings(threshold=10.0, **PAPER_METHOD)).run()
+    assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
+    # The coverage rule stops there too: the estimate is closed and every plane cuts it.
+    session = Session(candidates, replay(records, []),
+                      SessionSettings(threshold=10.0, region="paper")).run()
     assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
 
 

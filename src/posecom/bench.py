@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .evaluate import GroundTruth, evaluate_probe, evaluate_run
+from .explore import PAPER_METHOD
 
 # Paper Table 1 (contact points, arm points, wraps, T_wrap ms) and Table 2 (wraps, distance).
 PAPER_TABLE1 = {"bottle": (143, 150, 12, 135), "apple": (259, 172, 12, 425),
@@ -32,6 +33,12 @@ PAPER_TABLE2 = {"bottle": ((4, 0.31), (8, 0.27), (12, 0.27)),
                 "pentagon": ((4, 0.34), (8, 0.19), (12, 0.16)),
                 "vase": ((6, 0.48), (9, 0.41), (12, 0.31))}
 NOISE_LEVELS = ((0.0, 0.0), (0.0005, 0.05), (0.001, 0.1), (0.002, 0.2))
+
+#: The paper's tables are made with the paper's method on the paper's box (the truth's region
+#: is the paper's): zero prior mean, the paper's stopping rule, warm fits
+#: (:data:`posecom.explore.PAPER_METHOD`). The project's defaults off that ground are measured
+#: by ``posecom bench --set generality`` (docs/results.md).
+PAPER_TABLE_SETTINGS = {k: v for k, v in PAPER_METHOD.items() if k != "region"}
 
 
 def _mean_sd(values):
@@ -65,7 +72,7 @@ def _one(item, spec, grid_step, samples, quick):
         return evaluate_probe(_TRUTHS[name], seed=seed, grid_step=grid_step, samples=samples,
                               quick=quick)
     return evaluate_run(_TRUTHS[name], method, seed, arm, noise, grid_step=grid_step,
-                        samples=samples)
+                        samples=samples, **PAPER_TABLE_SETTINGS)
 
 
 def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo=print,

@@ -176,6 +176,10 @@ def session_options(f):
                      default="coverage", show_default=True,
                      help="Stopping rule: 'coverage' needs a closed estimate and a measured "
                           "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
+    f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default="cold",
+                     show_default=True,
+                     help="The final estimate: a fit on the final data alone ('cold', what "
+                          "`posecom estimate` reproduces) or the last warm-started fit.")(f)
     f = click.option("--region-points/--no-region-points", default=None,
                      help="y = +1 points on the region's walls (docs/estimation.md); default "
                           "on with the zero prior only.")(f)
@@ -213,7 +217,7 @@ def _session_setup(spec, options, **extra):
 
 
 _SESSION_KEYS = ("no_arm_points", "region", "plane_count", "prior", "stop_rule",
-                 "region_points", "offset", "grid_step", "threshold", "seed")
+                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit")
 
 
 def _pop_session_options(kwargs):

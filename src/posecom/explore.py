@@ -46,12 +46,22 @@ SESSION_BOUNDS = DEFAULT_BOUNDS
 LENGTH_SCALE_FLOOR_OFFSETS = 2.0
 
 
+#: With a geometric prior, sigma_f stays <= the range of the residual y - m(x): the targets are
+#: in {-1, 0, +1} and the prior in [-1, 1], so |y - m| <= 2. Above it the likelihood buys
+#: sharpness the length-scale floor forbids with amplitude (the cone: sigma_f 9.4 at l = 1 cm),
+#: and the mean swings far from the data into the region's walls.
+RESIDUAL_SIGMA_F_MAX = 2.0
+
+
 def session_bounds(prior, offset):
-    """GPIS hyperparameter bounds of a session (:data:`SESSION_BOUNDS`, floor on l)."""
+    """GPIS hyperparameter bounds of a session: :data:`SESSION_BOUNDS`, and with a geometric
+    prior a floor on l (:data:`LENGTH_SCALE_FLOOR_OFFSETS`) and a cap on sigma_f
+    (:data:`RESIDUAL_SIGMA_F_MAX`)."""
     if prior == "zero":
         return SESSION_BOUNDS
-    (f, (l_lo, l_hi), n) = SESSION_BOUNDS
-    return (f, (max(l_lo, LENGTH_SCALE_FLOOR_OFFSETS * offset), l_hi), n)
+    ((f_lo, f_hi), (l_lo, l_hi), n) = SESSION_BOUNDS
+    return ((f_lo, min(f_hi, RESIDUAL_SIGMA_F_MAX)),
+            (max(l_lo, LENGTH_SCALE_FLOOR_OFFSETS * offset), l_hi), n)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,10 +180,12 @@ class SessionSettings:
 
 
 #: The paper's method on the paper's box: zero prior mean, the paper's stopping rule, the
-#: paper's query region (with the region points, docs/estimation.md). ``SessionSettings(
+#: paper's query region (with the region points, docs/estimation.md) and the warm fits the
+#: paper's tables were made with: with the zero prior the cold optimum on dense wraps is the
+#: degenerate short length scale (docs/estimation.md, "The final fit"). ``SessionSettings(
 #: **PAPER_METHOD)`` reproduces the paper's tables; the defaults are this project's.
 PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
-                "stop": "paper"}
+                "stop": "paper", "final_fit": "warm"}
 
 
 def settings_from_options(*, region=None, prior="hull", stop_rule=DEFAULT_STOP,
