@@ -1,7 +1,7 @@
 """Accuracy against the query region's slack around the object (issue: the region is setup).
 
-    python benchmarks/bench_region.py [--objects bottle,apple,...] [--prior sphere] [--stop coverage]
-                                      [--jobs 2]
+    python benchmarks/bench_region.py [--objects bottle,apple,...] [--prior hull]
+                                      [--stop coverage] [--jobs 2]
 
 For each built-in object, sessions on regions that hold its bounding box with 1, 3 and 10 cm
 to spare on every side but the table, then on the default workspace box. Only this benchmark,
@@ -48,7 +48,7 @@ def one(name, label, region, prior, stop):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", default=",".join(BUILTIN_OBJECTS))
-    parser.add_argument("--prior", default="sphere")
+    parser.add_argument("--prior", default="hull")
     parser.add_argument("--stop", default="coverage")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()

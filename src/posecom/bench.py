@@ -99,18 +99,23 @@ def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo
              f"{last.get('f5', float('nan')):.3f}, {score.time_s:5.1f} s "
              f"(total {time.perf_counter() - start:6.1f} s)")
 
-    args = [(p, spec, grid_step, samples, quick) for p in plan]
+    map_jobs(_one, [(p, spec, grid_step, samples, quick) for p in plan], jobs, report)
+    return scores
+
+
+def map_jobs(fn, args, jobs, report):
+    """Call ``fn(*a)`` for each ``a`` of ``args`` in ``jobs`` worker processes (in this one if
+    ``jobs`` <= 1), and ``report(i, result)`` as each finishes."""
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(jobs) as pool:
-            futures = {pool.submit(_one, *a): i for i, a in enumerate(args)}
+            futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
             for future in as_completed(futures):
                 report(futures[future], future.result())
     else:
         for i, a in enumerate(args):
-            report(i, _one(*a))
-    return scores
+            report(i, fn(*a))
 
 
 def write_reports(scores, out, spec):

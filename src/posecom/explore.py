@@ -382,7 +382,6 @@ class Session:
         stop, self.continue_reason_ = a.check_stop(s)
         if stop:
             return None, None, None, "threshold"
-        best = a.best(available)
         if s.strategy == "active":
             plane = available[a.active_choice(s)]
         elif s.strategy == "random":
@@ -462,7 +461,6 @@ def estimate_recorded(observations, candidates, settings):
     used = {o.key for o in observations}
     available = [c for c in candidates if c.key not in used]
     a = assess(observations, available, settings)
-    best = a.best(available)
     stop, why = a.check_stop(settings)
     if not available:
         stop, why = "planes exhausted", ""

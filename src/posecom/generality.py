@@ -146,17 +146,10 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None,
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 
-    args = [(n, settings_kwargs, seed, spec, planes_factory) for n in names]
-    if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    from .bench import map_jobs
 
-        with ProcessPoolExecutor(jobs) as pool:
-            futures = {pool.submit(_score_named, *a): i for i, a in enumerate(args)}
-            for future in as_completed(futures):
-                report(futures[future], future.result())
-    else:
-        for i, a in enumerate(args):
-            report(i, _score_named(*a))
+    map_jobs(_score_named, [(n, settings_kwargs, seed, spec, planes_factory) for n in names],
+             jobs, report)
     return rows
 
 

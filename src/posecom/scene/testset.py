@@ -29,6 +29,7 @@ import trimesh
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
 from posecom.scene.geometry import profile_arc, profile_line, revolve
 from posecom.scene.objects import SceneObject
+from posecom.wrapping.planes import AXIS_CLEARANCE
 
 __all__ = ["GENERATED", "MIN_FACES", "N_RANDOM", "PYBULLET_NAMED", "SEED", "SIZE_RANGE",
            "WALL_CLEARANCE", "WORKSPACE", "generality_set", "testset_object"]
@@ -45,10 +46,9 @@ MIN_FACES = 20
 WORKSPACE = ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3))
 #: Clearance (m) kept from the workspace's walls and ceiling.
 WALL_CLEARANCE = 0.005
-#: Gap (m) kept between a footprint and the planes x = 0 and y = 0 (the base axis).
-BASE_GAP = 0.02
-#: Smallest footprint-centre coordinate (m) in x and y.
-MIN_CENTRE = 0.05
+#: Gap (m) kept between a footprint and the planes x = 0 and y = 0 (the base axis): the
+#: default placement's (posecom.scene.objects.place_on_table).
+BASE_GAP = AXIS_CLEARANCE
 #: The generated members, in table order.
 GENERATED = ("tall_bottle", "can", "flat_box", "mug", "ring_torus", "l_block", "banana", "cone",
              "ellipsoid", "hex_prism")
@@ -76,13 +76,10 @@ def _place(vertices):
     transform : ndarray, shape (4, 4)
         The translation applied.
     """
+    from posecom.scene.objects import place_on_table  # the rule of user meshes, once
+
     v = np.asarray(vertices, dtype=np.float64)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    half = (hi[:2] - lo[:2]) / 2.0
-    centre = np.maximum(MIN_CENTRE, half + BASE_GAP)
-    transform = np.eye(4)
-    transform[:2, 3] = centre - (lo[:2] + hi[:2]) / 2.0
-    transform[2, 3] = -lo[2]
+    transform = place_on_table(v)
     out = v + transform[:3, 3]
     out[:, 2] -= out[:, 2].min()  # exactly on the table despite rounding
     return out, transform
