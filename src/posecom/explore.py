@@ -409,11 +409,13 @@ class Session:
                 a = assess(self.observations, available, s)
             elif stop is not None:
                 a.isosurface = a.isosurface.with_std(a.model)
+            if stop not in (None, "threshold"):  # why the final estimate is not known
+                self.continue_reason_ = a.check_stop(s)[1]
             self.model_, self.training_set_ = a.model, a.training_set
             self.isosurfaces_.append(a.isosurface)
             record = iteration_record(len(self.observations), plane, why, observation, a,
                                       available, chosen, wrap_ms)
-            record.continue_reason = self.continue_reason_ if stop is None else ""
+            record.continue_reason = "" if stop == "threshold" else self.continue_reason_
             self.iterations.append(record)
             if self.on_iteration is not None:
                 self.on_iteration(record)
