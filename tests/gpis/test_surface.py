@@ -13,7 +13,6 @@ from posecom.gpis.surface import (
     plane_cut,
     plane_uncertainties,
     plane_uncertainty,
-    region_for_mesh_bounds,
 )
 from posecom.region import DEFAULT_REGION
 
@@ -111,22 +110,6 @@ def test_grid_too_many_points():
         grid_points(DEFAULT_REGION, 1e-5)
 
 
-def test_region_for_mesh_bounds():
-    bounds = np.array([[0.01, 0.02, 0.005], [0.2, 0.05, 0.1]])
-    region = region_for_mesh_bounds(bounds, 0.01)
-    np.testing.assert_allclose(region, [[0.0, 0.21], [0.01, 0.06], [0.0, 0.11]])
-    assert np.all(region[:, 0] <= bounds[0]) and np.all(region[:, 1] >= bounds[1])
-    with pytest.raises(ValueError, match="margin"):
-        region_for_mesh_bounds(bounds, -0.01)
-    with pytest.raises(ValueError, match="min <= max"):
-        region_for_mesh_bounds(bounds[::-1], 0.01)
-    with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
-        region_for_mesh_bounds(bounds.T, 0.01)
-
-
-# ---------------------------------------------------------------- isosurface
-
-
 def test_sphere_isosurface_geometry(sphere_iso):
     iso = sphere_iso
     assert isinstance(iso, Isosurface) and not iso.empty
@@ -162,8 +145,8 @@ def test_isosurface_predict_calls_chunked():
 
 def test_isosurface_off_origin_anisotropic_region():
     centre, radius = np.array([0.31, -0.12, 0.05]), 0.02
-    bounds = np.array([centre - radius - [0.0, 0.004, 0.011], centre + radius])
-    region = region_for_mesh_bounds(bounds, 0.007)  # extents 0.054, 0.058, 0.065 m
+    lo, hi = centre - radius - [0.0, 0.004, 0.011] - 0.007, centre + radius + 0.007
+    region = np.stack([lo, hi], axis=1)  # extents 0.054, 0.058, 0.065 m
     iso = extract_isosurface(FakeSphere(centre=centre, radius=radius), region, step=0.003)
     np.testing.assert_allclose(iso.spacing, [0.054 / 18, 0.058 / 20, 0.065 / 22])
     assert np.all(iso.vertices >= region[:, 0]) and np.all(iso.vertices <= region[:, 1])

@@ -13,7 +13,7 @@ import numpy as np
 from skimage.measure import marching_cubes
 
 from posecom.region import DEFAULT_REGION, check_region
-from posecom.validation import check_array, check_points, check_unit_vector, check_vector
+from posecom.validation import check_points, check_unit_vector, check_vector
 
 #: Default grid step (m). 4 mm gives 26 x 26 x 21 = 14 196 grid points over the default region:
 #: a mean-only evaluation with m = 1000 training points is one 14 k x 1 k kernel product (0.2-0.4 s
@@ -31,9 +31,6 @@ ZERO_NUDGE = 1e-12
 #: Rows per ``predict`` call: the k x m kernel block of a chunk stays near 100 MB for m = 1500,
 #: however fine the grid.
 PREDICT_CHUNK = 8192
-
-#: Default margin (m) of :func:`region_for_mesh_bounds`: a few grid steps, so the surface closes.
-DEFAULT_MESH_MARGIN = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,32 +118,6 @@ def grid_points(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
     mesh = np.meshgrid(*axes, indexing="ij")
     points = np.stack([m.ravel() for m in mesh], axis=1)
     return points, tuple(int(n) for n in counts)
-
-
-def region_for_mesh_bounds(bounds, margin=DEFAULT_MESH_MARGIN):
-    """Query region holding a mesh's axis-aligned bounds plus a margin, clipped at the table.
-
-    Parameters
-    ----------
-    bounds : array-like, shape (2, 3)
-        Rows (min corner, max corner), metres, e.g. ``trimesh.Trimesh.bounds``.
-    margin : float
-        Added on every side (m), >= 0; keep it at least one grid step so the surface closes.
-
-    Returns
-    -------
-    region : ndarray, shape (3, 2)
-        Rows (min, max) per axis; the z minimum is never below 0.
-    """
-    bounds = check_array(bounds, (2, 3), "bounds")
-    margin = float(margin)
-    if not np.isfinite(margin) or margin < 0:
-        raise ValueError(f"Expected margin >= 0 (m), got {margin}")
-    if np.any(bounds[1] < bounds[0]):
-        raise ValueError(f"Expected bounds rows (min, max) with min <= max, got {bounds.tolist()}")
-    region = np.stack([bounds[0] - margin, bounds[1] + margin], axis=1)
-    region[2, 0] = max(region[2, 0], 0.0)
-    return check_region(region)
 
 
 #: Largest error (units of y) of the grid mean where the estimator can bound it

@@ -370,13 +370,30 @@ def revolve(profile, segments=64, theta0=0.0):
             verts.append(np.column_stack([r * np.cos(theta), r * np.sin(theta),
                                           np.full(segments, z)]))
             ids.append(start + np.arange(segments))
-    ids = np.array(ids)
+    return np.concatenate(verts), stitch_rings(ids)
+
+
+def stitch_rings(ids):
+    """Triangles joining consecutive rings of vertex indices into a closed band.
+
+    Parameters
+    ----------
+    ids : array-like of int, shape (rings, segments)
+        Vertex indices of each ring, in the same angular order; a ring of one repeated index
+        (a pole) gives fans.
+
+    Returns
+    -------
+    faces : ndarray of int64, shape (f, 3)
+        Two triangles per quad, those with a repeated vertex (at poles) dropped.
+    """
+    ids = np.asarray(ids)
     a, b = ids[:-1], np.roll(ids[:-1], -1, axis=1)
     c, d = np.roll(ids[1:], -1, axis=1), ids[1:]
     tris = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
                            np.stack([a, c, d], -1).reshape(-1, 3)])
     keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
-    return np.concatenate(verts), tris[keep].astype(np.int64)
+    return tris[keep].astype(np.int64)
 
 
 def profile_line(r0, r1, z, n):

@@ -27,7 +27,7 @@ import numpy as np
 import trimesh
 
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
-from posecom.scene.geometry import profile_arc, profile_line, revolve
+from posecom.scene.geometry import profile_arc, profile_line, revolve, stitch_rings
 from posecom.scene.objects import SceneObject
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
@@ -145,13 +145,7 @@ def _sweep(path, radii, binormal=(0.0, 1.0, 0.0), segments=24):
         ring = pi + ri * (np.cos(a)[:, None] * ni + np.sin(a)[:, None] * b)
         verts.append(ring[:1] if ri == 0 else ring)
         ids.append(np.full(segments, start) if ri == 0 else start + np.arange(segments))
-    ids = np.array(ids)
-    q0, q1 = ids[:-1], np.roll(ids[:-1], -1, axis=1)
-    q2, q3 = np.roll(ids[1:], -1, axis=1), ids[1:]
-    tris = np.concatenate([np.stack([q0, q1, q2], -1).reshape(-1, 3),
-                           np.stack([q0, q2, q3], -1).reshape(-1, 3)])
-    keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
-    return _outward(np.concatenate(verts), tris[keep])
+    return _outward(np.concatenate(verts), stitch_rings(ids))
 
 
 def _fine(mesh, max_edge=0.01):
