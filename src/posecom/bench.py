@@ -119,13 +119,24 @@ def map_jobs(fn, args, jobs, report):
 
 
 def write_reports(scores, out, spec):
-    """Tables and plots of a grid; returns the Markdown of the summary."""
+    """Tables and plots of a grid (the module docstring lists the files); returns ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "runs.json").write_text(json.dumps([s.to_dict() for s in scores], indent=1))
     base = [s for s in scores if s.method == "active" and s.arm_points and not any(s.noise)]
     objects = list(dict.fromkeys(s.object for s in scores))
+    _write_table1(base, objects, out)
+    _write_table2(base, objects, out)
+    _write_accuracy(scores, objects, out)
+    noisy = [s for s in scores if s.method == "active" and s.arm_points]
+    if _write_noise(noisy, objects, out):
+        _noise_plot(noisy, out)
+    _plots(scores, out)
+    return out
 
+
+def _write_table1(base, objects, out):
+    """Paper Table 1: contact points, arm points, wraps and T_wrap of the active runs."""
     rows = []
     for name in objects:
         mine = [s for s in base if s.object == name]
@@ -139,6 +150,9 @@ def write_reports(scores, out, spec):
     write_table(out / "table1", ["object", "contact points", "paper", "arm points", "paper",
                                  "wraps", "paper", "T_wrap ms", "paper ms"], rows)
 
+
+def _write_table2(base, objects, out):
+    """Paper Table 2: the wrap-configuration distance at the checkpoints of the active runs."""
     rows = []
     for name in objects:
         mine = [s for s in base if s.object == name]
@@ -153,6 +167,9 @@ def write_reports(scores, out, spec):
     write_table(out / "table2", ["object"] + [f"{c} {w}" for c in ("model 1", "model 2", "final")
                                               for w in ("wraps", "distance", "paper")], rows)
 
+
+def _write_accuracy(scores, objects, out):
+    """Final accuracy per object and method (with and without arm points), noise-free runs."""
     rows = []
     for name in objects:
         for method in list(dict.fromkeys(s.method for s in scores)):
@@ -176,22 +193,22 @@ def write_reports(scores, out, spec):
                                    "F@5mm", "F@10mm", "F@5mm reachable", "IoU",
                                    "F@5mm at model 1"], rows)
 
-    noisy = [s for s in scores if s.method == "active" and s.arm_points]
-    noise_rows = []
+
+def _write_noise(noisy, objects, out):
+    """F-score@5 mm per skin-noise level of each object run at two levels or more; any?"""
+    rows = []
     for name in objects:
         levels = sorted({s.noise for s in noisy if s.object == name})
         if len(levels) < 2:
             continue
         for level in levels:
             mine = [s for s in noisy if s.object == name and s.noise == level]
-            noise_rows.append([name, level[0] * 1e3, level[1],
-                               _mean_sd([s.curve[-1]["f5"] for s in mine])])
-    if noise_rows:
+            rows.append([name, level[0] * 1e3, level[1],
+                         _mean_sd([s.curve[-1]["f5"] for s in mine])])
+    if rows:
         write_table(out / "noise", ["object", "position std mm", "normal std rad", "F@5mm"],
-                    noise_rows)
-        _noise_plot(noisy, out)
-    _plots(scores, out)
-    return out
+                    rows)
+    return bool(rows)
 
 
 def load_scores(path):
@@ -204,12 +221,10 @@ def load_scores(path):
 
 def _noise_plot(noisy, out):
     """F-score@5 mm against the skin's position noise (normal noise rises with it)."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    fig = Figure(figsize=(4.2, 3.2))
+    ax = fig.subplots()
     for name in dict.fromkeys(s.object for s in noisy):
         levels = sorted({s.noise for s in noisy if s.object == name})
         if len(levels) < 2:
@@ -225,20 +240,18 @@ def _noise_plot(noisy, out):
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "noise.png", dpi=100)
-    plt.close(fig)
 
 
 def _plots(scores, out):
     """F-score@5 mm against motions (wraps or probes) and against points, one run a line."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     objects = list(dict.fromkeys(s.object for s in scores if not any(s.noise)))
     keys = sorted({(s.method, s.arm_points) for s in scores})
-    colors = {k: plt.get_cmap("tab10")(i) for i, k in enumerate(keys)}
-    fig, axes = plt.subplots(2, len(objects), figsize=(3.2 * len(objects), 5.6), squeeze=False)
+    colors = {k: matplotlib.colormaps["tab10"](i) for i, k in enumerate(keys)}
+    fig = Figure(figsize=(3.2 * len(objects), 5.6))
+    axes = fig.subplots(2, len(objects), squeeze=False)
     for col, name in enumerate(objects):
         seen = set()
         for s in scores:
@@ -264,4 +277,3 @@ def _plots(scores, out):
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "accuracy.png", dpi=100)
-    plt.close(fig)

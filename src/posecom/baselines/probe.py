@@ -319,6 +319,23 @@ def _random_motion(rng, region, initial, contacts=()):
     return target, origin, (target - origin) / length, length + radius
 
 
+def _next_motion(i, s, est, rng, region, avoid, contacts):
+    """(why, target, origin, direction, stroke, target std) of motion ``i``.
+
+    Toward the most uncertain usable vertex (:func:`_choose`) once the initial probes are
+    made, else a random motion (:func:`_random_motion`); points (3,) in m, stroke in m.
+    """
+    j = None if i < s.n_initial else _choose(est, s, avoid)
+    if j is None:
+        why = "initial" if i < s.n_initial else "random"
+        target, origin, direction, stroke = _random_motion(rng, region, why == "initial",
+                                                           contacts)
+        return why, target, origin, direction, stroke, np.nan
+    target, normal = est.iso.vertices[j].copy(), est.normals[j]
+    return ("active", target, target + s.standoff * normal, -normal, s.standoff + s.overtravel,
+            float(est.std[j]))
+
+
 def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_probe=None):
     """Explore an object with a point probe guided by the GPIS posterior std.
 
@@ -348,15 +365,8 @@ def run_probe_session(surface_distance, settings=None, region=None, seed=0, on_p
     tried, blocked, since_fit, T = [], [], 0, None
     for i in range(s.max_probes):
         start = time.perf_counter()
-        j = None if i < s.n_initial else _choose(est, s, tried + blocked)
-        if j is None:
-            why = "initial" if i < s.n_initial else "random"
-            target, origin, direction, stroke = _random_motion(rng, region, why == "initial", P)
-            target_std = np.nan
-        else:
-            why, target, target_std = "active", est.iso.vertices[j].copy(), float(est.std[j])
-            direction, origin = -est.normals[j], target + s.standoff * est.normals[j]
-            stroke = s.standoff + s.overtravel
+        why, target, origin, direction, stroke, target_std = _next_motion(
+            i, s, est, rng, region, tried + blocked, P)
         touch = guarded_move(surface_distance, origin, direction, stroke, s.table_z)
         free = np.zeros((0, 3))
         if touch.outcome == "hit":

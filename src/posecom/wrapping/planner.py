@@ -21,15 +21,12 @@ constant-curvature arc from the front's start.
 
 The wrap is complete when the in-plane inward contact normals positively span the plane.
 
-Sensing cost: distance is 1-Lipschitz, so each taxel's latest exact distance minus how far it
-has moved since is a lower bound on its distance now. A taxel is queried only when its bound
-comes within the threshold of the decision at hand (radius - tolerance for admissibility,
-radius + tolerance for touch), sweeps stop at the first sample that decides, and bisection
-probes place only the free arc. Culling never changes a decision, only the number of queries.
+Sensing cost: the taxels are queried through :class:`posecom.wrapping.touch.TouchSensor`, only
+where a Lipschitz bound cannot decide; sweeps stop at the first sample that decides, and
+bisection probes place only the free arc.
 """
 
 import dataclasses
-import functools
 import math
 import time
 
@@ -47,6 +44,7 @@ from ..tolerances import TABLE_SLACK
 from . import planar
 from .planes import WrapPlane
 from .result import WrapResult
+from .touch import SensedPose, TouchSensor
 
 #: Sweep samples placed and checked together before the culling bounds are refreshed.
 SWEEP_CHUNK = 4
@@ -77,53 +75,15 @@ class PlannerSettings:
     max_iterations: int = 120
 
 
-@dataclasses.dataclass(eq=False)
-class _Pose:
-    """A planar configuration with its taxels placed and sensed.
-
-    ``distance`` is exact (and ``closest`` set) for every taxel whose bound came within
-    ``limit`` of the surface, a lower bound elsewhere (``closest`` NaN); see
-    :meth:`_Wrap.refine`.
-    """
-
-    s: np.ndarray
-    k: np.ndarray
-    sigma: np.ndarray
-    section: np.ndarray
-    world: np.ndarray
-    distance: np.ndarray
-    closest: np.ndarray
-    limit: float = -math.inf
-
-    @functools.cached_property
-    def bounds(self):
-        return planar.section_bounds(self.s)
-
-    @functools.cached_property
-    def starts(self):
-        """Start points and headings of the sections (:func:`.planar.section_starts`)."""
-        return planar.section_starts(self.s, self.k)
-
-    def first_taxel(self, section):
-        """Index of the first taxel on ``section`` (taxels are ordered along the arm)."""
-        return int(np.searchsorted(self.sigma, self.bounds[section]))
-
-
-class _Wrap:
+class _Wrap(TouchSensor):
     """State of one wrap in progress."""
 
     def __init__(self, surface, spec, plane: WrapPlane, settings: PlannerSettings):
-        self.surface, self.spec, self.plane, self.settings = surface, spec, plane, settings
-        self.r, self.tol = spec.radius, spec.contact_tolerance
-        self.clear, self.touch = self.r - self.tol, self.r + self.tol
+        super().__init__(surface, spec, plane)
+        self.settings = settings
         # Curving the free arc barely moves the taxels next to its start, so a contact there
         # (where the front was handed over) neither blocks a bend nor counts as new.
         self.base_zone = 2.0 * spec.taxel_spacing
-        self.origin, self.u, self.w = plane.origin, plane.u_axis, plane.w_axis
-        self.queries = 0
-        # Each taxel's latest exact distance and where it was measured: the bounds' origin.
-        most = math.ceil(spec.n_sections * spec.s_max / spec.taxel_spacing) + 2
-        self.ref_distance, self.ref_point = np.zeros(most), np.zeros((most, 3))
         self.trajectory = []
         self.made = []  # contacts of every accepted configuration (Contacts, with step)
         self.enclosing = self.advancing = 0
@@ -132,48 +92,6 @@ class _Wrap:
         self.front = 0 if plane.direction == "ccw" else 1
         self.pose = self.refine(self.sense(s, k), self.touch)
         self.record()
-
-    # -- sensing -------------------------------------------------------------------------
-    def to_world(self, uw):
-        return self.origin + uw[..., :1] * self.u + uw[..., 1:2] * self.w
-
-    def bound(self, first, world):
-        """Lower bounds on the distances of taxels ``first``.. placed at ``world`` (t, 3)."""
-        last = first + len(world)
-        return self.ref_distance[first:last] - np.linalg.norm(
-            world - self.ref_point[first:last], axis=1)
-
-    def measure(self, first, world, distance, closest, limit):
-        """Query, in place, the taxels ``first``.. whose bound is within ``limit``."""
-        need = np.flatnonzero((distance <= limit) & np.isnan(closest[:, 0]))
-        if len(need):
-            d, c, _ = self.surface.query(world[need])
-            distance[need], closest[need] = d, c
-            self.ref_distance[first + need], self.ref_point[first + need] = d, world[need]
-            self.queries += len(need)
-
-    def sense(self, s, k):
-        """Configuration (s, k) with its taxels placed and bounded (nothing queried yet)."""
-        sigma = planar.taxel_arcs(float(np.sum(s)), self.spec.taxel_spacing)
-        uw, _, section = planar.planar_backbone(s, k, sigma)
-        world = self.to_world(uw)
-        return _Pose(s.copy(), k.copy(), sigma, section, world, self.bound(0, world),
-                     np.full(world.shape, np.nan))
-
-    def refine(self, pose, limit):
-        """Make ``pose``'s distances exact wherever their bound is within ``limit``; returns it."""
-        if limit > pose.limit:
-            self.measure(0, pose.world, pose.distance, pose.closest, limit)
-            pose.limit = limit
-        return pose
-
-    def admissible(self, pose):
-        self.refine(pose, self.clear)
-        return bool(np.min(pose.distance) >= self.clear
-                    and np.min(pose.world[:, 2]) >= -TABLE_SLACK)
-
-    def touching(self, pose):
-        return self.refine(pose, self.touch).distance <= self.touch
 
     def free_contacts(self, pose):
         """Touching taxels of the free arc past its base zone, as a boolean mask."""
@@ -265,9 +183,9 @@ class _Wrap:
             world = self.free_world(pose, sigma[first:] - pose.bounds[f], k)
             free = world, self.bound(first, world), np.full(world.shape, np.nan)
         world, distance, closest = free
-        return _Pose(s, kk, sigma, section, np.concatenate([pose.world[:first], world]),
-                     np.concatenate([pose.distance[:first], distance]),
-                     np.concatenate([pose.closest[:first], closest]))
+        return SensedPose(s, kk, sigma, section, np.concatenate([pose.world[:first], world]),
+                          np.concatenate([pose.distance[:first], distance]),
+                          np.concatenate([pose.closest[:first], closest]))
 
     def first_blocked(self, pose, first, ell, zone, ks):
         """Index of the first curvature in ``ks`` that touches in ``zone`` or penetrates.
