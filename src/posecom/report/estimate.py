@@ -8,14 +8,13 @@ Lengths are metres in the world frame (z up, table z = 0).
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure  # no pyplot: importing or plotting keeps the backend
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-
-from ..validation import check_points  # noqa: E402
+from ..validation import check_points
 
 #: Colormap of the uncertainty figures and of the PLY vertex colors: blue (low std) to red (high).
 STD_CMAP = "jet"
@@ -54,7 +53,7 @@ def std_colors(std, vmin=0.0, vmax=None):
     ``vmax`` defaults to the largest std; values outside ``[vmin, vmax]`` are clipped.
     """
     std = np.asarray(std, dtype=np.float64).reshape(-1)
-    rgba = plt.get_cmap(STD_CMAP)(_norm([std], vmin, vmax)(std))
+    rgba = matplotlib.colormaps[STD_CMAP](_norm([std], vmin, vmax)(std))
     return np.round(np.asarray(rgba)[:, :3] * 255).astype(np.uint8).reshape(-1, 3)
 
 
@@ -166,7 +165,8 @@ def _shaded(vertices, faces, rgba, view, ambient=0.35):
 
 def _mesh(ax, vertices, faces, values, norm, cmap, view):
     """Add the mesh, faces colored by the mean vertex value, shaded for ``view``."""
-    colors = _shaded(vertices, faces, plt.get_cmap(cmap)(norm(values[faces].mean(axis=1))), view)
+    rgba = matplotlib.colormaps[cmap](norm(values[faces].mean(axis=1)))
+    colors = _shaded(vertices, faces, rgba, view)
     ax.add_collection3d(Poly3DCollection(vertices[faces], facecolors=colors, edgecolors=colors,
                                          linewidths=0.15, zorder=1))
 
@@ -231,10 +231,9 @@ def _estimate_axes(ax, isosurface, norm, view, region, title="", points=None, ki
 
 
 def _save(fig, axes, norm, cmap, label, path):
-    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    sm = ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=axes, label=label, shrink=0.7, pad=0.1)
     fig.savefig(Path(path), dpi=130)
-    plt.close(fig)
 
 
 def plot_estimate(isosurface, path, *, title="", points=None, point_kinds=None, vmin=0.0,
@@ -266,18 +265,15 @@ def plot_estimate(isosurface, path, *, title="", points=None, point_kinds=None, 
     An empty isosurface draws the axes and :data:`EMPTY_TEXT`; it never raises.
     """
     views = [tuple(v) for v in views]
-    fig = plt.figure(figsize=figsize or (4.4 * len(views) + 0.9, 4.2))
+    fig = Figure(figsize=figsize or (4.4 * len(views) + 0.9, 4.2))
     norm = _norm([np.asarray(isosurface.std, dtype=np.float64).reshape(-1)], vmin, vmax)
     axes = [fig.add_subplot(1, len(views), i + 1, projection="3d") for i in range(len(views))]
-    try:
-        for ax, view in zip(axes, views, strict=True):
-            _estimate_axes(ax, isosurface, norm, view, isosurface.region, points=points,
-                           kinds=point_kinds)
-        if title:
-            fig.suptitle(title)
-        _save(fig, axes, norm, STD_CMAP, "posterior std", path)
-    finally:
-        plt.close(fig)
+    for ax, view in zip(axes, views, strict=True):
+        _estimate_axes(ax, isosurface, norm, view, isosurface.region, points=points,
+                       kinds=point_kinds)
+    if title:
+        fig.suptitle(title)
+    _save(fig, axes, norm, STD_CMAP, "posterior std", path)
 
 
 def plot_estimate_series(isosurfaces, labels, path, *, vmin=0.0, vmax=None, view=(25, -60)):
@@ -304,7 +300,7 @@ def plot_estimate_series(isosurfaces, labels, path, *, vmin=0.0, vmax=None, view
     norm = _norm([np.asarray(s.std, dtype=np.float64).reshape(-1) for s in isosurfaces],
                  vmin, vmax)
     n = len(isosurfaces)
-    fig = plt.figure(figsize=(4.0 * n + 0.9, 3.8))
+    fig = Figure(figsize=(4.0 * n + 0.9, 3.8))
     axes = [fig.add_subplot(1, n, i + 1, projection="3d") for i in range(n)]
     for ax, surface, label in zip(axes, isosurfaces, labels, strict=True):
         _estimate_axes(ax, surface, norm, view, region, title=label)
@@ -326,7 +322,7 @@ def plot_elevation(vertices, faces, path, title="", *, view=(25, -60)):
     """
     vertices = check_points(vertices, "vertices")
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    fig = plt.figure(figsize=(5.3, 4.2))
+    fig = Figure(figsize=(5.3, 4.2))
     ax = fig.add_subplot(projection="3d")
     if len(vertices) and len(faces):
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)

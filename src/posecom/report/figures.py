@@ -1,12 +1,10 @@
 """Figures: a wrap's snapshots over the object's cross-section (like the paper's Fig. 10)."""
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure  # no pyplot: importing or plotting keeps the backend
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..robot.kinematics import backbone  # noqa: E402
+from ..robot.kinematics import backbone
 
 
 def cross_section(mesh, plane):
@@ -32,13 +30,14 @@ def plot_wrap(result, mesh, spec, path, snapshots=6):
         Configurations drawn, evenly spaced along the trajectory (initial and final included).
     """
     plane = result.plane
-    fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    fig = Figure(figsize=(4.6, 4.2))
+    ax = fig.subplots()
     for line in cross_section(mesh, plane):
         ax.fill(line[:, 0], line[:, 1], color="0.85", zorder=0)
         ax.plot(line[:, 0], line[:, 1], color="0.3", lw=1, zorder=1)
     traj = result.trajectory
     picks = np.unique(np.linspace(0, len(traj) - 1, min(snapshots, len(traj))).astype(int))
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     for rank, i in enumerate(picks):
         config = traj[i]
         sigma = np.linspace(0, config[:, 0].sum(), 300)
@@ -63,4 +62,3 @@ def plot_wrap(result, mesh, spec, path, snapshots=6):
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
