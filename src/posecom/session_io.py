@@ -30,14 +30,20 @@ class SessionWriter:
         Write ``figures/``.
     save_iterations : bool
         Write ``iterations/estimate_NN.ply`` after every iteration.
+    report : bool
+        Write ``iterations/mesh_NN.npz`` after every iteration: the estimate decimated for
+        ``report.html`` (:func:`posecom.report.run_data.write_iteration_mesh`), which the
+        report reads instead of re-fitting.
     """
 
-    def __init__(self, out, header, figures=True, save_iterations=False):
+    def __init__(self, out, header, figures=True, save_iterations=False, report=True):
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.header, self.figures, self.save_iterations = header, figures, save_iterations
+        self.report = report
         self.iterations, self.stop_reason, self.error = [], None, None
         self.vmax = STD_SCALE
+        self.n_initial = 0
 
     def document(self):
         return {"format": SESSION_FORMAT, **self.header, "iterations": self.iterations,
@@ -52,11 +58,18 @@ class SessionWriter:
         ``model`` gives the isosurface its vertex std when an output needs it and the
         session did not compute it (:meth:`posecom.gpis.surface.Isosurface.with_std`).
         """
-        if model is not None and (self.save_iterations or self.figures):
+        if model is not None and (self.save_iterations or self.figures or self.report):
             isosurface = isosurface.with_std(model)
         self.iterations.append(record.to_dict())
+        self.n_initial = n_initial
         self.write()
         write_points_npz(self.out / "points.npz", training_set)
+        if self.report:
+            from .report.run_data import write_iteration_mesh
+
+            (self.out / "iterations").mkdir(exist_ok=True)
+            write_iteration_mesh(isosurface, self.out / "iterations" /
+                                 f"mesh_{record.number:02d}.npz")
         if self.save_iterations:
             from .report.estimate import write_estimate_ply
 
@@ -79,6 +92,10 @@ class SessionWriter:
         self.stop_reason = stop_reason
         write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
         self.write()
+        if self.figures and self.report and len(self.iterations) > 1:
+            from .report.paper_figure import plot_run_series
+
+            plot_run_series(self.out, self.n_initial, vmax=self.vmax)
 
     def fail(self, message):
         self.error = message
