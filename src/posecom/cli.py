@@ -248,6 +248,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     """
     import time
 
+    from .progress import Progress
     from .robot.spec import load_spec
     from .session_io import SessionWriter, summary_line
     from .simulate import simulated_session
@@ -265,9 +266,10 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
               "robot": spec.to_dict(), "settings": settings.to_dict(),
               "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
     writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
+    bar = Progress("wraps", total=len(planes), echo=click.echo)
 
     def progress(record, session):
-        click.echo(summary_line(record, len(session.candidates)))
+        bar.step(summary_line(record, len(session.candidates)))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
 
@@ -278,10 +280,11 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
                f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
     start = time.perf_counter()
     try:
-        session, _ = simulated_session(
-            obj, spec, settings, planes=planes, on_iteration=progress,
-            on_wrap=_wrap_saver(out, spec, obj, no_figures),
-            observe=_skin(skin_noise, settings.seed))
+        with bar:
+            session, _ = simulated_session(
+                obj, spec, settings, planes=planes, on_iteration=progress,
+                on_wrap=_wrap_saver(out, spec, obj, no_figures),
+                observe=_skin(skin_noise, settings.seed))
     except PosecomError as err:
         writer.fail(str(err))
         raise
@@ -291,6 +294,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     if session.stop_reason_ != "threshold" and session.continue_reason_:
         click.echo(f"warning: the estimate is not known to be complete: "
                    f"{session.continue_reason_}", err=True)
+    _write_report(out)
 
 
 def _check_scene(obj, spec, region, planes):
@@ -375,6 +379,7 @@ def estimate(data, out, no_figures, save_iterations, **options):
                    err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
     _finish(writer, r.assessment.isosurface, r.stop, out)
+    _write_report(out)
     a = r.assessment
     click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
                f"({a.training_set.counts()}); fit {a.fit_time_s:.2f} s; wrote {out}/")
@@ -404,6 +409,26 @@ def evaluate(run_dir):
                f"{r['reach_f2']:.3f} / {r['reach_f5']:.3f} / {r['reach_f10']:.3f}")
     click.echo(f"  wrap-configuration distance (Table 2) {r['wrap_distance']:.3f}")
     click.echo(f"wrote {Path(run_dir) / 'metrics.json'}")
+    _write_report(run_dir)
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--out", "path", type=click.Path(dir_okay=False), default=None,
+              help="The page to write; default RUN_DIR/report.html.")
+def report(run_dir, path):
+    """Re-make RUN_DIR/report.html: the session in 3-D, one self-contained offline page."""
+    _write_report(run_dir, path)
+
+
+def _write_report(run_dir, path=None):
+    """Write the run folder's report.html and say where (posecom.report.run_page)."""
+    from .progress import Progress
+    from .report.run_page import write_run_report
+
+    with Progress("report", echo=click.echo) as bar:
+        path, size = write_run_report(run_dir, path, step=bar.status)
+    click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
 @main.command()

@@ -24,6 +24,9 @@ TRUTH_FACES = 6000
 ARM_FRAMES = 16
 #: Backbone points per drawn configuration.
 ARM_SAMPLES = 40
+#: Surface samples of the report's quick metrics (``posecom evaluate`` takes 20 000 and
+#: scores the reachable part and Table 2 too).
+METRIC_SAMPLES = 5000
 #: Training-point kinds, in drawing order.
 POINT_KINDS = ("contact", "arm", "above", "below", "region")
 
@@ -48,7 +51,8 @@ class RunData:
     truth : tuple or None
         (vertices, faces) of the true object (simulation only).
     metrics : dict or None
-        ``metrics.json`` (``posecom evaluate``) when present.
+        ``metrics.json`` (``posecom evaluate``) when present, else :func:`quick_metrics`
+        when the true object is known.
     notes : list of str
         What was decimated or left out, for the page.
     """
@@ -155,7 +159,7 @@ def _wraps_of(run_dir, session):
 
 
 def _truth(session):
-    """(vertices, faces, faces before decimation) of the true object, or None."""
+    """The true object's trimesh (simulation only), or None."""
     from ..evaluate import object_from_record
     from ..scene.objects import BUILTIN_OBJECTS
 
@@ -165,11 +169,26 @@ def _truth(session):
     if not (builtin or (source and Path(source).is_file())):
         return None
     try:
-        mesh = object_from_record(record).mesh
+        return object_from_record(record).mesh
     except Exception:  # noqa: BLE001 - a missing optional mesh only drops the overlay
         return None
-    v, f, _ = decimate_mesh(mesh.vertices, mesh.faces, None, TRUTH_FACES)
-    return v, f, len(mesh.faces)
+
+
+def quick_metrics(run_dir, mesh, count=METRIC_SAMPLES):
+    """Chamfer (mm) and F-scores of the final estimate (``estimate.ply``) against the true
+    mesh, from ``count`` samples per surface; None without an estimate."""
+    from .. import metrics
+    from .estimate import read_estimate_ply
+
+    path = Path(run_dir) / "estimate.ply"
+    if not path.is_file():
+        return None
+    v, f, _ = read_estimate_ply(path)
+    d_est, d_gt = metrics.surface_distances(v, f, mesh.vertices, mesh.faces, count)
+    chamfer, fs = metrics.scores_from_distances(d_est, d_gt)
+    out = {"chamfer_mm": 1e3 * chamfer, "samples": count}
+    out.update({f"f{1e3 * t:.0f}": float(x) for t, x in zip(fs.thresholds, fs.f, strict=True)})
+    return out
 
 
 def _points(run_dir):
@@ -234,11 +253,18 @@ def load_run(run_dir, step=None):
     planes = [(np.asarray(it["plane"].get("point", (0.0, 0.0, 0.0)), float),
                np.asarray(it["plane"]["normal"], float)) for it in iterations]
     step("true mesh")
-    truth = _truth(session)
+    mesh = _truth(session)
+    truth = None
+    if mesh is not None:
+        truth = (*decimate_mesh(mesh.vertices, mesh.faces, None, TRUTH_FACES)[:2],
+                 len(mesh.faces))
+    scored = _read_json(run_dir / "metrics.json")
+    if scored is None and mesh is not None:
+        step("metrics")
+        scored = quick_metrics(run_dir, mesh)
     notes = _notes(meshes, decimated, arms, truth)
     return RunData(run_dir, session, _points(run_dir), meshes, arms, planes,
-                   None if truth is None else truth[:2],
-                   _read_json(run_dir / "metrics.json"), notes)
+                   None if truth is None else truth[:2], scored, notes)
 
 
 def _notes(meshes, decimated, arms, truth):

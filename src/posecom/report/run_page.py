@@ -149,11 +149,14 @@ def _metric_rows(m):
     if not m:
         return [("metrics", "no ground truth scored (posecom evaluate RUN_DIR, then "
                             "posecom report RUN_DIR)")]
-    return [("Chamfer", f"{m['chamfer_mm']:.2f} mm"),
-            ("F-score @2/5/10 mm", f"{m['f2']:.3f} / {m['f5']:.3f} / {m['f10']:.3f}"),
-            ("IoU", f"{m['iou']:.3f}"),
-            ("reachable F-score @5 mm", f"{m.get('reach_f5', float('nan')):.3f}"),
-            ("wrap-configuration distance", f"{m.get('wrap_distance', float('nan')):.3f}")]
+    rows = [("Chamfer", f"{m['chamfer_mm']:.2f} mm"),
+            ("F-score @2/5/10 mm", f"{m['f2']:.3f} / {m['f5']:.3f} / {m['f10']:.3f}")]
+    if "iou" not in m:
+        return rows + [("metrics", f"quick: {m['samples']} samples per surface; posecom "
+                                   f"evaluate RUN_DIR adds IoU, the reachable part, Table 2")]
+    return rows + [("IoU", f"{m['iou']:.3f}"),
+                   ("reachable F-score @5 mm", f"{m['reach_f5']:.3f}"),
+                   ("wrap-configuration distance", f"{m['wrap_distance']:.3f}")]
 
 
 def run_payload(run):
