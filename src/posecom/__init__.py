@@ -1,8 +1,57 @@
 """posecom: object shape estimation through touch-based continuum manipulation (POSE-CoM).
 
-The simulator side (:mod:`posecom.robot`, :mod:`posecom.scene`, :mod:`posecom.wrapping`,
-:mod:`posecom.sensing`) produces wraps; the estimator side (:mod:`posecom.gpis`) turns contacts
-and arm points from any source into a shape estimate. SI units everywhere.
+The simulator side (:mod:`posecom.robot`, :mod:`posecom.scene`, :mod:`posecom.wrapping`)
+produces wraps; the estimator side (:mod:`posecom.gpis`) turns contacts and arm points from any
+source into a shape estimate; :class:`Session` runs the loop of the paper's Fig. 3 (wrap, fit,
+measure every plane, choose the next) on the simulator (:func:`simulated_session`) or on
+recorded wraps (:func:`estimate_recorded`). SI units everywhere; ``docs/api.md`` lists the
+public names with an example each.
+
+The names below are imported on first use (PEP 562), so ``import posecom`` stays fast.
 """
 
+from ._lazy import lazy_exports
+
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    # the session (paper Fig. 3, section 3.4)
+    "SessionSettings": ".explore", "Session": ".explore", "CandidatePlane": ".explore",
+    "Iteration": ".explore", "Assessment": ".explore", "assess": ".explore",
+    "estimate_recorded": ".explore", "RecordedEstimate": ".explore",
+    "settings_from_options": ".explore", "PAPER_METHOD": ".explore", "STRATEGIES": ".explore",
+    "check_stop": ".stopping", "STOP_RULES": ".stopping",
+    # the query region
+    "resolve_region": ".region", "PAPER_REGION": ".region", "WORKSPACE_REGION": ".region",
+    "NAMED_REGIONS": ".region",
+    # the simulated robot behind a session
+    "simulated_session": ".simulate", "planes_for": ".simulate",
+    "candidate_planes": ".simulate", "check_object_in_region": ".simulate",
+    "Contacts": ".sensing", "perturb_observation": ".noise", "perturb_contacts": ".noise",
+    # files
+    "read_wraps": ".io", "wraps_document": ".io", "write_json": ".io",
+    "observation_from_record": ".io", "SessionWriter": ".session_io",
+    # evaluation against ground truth
+    "GroundTruth": ".evaluate", "evaluate_run": ".evaluate", "evaluate_directory": ".evaluate",
+    "surface_scores": ".evaluate", "chamfer_distance": ".metrics", "f_score": ".metrics",
+    "mesh_f_score": ".metrics", "volumetric_iou": ".metrics", "config_distance": ".metrics",
+    # errors a user can act on
+    "PosecomError": ".errors", "ConfigError": ".errors", "DataError": ".errors",
+    "MeshError": ".errors", "MissingDependencyError": ".errors",
+    # subpackages
+    "baselines": None, "gpis": None, "report": None, "robot": None, "scene": None,
+    "wrapping": None,
+}
+
+__all__ = ["Assessment", "CandidatePlane", "ConfigError", "Contacts", "DataError",
+           "GroundTruth", "Iteration", "MeshError", "MissingDependencyError", "NAMED_REGIONS",
+           "PAPER_METHOD", "PAPER_REGION", "PosecomError", "RecordedEstimate", "STOP_RULES",
+           "STRATEGIES", "Session", "SessionSettings", "SessionWriter", "WORKSPACE_REGION",
+           "assess", "baselines", "candidate_planes", "chamfer_distance", "check_object_in_region",
+           "check_stop", "config_distance", "estimate_recorded", "evaluate_directory",
+           "evaluate_run", "f_score", "gpis", "mesh_f_score", "observation_from_record",
+           "perturb_contacts", "perturb_observation", "planes_for", "read_wraps", "report",
+           "resolve_region", "robot", "scene", "settings_from_options", "simulated_session",
+           "surface_scores", "volumetric_iou", "wrapping", "wraps_document", "write_json"]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
