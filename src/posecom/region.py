@@ -1,8 +1,9 @@
 """The query region: the axis-aligned box known to hold the object (paper section 3.3).
 
 The region is part of the setup, as a real robot's user knows it: where the object was put on
-the table beside the arm. It is never computed from the object (DESIGN: the estimator knows
-what a real robot's user knows). Two boxes are named:
+the table beside the arm. It is never computed from the object: the estimator knows what a real
+robot's user knows, not the object's bounds (docs/estimation.md, "The query region"). Two boxes
+are named:
 
 - ``workspace`` (the default): 0.2 x 0.2 x 0.3 m beside the arm, x, y in [0, 0.2], z in
   [0, 0.3]. It holds what people bring to a tabletop arm of this size (reach 0.6 m): bottles up

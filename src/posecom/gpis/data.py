@@ -4,11 +4,11 @@ The estimator side knows nothing of the simulator: a wrap reaches it as a
 :class:`WrapObservation` (its plane, contact points with outward normals, arm points), whether
 from the simulated robot or a real one (``wraps.json``, see docs/wraps-json.md).
 
-T holds, per DESIGN.md: contact points with y = 0; arm points (backbone samples of a complete
+T holds, as in the paper: contact points with y = 0; arm points (backbone samples of a complete
 wrap's final configuration) with y = +1; and for each contact one generated point at +d n
 (y = +1) and one at -d n (y = -1). Every point keeps its kind and the wrap it came from.
 
-Beyond DESIGN.md, and on by default in a session: region points, y = +1 on the faces of the
+Beyond the paper's T, and on by default in a session: region points, y = +1 on the faces of the
 query region but its floor (the table), every 2 cm. The paper's region is "known to contain the
 object", so its walls are outside. Without them the zero-mean GPIS fitted to a 1 cm step
 (-1, 0, +1 across the surface) goes wrong away from the data on dense wraps: it falls back to 0

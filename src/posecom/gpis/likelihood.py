@@ -5,7 +5,7 @@ delta(x, x'), with the hyperparameters in log space, theta = log(sigma_f, l, sig
 and gradient follow Rasmussen & Williams, *Gaussian Processes for Machine Learning*, 2006 ("R&W"):
 Alg. 2.1 and eqs. 5.8-5.9; the Hessian differentiates eq. 5.9 once more.
 
-Written by hand for speed (DESIGN.md): the squared distances are computed once per training set
+Written by hand for speed: the squared distances are computed once per training set
 and the (m, m) buffers are reused. Evaluation is staged so that an optimizer pays only for what it
 uses: :meth:`LogMarginalLikelihood.value` is one Cholesky factorisation (all a rejected
 line-search trial costs), :meth:`~LogMarginalLikelihood.gradient` adds one ``potri`` inverse and

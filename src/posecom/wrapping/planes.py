@@ -1,4 +1,4 @@
-"""Wrapping planes: the pencil of planes about the base axis (paper Fig. 4, DESIGN.md).
+"""Wrapping planes: the pencil of planes about the base axis (paper Fig. 4).
 
 Every wrapping plane contains the base point and the base tangent, so the arm can lie in it. A
 plane is named by its tilt alpha from the table (alpha = 0 is the table plane, pi/2 the plane
