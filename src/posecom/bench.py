@@ -250,7 +250,7 @@ def _plots(scores, out):
     objects = list(dict.fromkeys(s.object for s in scores if not any(s.noise)))
     keys = sorted({(s.method, s.arm_points) for s in scores})
     colors = {k: matplotlib.colormaps["tab10"](i) for i, k in enumerate(keys)}
-    fig = Figure(figsize=(3.2 * len(objects), 5.6))
+    fig = Figure(figsize=(4.2 * len(objects), 7.0))
     axes = fig.subplots(2, len(objects), squeeze=False)
     for col, name in enumerate(objects):
         seen = set()
@@ -271,9 +271,9 @@ def _plots(scores, out):
         axes[0][col].set_xlabel("robot motions (wraps or probes)", fontsize=8)
         axes[1][col].set_xlabel("points in T", fontsize=8)
         for row in (0, 1):
-            axes[row][col].set_ylim(0, 1)
+            axes[row][col].set_ylim(0, 1.04)  # lines at F = 1 stay visible
     for row in (0, 1):
         axes[row][0].set_ylabel("F-score @ 5 mm")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "accuracy.png", dpi=100)
+    fig.savefig(out / "accuracy.png", dpi=130)

@@ -25,8 +25,16 @@ EMPTY_TEXT = "no surface (the estimate has no zero crossing in the region)"
 _EMPTY_LINES = "no surface\n(the estimate has no zero\ncrossing in the region)"
 #: Training point styles by kind; any other kind (generated points) gets ``_OTHER_STYLE``.
 _POINT_STYLES = {"contact": dict(c="red", s=9, edgecolors="k", linewidths=0.3, label="contacts"),
-                 "arm": dict(c="blue", s=4, edgecolors="white", linewidths=0.2, label="arm")}
+                 "arm": dict(c="blue", s=4, edgecolors="white", linewidths=0.2, label="arm"),
+                 "above": dict(c="darkorange", s=2.5, marker="^", alpha=0.7, linewidths=0,
+                               label="+d (y = +1)"),
+                 "below": dict(c="green", s=2.5, marker="v", alpha=0.7, linewidths=0,
+                               label="-d (y = -1)"),
+                 "region": dict(c="0.6", s=1.0, marker="s", alpha=0.4, linewidths=0,
+                                label="region walls")}
 _OTHER_STYLE = dict(c="0.45", s=1.5, alpha=0.5, linewidths=0)
+#: Margin of a figure's box around the data, as a share of the data's largest extent.
+VIEW_MARGIN = 0.15
 _PLY_VERTEX = [("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("std", "<f8"),
                ("red", "u1"), ("green", "u1"), ("blue", "u1")]
 _PLY_FACE = np.dtype([("n", "u1"), ("v", "<i4", (3,))])
@@ -214,6 +222,31 @@ def _points(ax, points, kinds, view, center=None):
                        **dict(style, **faded))
 
 
+def view_box(region, parts, kinds=None):
+    """The box a figure shows: the data (``parts``, arrays of points) with a margin of
+    :data:`VIEW_MARGIN` (at least 1 cm), inside the query region; the region without data.
+
+    ``kinds`` (one array per part, or None) leaves out region points, which sit on the walls.
+    """
+    region = np.asarray(region, dtype=np.float64)
+    kinds = [None] * len(parts) if kinds is None else kinds
+    keep = [np.zeros((0, 3))]
+    for part, kind in zip(parts, kinds, strict=True):
+        if part is not None:
+            part = np.asarray(part, dtype=np.float64).reshape(-1, 3)
+            kind = None if kind is None else np.asarray(kind).astype(str).reshape(-1)
+            if kind is not None and len(kind) == len(part):  # else _points says what is wrong
+                part = part[kind != "region"]
+            keep.append(part)
+    X = np.concatenate(keep)
+    if not len(X):
+        return region
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    pad = max(VIEW_MARGIN * float(np.max(hi - lo)), 0.01)
+    lo, hi = np.maximum(lo - pad, region[:, 0]), np.minimum(hi + pad, region[:, 1])
+    return np.stack([lo, np.maximum(hi, lo + 1e-3)], axis=1)
+
+
 def _estimate_axes(ax, isosurface, norm, view, region, title="", points=None, kinds=None):
     """Draw one estimate panel (or the empty-surface note) with optional training points."""
     _frame(ax, region, view, title)
@@ -232,7 +265,8 @@ def _estimate_axes(ax, isosurface, norm, view, region, title="", points=None, ki
 
 def _save(fig, axes, norm, cmap, label, path):
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axes, label=label, shrink=0.7, pad=0.1)
+    # pad: the colour bar clear of the z axis label of the 3-D axes
+    fig.colorbar(sm, ax=axes, label=label, shrink=0.7, pad=0.16)
     fig.savefig(Path(path), dpi=130)
 
 
@@ -250,8 +284,10 @@ def plot_estimate(isosurface, path, *, title="", points=None, point_kinds=None, 
     points : array-like, shape (m, 3), optional
         Training points to overlay.
     point_kinds : array-like of str, shape (m,), optional
-        Kind per point: ``"contact"`` (red dots), ``"arm"`` (blue), anything else (e.g.
-        ``"above"``, ``"below"``) small grey dots labelled by kind.
+        Kind per point: ``"contact"`` (red dots), ``"arm"`` (blue), ``"above"`` (orange),
+        ``"below"`` (green), ``"region"`` (light grey), anything else small grey dots
+        labelled by kind. The figure shows the box of the mesh and the points
+        (:func:`view_box`), not the whole query region.
     vmin, vmax : float
         Color scale; pass a fixed ``vmax`` (e.g. the prior ``sigma_f``) to share it across figures.
         ``vmax`` defaults to the largest std.
@@ -268,9 +304,10 @@ def plot_estimate(isosurface, path, *, title="", points=None, point_kinds=None, 
     fig = Figure(figsize=figsize or (4.4 * len(views) + 0.9, 4.2))
     norm = _norm([np.asarray(isosurface.std, dtype=np.float64).reshape(-1)], vmin, vmax)
     axes = [fig.add_subplot(1, len(views), i + 1, projection="3d") for i in range(len(views))]
+    box = view_box(isosurface.region, [isosurface.vertices, points],
+                   [None, point_kinds if points is not None else None])
     for ax, view in zip(axes, views, strict=True):
-        _estimate_axes(ax, isosurface, norm, view, isosurface.region, points=points,
-                       kinds=point_kinds)
+        _estimate_axes(ax, isosurface, norm, view, box, points=points, kinds=point_kinds)
     if title:
         fig.suptitle(title)
     _save(fig, axes, norm, STD_CMAP, "posterior std", path)
@@ -297,6 +334,7 @@ def plot_estimate_series(isosurfaces, labels, path, *, vmin=0.0, vmax=None, view
                          f"{len(labels)} labels for {len(isosurfaces)} isosurfaces")
     regions = np.stack([np.asarray(s.region, dtype=np.float64) for s in isosurfaces])
     region = np.stack([regions[:, :, 0].min(axis=0), regions[:, :, 1].max(axis=0)], axis=1)
+    region = view_box(region, [s.vertices for s in isosurfaces])
     norm = _norm([np.asarray(s.std, dtype=np.float64).reshape(-1) for s in isosurfaces],
                  vmin, vmax)
     n = len(isosurfaces)
@@ -304,6 +342,7 @@ def plot_estimate_series(isosurfaces, labels, path, *, vmin=0.0, vmax=None, view
     axes = [fig.add_subplot(1, n, i + 1, projection="3d") for i in range(n)]
     for ax, surface, label in zip(axes, isosurfaces, labels, strict=True):
         _estimate_axes(ax, surface, norm, view, region, title=label)
+    fig.subplots_adjust(left=0.0, right=0.92, wspace=0.25)  # each z label clear of the next
     _save(fig, axes, norm, STD_CMAP, "posterior std", path)
 
 

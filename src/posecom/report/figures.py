@@ -49,7 +49,7 @@ def plot_wrap(result, mesh, spec, path, snapshots=6):
                 label="final" if final else ("initial" if rank == 0 else None))
     ends = plane.to_plane(backbone(result.final_config, np.cumsum(result.final_config[:, 0]),
                                    spec.base)[0])
-    ax.plot(ends[:, 0], ends[:, 1], "o", color="k", ms=3, zorder=3)
+    ax.plot(ends[:, 0], ends[:, 1], "o", color="k", ms=3, zorder=3, label="section ends (final)")
     if len(result.contacts):
         c = plane.to_plane(result.contacts.point)
         ax.plot(c[:, 0], c[:, 1], ".", color="crimson", ms=5, zorder=4, label="contacts")
