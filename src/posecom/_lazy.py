@@ -4,7 +4,6 @@
 re-exports are looked up in their modules only when read.
 """
 
-import importlib
 import sys
 
 
@@ -26,6 +25,8 @@ def lazy_exports(package, exports):
     """
 
     def __getattr__(name):
+        import importlib  # here, not at the top: ``import posecom`` does not need it
+
         if name not in exports:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         module = exports[name]
