@@ -56,7 +56,7 @@ def test_wrap_user_mesh_with_placement(run, tmp_path):
     (("wrap", "--object", "apple"), "choose the wraps"),
     (("wrap", "--object", "apple", "--plane", 9), "--plane must be"),
     (("wrap", "--object", "apple", "--all", "--config", "nope"), "neither a preset"),
-    (("wrap", "--object", "apple", "--all", "--tilt-max", 120), "tilt range"),
+    (("wrap", "--object", "apple", "--all", "--tilt-max", 120), "<= 90 (degrees"),
 ])
 def test_bad_input_is_one_line_and_non_zero(run, args, message):
     result = run(*args)

@@ -80,8 +80,10 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
 
 @pytest.mark.parametrize(("content", "message"), [
     ("{not json", "not valid JSON"),
-    ('{"wraps": []}', "non-empty 'wraps'"),
-    ('{"wraps": [{"direction": "ccw"}]}', "malformed wrap record"),
+    ('{"wraps": []}', "format: missing"),
+    ('{"format": "posecom.wraps/1", "wraps": []}', "wraps: no wraps"),
+    ('{"format": "posecom.wraps/1", "wraps": [{"direction": "ccw"}]}',
+     "wraps[0].plane: missing"),
 ])
 def test_malformed_data_is_one_line(run, tmp_path, content, message):
     path = tmp_path / "bad.json"
@@ -93,7 +95,8 @@ def test_malformed_data_is_one_line(run, tmp_path, content, message):
 
 
 def test_no_contacts_keeps_the_record(run, tmp_path):
-    data = {"wraps": [{"plane": {"index": 0, "normal": [0, 0, 1]}, "direction": "ccw",
+    data = {"format": "posecom.wraps/1",
+            "wraps": [{"plane": {"index": 0, "normal": [0, 0, 1]}, "direction": "ccw",
                        "contacts": [], "arm_points": [[0.05, 0.05, 0.05]]}]}
     path = tmp_path / "none.json"
     path.write_text(json.dumps(data))

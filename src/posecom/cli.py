@@ -2,12 +2,20 @@
 
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import click
 import numpy as np
 
-from .errors import ConfigError, MissingDependencyError, PosecomError
+from .cli_options import (
+    load_scene_object,
+    object_options,
+    pop_session_options,
+    session_options,
+    session_setup,
+)
+from .errors import MissingDependencyError, PosecomError, PosecomWarning
 
 _TABLE = "{:>5} {:>5} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
@@ -17,18 +25,37 @@ def _fail(message, code=2):
     sys.exit(code)
 
 
+def _one_line_warnings(shown):
+    """A ``showwarning`` that prints posecom's warnings as one ``warning:`` line on stderr."""
+
+    def show(message, category, *args, **kwargs):
+        if issubclass(category, PosecomWarning):
+            click.echo(f"warning: {message}", err=True)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    return show
+
+
 class _Group(click.Group):
-    """Turns the user-facing errors into one line and a non-zero exit, never a traceback."""
+    """Turns the user-facing errors into one line and a non-zero exit, never a traceback;
+    usage errors (a bad option value) too, and posecom's warnings into ``warning:`` lines."""
 
     def invoke(self, ctx):
-        try:
-            return super().invoke(ctx)
-        except MissingDependencyError as err:
-            _fail(str(err), 3)
-        except PosecomError as err:
-            _fail(str(err))
-        except OSError as err:
-            _fail(f"{err.strerror or err}: {err.filename or ''}".rstrip(": "))
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", PosecomWarning)
+            warnings.showwarning = _one_line_warnings(warnings.showwarning)
+            try:
+                return super().invoke(ctx)
+            except click.UsageError as err:
+                hint = f" (see `{err.ctx.command_path} --help`)" if err.ctx else ""
+                _fail(f"{err.format_message()}{hint}")
+            except MissingDependencyError as err:
+                _fail(str(err), 3)
+            except PosecomError as err:
+                _fail(str(err))
+            except OSError as err:
+                _fail(f"{err.strerror or err}: {err.filename or ''}".rstrip(": "))
 
 
 @click.group(cls=_Group)
@@ -58,34 +85,6 @@ def objects(export):
         click.echo(f"{row.name:<9} {x:7.1f} {y:7.1f} {z:7.1f} {row.n_faces:6d}  {row.description}")
 
 
-def load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up):
-    """The object a command works on: a built-in by name, or a mesh file with placement."""
-    from .scene.objects import DEFAULT_OBJECT, builtin_object, load_mesh
-
-    if mesh is not None:
-        if object_name is not None:
-            raise PosecomError("give either --object or --mesh, not both")
-        return load_mesh(mesh, scale=scale, fit_region=fit_region, recentre=recentre, y_up=y_up)
-    return builtin_object(object_name or DEFAULT_OBJECT)
-
-
-def object_options(f):
-    """The options that choose and place the object, shared by the commands."""
-    f = click.option("--y-up", is_flag=True, help="The mesh is y-up: turn it z-up.")(f)
-    f = click.option("--recentre/--keep-position", default=True, show_default=True,
-                     help="Place a --mesh on the table beside the arm, 2 cm clear of the base "
-                          "axis (docs/conventions.md), or keep the file's coordinates.")(f)
-    f = click.option("--fit-region", is_flag=True,
-                     help="Scale the mesh uniformly to fit the paper's 10 x 10 x 8 cm box.")(f)
-    f = click.option("--scale", type=float, default=1.0, show_default=True,
-                     help="Multiply the mesh coordinates (e.g. 0.001 for millimetres).")(f)
-    f = click.option("--mesh", type=click.Path(dir_okay=False),
-                     help="A mesh file trimesh reads, in metres.")(f)
-    f = click.option("--object", "object_name", metavar="NAME",
-                     help="A built-in object (see `posecom objects`); default apple.")(f)
-    return f
-
-
 @main.command()
 @object_options
 @click.option("--config", default="default", show_default=True,
@@ -99,36 +98,43 @@ def object_options(f):
               help="Smallest tilt from the table (degrees).")
 @click.option("--tilt-max", type=float, default=50.0, show_default=True,
               help="Largest tilt from the table (degrees).")
-@click.option("--out", type=click.Path(file_okay=False), default="out", show_default=True,
-              help="Folder for wraps.json and the wrap pictures.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Folder for wraps.json and the wrap pictures; default out/<object>.")
+@click.option("--overwrite", is_flag=True,
+              help="Replace the run the --out folder holds (only the files posecom wrote).")
 @click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")
 def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps, plane_index,
-         direction, plane_count, tilt_min, tilt_max, out, no_figures):
+         direction, plane_count, tilt_min, tilt_max, out, overwrite, no_figures):
     """Wrap the arm around an object by touch on one or every wrapping plane.
 
     Prints one row per wrap and writes OUT/wraps.json (rewritten after every wrap, so an
     interrupted run keeps what it did) and OUT/wrap_<plane>_<direction>.png.
     """
-    from .io import wraps_document, write_json
+    from .budget import check_taxels
+    from .limits import check_tilts_degrees, check_wrap_choice
     from .robot.spec import load_spec
+    from .rundir import RunFolder
     from .scene.objects import check_placement
     from .wrapping.planes import wrapping_planes
-    from .wrapping.planner import plan_wrap
 
     spec = load_spec(config)
+    check_taxels(spec)
+    check_wrap_choice(all_wraps, plane_index, direction, plane_count)
+    check_tilts_degrees(tilt_min, tilt_max, plane_count)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
     planes = wrapping_planes(spec, plane_count, (math.radians(tilt_min), math.radians(tilt_max)))
-    if plane_index is not None:
-        if not 0 <= plane_index < plane_count:
-            raise PosecomError(f"--plane must be in 0..{plane_count - 1}, got {plane_index}")
-        planes = [p for p in planes if p.index == plane_index]
-    elif not all_wraps and direction is None:
-        raise PosecomError("choose the wraps: --all, or --plane I (and --direction ccw|cw)")
-    if direction is not None:
-        planes = [p for p in planes if p.direction == direction]
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    planes = [p for p in planes if plane_index in (None, p.index)
+              and direction in (None, p.direction)]
+    with RunFolder(out or Path("out") / obj.name, overwrite, "wrap") as out:
+        _wrap_planes(obj, spec, planes, out, no_figures)
+
+
+def _wrap_planes(obj, spec, planes, out, no_figures):
+    """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
+    from .io import wraps_document, write_json
+    from .wrapping.planner import plan_wrap
+
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
                f" kappa <= {spec.kappa_max:g} 1/m; {len(planes)} wraps -> {out}/")
     click.echo(_TABLE.format("plane", "dir", "tilt(deg)", "status", "contacts", "arm", "steps",
@@ -155,75 +161,6 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
             click.echo(f"  plane {r.plane.index} {r.plane.direction}: {r.reason}")
 
 
-def session_options(f):
-    """Options of the estimation side, shared by ``run`` and ``estimate``."""
-    f = click.option("--no-arm-points", is_flag=True,
-                     help="Contacts only (the paper's section 4.2 ablation).")(f)
-    f = click.option("--region", default="workspace", show_default=True,
-                     metavar="NAME|XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
-                     help="Query region known to contain the object (m), its floor on the "
-                          "table: 'workspace' (0.2 x 0.2 x 0.3 m beside the arm), 'paper' "
-                          "(the paper's 0.1 x 0.1 x 0.08 m) or six numbers.")(f)
-    f = click.option("--planes", "plane_count", type=int, default=None,
-                     help="Number of wrapping planes (tilts); default from the region "
-                          "(docs/conventions.md).")(f)
-    f = click.option("--prior", type=click.Choice(["hull", "sphere", "ellipsoid", "zero"]),
-                     default="hull", show_default=True,
-                     help="GPIS prior mean: the convex hull of the contacts, a sphere or an "
-                          "ellipsoid fitted to them, or the paper's zero mean "
-                          "(docs/estimation.md).")(f)
-    f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
-                     default="coverage", show_default=True,
-                     help="Stopping rule: 'coverage' needs a closed estimate and a measured "
-                          "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
-    f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default="cold",
-                     show_default=True,
-                     help="The final estimate: a fit on the final data alone ('cold', what "
-                          "`posecom estimate` reproduces) or the last warm-started fit.")(f)
-    f = click.option("--region-points/--no-region-points", default=None,
-                     help="y = +1 points on the region's walls (docs/estimation.md); default "
-                          "on with the zero prior only.")(f)
-    f = click.option("--offset", type=float, default=None,
-                     help="d of the generated points along the contact normal (m); "
-                          "default 0.005.")(f)
-    f = click.option("--grid-step", type=float, default=None,
-                     help="Grid step of the isosurface (m); default 0.004.")(f)
-    f = click.option("--threshold", type=float, default=0.15, show_default=True,
-                     help="Stop when the largest plane uncertainty is below it.")(f)
-    f = click.option("--seed", type=int, default=0, show_default=True)(f)
-    f = click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")(f)
-    f = click.option("--save-iterations", is_flag=True,
-                     help="Also write iterations/estimate_NN.ply after every wrap.")(f)
-    return f
-
-
-def _settings(options, **extra):
-    """SessionSettings from the session options (the rules live in posecom.explore)."""
-    from .explore import settings_from_options
-
-    try:
-        return settings_from_options(**options, **extra)
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
-
-
-def _session_setup(spec, options, **extra):
-    """(settings, candidate planes) of a session from its options."""
-    from .simulate import planes_for
-
-    plane_count = options.pop("plane_count")
-    settings = _settings(options, **extra)
-    return settings, planes_for(spec, settings.region, plane_count)
-
-
-_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "prior", "stop_rule",
-                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit")
-
-
-def _pop_session_options(kwargs):
-    return {k: kwargs.pop(k) for k in _SESSION_KEYS}
-
-
 @main.command()
 @object_options
 @click.option("--config", default="default", show_default=True,
@@ -240,32 +177,47 @@ def _pop_session_options(kwargs):
               help="Output folder; default runs/<object>.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, no_figures, save_iterations, **options):
+        max_wraps, skin_noise, out, no_figures, save_iterations, overwrite, **options):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
-    keeps what was done), figures/ and wraps.json.
+    keeps what was done), figures/ and wraps.json. OUT must not hold another run (unless
+    --overwrite) nor be in use by another posecom. Ctrl-C ends the run with the estimate of
+    the wraps finished (stop_reason "interrupted", exit status 130).
     """
-    import time
-
-    from .progress import Progress
+    from .budget import check_session
+    from .limits import check_skin_noise
     from .robot.spec import load_spec
-    from .session_io import SessionWriter, summary_line
-    from .simulate import simulated_session
+    from .rundir import RunFolder
+    from .runs import check_scene
 
     spec = load_spec(config)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
-    if min(skin_noise) < 0:
-        raise PosecomError(f"--skin-noise stds must be >= 0, got {skin_noise}")
-    settings, planes = _session_setup(spec, _pop_session_options(options), strategy=strategy,
+    check_skin_noise(*skin_noise)
+    settings, planes = session_setup(spec, pop_session_options(options), strategy=strategy,
                                       n_initial=n_initial, max_wraps=max_wraps)
-    _check_scene(obj, spec, settings.region, planes)
-    out = Path(out or Path("runs") / obj.name)
+    check_scene(obj, spec, settings.region, planes)
+    check_session(spec, settings, len(planes))
+    with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
+        _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
+                     save_iterations)
+
+
+def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations):
+    """``posecom run`` in its locked folder: progress lines, outputs, the end or an interrupt."""
+    import time
+
+    from .progress import Progress
+    from .runs import INTERRUPTED_EXIT, WrapRecorder, finish, finish_interrupted
+    from .session_io import SessionWriter, summary_line
+    from .simulate import simulated_session
+
     header = {"object": {"name": obj.name, "source": obj.source,
                          "transform": obj.transform.tolist()},
               "robot": spec.to_dict(), "settings": settings.to_dict(),
               "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
-    writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
+    writer = SessionWriter(out, header, figures=figures, save_iterations=save_iterations)
+    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed)
     bar = Progress("wraps", total=len(planes), echo=click.echo)
 
     def progress(record, session):
@@ -273,7 +225,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
 
-    click.echo(f"object {obj.name}, robot {spec.name}, strategy {strategy}, seed "
+    click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
                f"{len(planes)} candidate wraps -> {out}/")
     click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
@@ -281,14 +233,16 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     start = time.perf_counter()
     try:
         with bar:
-            session, _ = simulated_session(
-                obj, spec, settings, planes=planes, on_iteration=progress,
-                on_wrap=_wrap_saver(out, spec, obj, no_figures),
-                observe=_skin(skin_noise, settings.seed))
+            session, _ = simulated_session(obj, spec, settings, planes=planes,
+                                           on_iteration=progress, on_wrap=recorder.on_wrap,
+                                           observe=recorder.observe)
+    except KeyboardInterrupt:
+        click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
+        sys.exit(INTERRUPTED_EXIT)
     except PosecomError as err:
         writer.fail(str(err))
         raise
-    _finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
+    finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
     click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
                f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
     if session.stop_reason_ != "threshold" and session.continue_reason_:
@@ -297,88 +251,63 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     _write_report(out)
 
 
-def _check_scene(obj, spec, region, planes):
-    """The simulator's checks of the scene: reach, base, region, the arm's initial poses."""
-    from .scene.objects import check_placement
-    from .simulate import check_object_in_region
-    from .wrapping.clearance import check_initial_clearance
-
-    check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
-    check_initial_clearance(obj, spec, planes)
-    check_object_in_region(obj, region)
-
-
-def _skin(skin_noise, seed):
-    """The observe hook of a noisy tactile skin, or None."""
-    if not any(skin_noise):
-        return None
-    from .noise import noise_rng, perturb_observation
-
-    rng = noise_rng(seed)
-    return lambda obs: perturb_observation(obs, skin_noise[0], skin_noise[1], rng)
-
-
-def _wrap_saver(out, spec, obj, no_figures):
-    """on_wrap hook: rewrite wraps.json after every wrap and draw the wrap."""
-    from .io import wraps_document, write_json
-
-    done = []
-
-    def wrapped(result, index):
-        done.append(result)
-        write_json(out / "wraps.json", wraps_document(spec, obj, done))
-        if not no_figures:
-            from .report.figures import plot_wrap
-
-            (out / "figures").mkdir(exist_ok=True)
-            key = f"{result.plane.index}{result.plane.direction}"
-            plot_wrap(result, obj.mesh, spec, out / "figures" / f"wrap_{index:02d}_{key}.png")
-
-    return wrapped
-
-
-def _finish(writer, isosurface, stop_reason, out):
-    writer.finish(isosurface, stop_reason)
-    if isosurface.empty:
-        writer.fail("the region holds no surface: the estimate's mean has no zero crossing "
-                    "near the contacts")
-        raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/); widen "
-                           "the region or check the data")
-
-
 @main.command()
 @click.option("--data", required=True, type=click.Path(dir_okay=False),
               help="Recorded wraps (the wraps.json schema, docs/wraps-json.md).")
 @click.option("--out", type=click.Path(file_okay=False), default="runs/estimate",
               show_default=True, help="Output folder.")
 @session_options
-def estimate(data, out, no_figures, save_iterations, **options):
+def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     """Estimate the shape from recorded wraps (a real robot's or `posecom wrap`'s) and print the
-    recommended next plane."""
+    recommended next plane.
+
+    The data are checked first (docs/wraps-json.md: the schema, finite numbers, unit normals,
+    the wrap set's planes, points in the region) and so is the size of the work
+    (docs/reliability.md). OUT must not hold another run, unless --overwrite.
+    """
+    from .budget import check_recorded, fit_seconds, human_seconds
     from .explore import estimate_recorded
     from .io import read_wraps
+    from .recorded import check_in_region, check_planes
     from .robot.spec import get_preset, spec_from_dict
+    from .rundir import RunFolder, check_data_outside
     from .session_io import SessionWriter
     from .simulate import candidate_planes
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
-    settings, planes = _session_setup(spec, _pop_session_options(options))
-    header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
-              "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
-    writer = SessionWriter(out, header, figures=not no_figures, save_iterations=save_iterations)
-    try:
-        r = estimate_recorded(observations, candidate_planes(planes), settings)
-    except PosecomError as err:
-        writer.fail(str(err))
-        raise
+    settings, planes = session_setup(spec, pop_session_options(options))
+    candidates = candidate_planes(planes)
+    check_in_region(observations, settings.region, str(data))
+    check_planes(observations, candidates, str(data))
+    m = check_recorded(observations, settings)
+    check_data_outside(data, out, overwrite)
+    with RunFolder(out, overwrite, "estimate") as out:
+        header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
+                  "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
+        writer = SessionWriter(out, header, figures=not no_figures,
+                               save_iterations=save_iterations)
+        click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
+                   f"(about {human_seconds(fit_seconds(m))})...")
+        try:
+            r = estimate_recorded(observations, candidates, settings)
+        except PosecomError as err:
+            writer.fail(str(err))
+            raise
+        _report_estimate(r, writer, observations, settings, out)
+
+
+def _report_estimate(r, writer, observations, settings, out):
+    """Write and print the estimate of recorded wraps and its recommendation."""
+    from .runs import finish
+
     if r.outside:
         click.echo(f"warning: {r.outside} recorded points lie outside the query region "
                    f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
                    err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
-    _finish(writer, r.assessment.isosurface, r.stop, out)
+    finish(writer, r.assessment.isosurface, r.stop, out)
     _write_report(out)
     a = r.assessment
     click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
@@ -398,7 +327,19 @@ def estimate(data, out, no_figures, save_iterations, **options):
 @main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 def evaluate(run_dir):
-    """Metrics of a finished run against its ground truth (writes RUN_DIR/metrics.json)."""
+    """Metrics of a finished run against its ground truth (writes RUN_DIR/metrics.json).
+
+    RUN_DIR is a `posecom run` folder, or a `posecom estimate` folder of simulated wraps (its
+    object known); recorded data of a real robot have no ground truth. The metrics
+    (docs/metrics.md): Chamfer distance (mm, symmetric mean of the closest-point distances
+    between the estimate and the true surface; lower is better); F-score at 2, 5 and 10 mm
+    (the harmonic mean of precision, the share of the estimate within that distance of the
+    truth, and recall, the share of the truth within it of the estimate; 1 is perfect); the
+    same over the reachable part (the true surface within 5 mm of a contact any wrap of the
+    set makes); IoU (volume of intersection over union, 4 mm voxels); and the
+    wrap-configuration distance of the paper's Table 2 (every wrap replanned on the estimate
+    against the same wrap on the true object, normalised; 0 is identical).
+    """
     from .evaluate import evaluate_directory
 
     r = evaluate_directory(run_dir)

@@ -23,3 +23,23 @@ class DataError(PosecomError):
 
 class MissingDependencyError(PosecomError, ImportError):
     """An optional dependency is not installed; the message names the extra to install."""
+
+
+class ResourceError(ConfigError):
+    """Work too large for this machine's memory or the time budget (:mod:`posecom.budget`)."""
+
+
+class FolderError(PosecomError):
+    """An output folder that holds another run or is in use (:mod:`posecom.rundir`)."""
+
+
+class PosecomWarning(UserWarning):
+    """Something posecom accepted but the user should know; the CLI prints one line."""
+
+
+class DataWarning(PosecomWarning):
+    """Recorded data that is usable but suspicious (a wrap repeated, a plane off the set)."""
+
+
+class MeshWarning(PosecomWarning):
+    """A mesh that was repaired on loading (inside-out faces turned outward)."""

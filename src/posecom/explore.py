@@ -172,6 +172,9 @@ class SessionSettings:
         except ValueError as err:
             raise ConfigError(str(err)) from None
         object.__setattr__(self, "region", tuple(map(tuple, region.tolist())))
+        from .limits import check_settings
+
+        check_settings(self)  # seed, max_wraps >= n_initial, offset within the region
 
     def to_dict(self):
         d = dataclasses.asdict(self)

@@ -18,7 +18,7 @@ contacts with normals, arm points) for ``posecom estimate``.
 
 import json
 import os
-import tempfile
+import uuid
 from pathlib import Path
 
 WRAPS_FORMAT = "posecom.wraps/1"
@@ -39,13 +39,15 @@ def write_json(path, document):
     """Write JSON atomically (temporary file, then rename): a crash never leaves half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    # Opened with mode "x", not tempfile.mkstemp: the file's mode follows the umask (mkstemp
+    # makes 0600), like every other output.
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        with os.fdopen(fd, "w") as f:
+        with open(tmp, "x") as f:
             json.dump(document, f, indent=1)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -82,7 +84,10 @@ def observation_from_record(record, where="wrap"):
 
 
 def read_wraps(path):
-    """Read a ``wraps.json`` (from ``posecom wrap`` or a real robot).
+    """Read a ``wraps.json`` (from ``posecom wrap`` or a real robot), checked.
+
+    The schema and the physical checks of :func:`posecom.recorded.check_document` come first:
+    a bad document raises one :class:`~posecom.errors.DataError` naming its first bad field.
 
     Returns
     -------
@@ -90,6 +95,7 @@ def read_wraps(path):
     observations : list of WrapObservation
     """
     from .errors import DataError
+    from .recorded import check_document
 
     path = Path(path)
     if not path.is_file():
@@ -97,13 +103,14 @@ def read_wraps(path):
     try:
         document = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise DataError(f"{path}: not valid JSON ({err})") from None
-    wraps = document.get("wraps") if isinstance(document, dict) else None
-    if not isinstance(wraps, list) or not wraps:
-        raise DataError(f"{path}: expected an object with a non-empty 'wraps' list; see "
-                        f"docs/wraps-json.md")
-    return document, [observation_from_record(w, f"{path} wrap {i}")
-                      for i, w in enumerate(wraps)]
+        raise DataError(f"{path}: not valid JSON ({err}); fix the file (docs/wraps-json.md)") \
+            from None
+    except RecursionError:
+        raise DataError(f"{path}: nested too deeply to be recorded wraps; see "
+                        f"docs/wraps-json.md") from None
+    check_document(document, str(path))
+    return document, [observation_from_record(w, f"{path}: wraps[{i}]")
+                      for i, w in enumerate(document["wraps"])]
 
 
 def write_points_npz(path, training_set):

@@ -8,6 +8,7 @@ simulated session and a real robot's recorded one take one path.
 
 import numpy as np
 
+from .budget import check_training_points, settings_region_points, training_points
 from .errors import MeshError
 from .explore import CandidatePlane, Session
 from .io import observation_from_record
@@ -85,7 +86,7 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
     """
     planes = planes_for(spec, settings.region) if planes is None else planes
     by_key = {f"{p.index}{p.direction}": p for p in planes}
-    results = []
+    results, seen = [], []
 
     def wrap(candidate):
         result = plan_wrap(obj.distance, spec, by_key[candidate.key])
@@ -93,7 +94,12 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         if on_wrap is not None:
             on_wrap(result, len(results))
         observation = observation_from_record(result.to_dict())
-        return (observation if observe is None else observe(observation)), result.time_ms
+        seen.append(observation if observe is None else observe(observation))
+        check_training_points(  # before the fit on them
+            training_points(seen, settings.use_arm_points, settings_region_points(settings)),
+            f"the session was stopped after {len(seen)} wraps (its wraps are kept); bound it "
+            f"with --max-wraps {max(len(seen) - 1, settings.n_initial)}")
+        return seen[-1], result.time_ms
 
     session = Session(candidate_planes(planes), wrap, settings,
                       None if on_iteration is None else lambda r: on_iteration(r, session))

@@ -23,6 +23,7 @@ from scipy.interpolate import PchipInterpolator
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
 from posecom.region import DEFAULT_REGION, check_region
 from posecom.scene.geometry import SurfaceDistance, profile_arc, profile_line, revolve
+from posecom.scene.meshcheck import check_solid
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
 __all__ = ["BUILTIN_OBJECTS", "DEFAULT_OBJECT", "DEFAULT_REACH", "DEFAULT_CLEARANCE",
@@ -404,7 +405,7 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
     if not ok:
         raise ConfigError(f"scale must be a positive number, got {scale!r}")
     scale = float(scale)
-    v0, f = _clean(*_read(path), path)
+    v0, f = check_solid(*_clean(*_read(path), path), path)  # flat: refused; inside out: fixed
     T = np.eye(4)
     if y_up:
         T[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]

@@ -1,0 +1,256 @@
+"""Resource guards: refuse work this machine cannot do, before it starts.
+
+Every input that sets the size of the work is checked against this machine's memory and a
+time budget, with the estimated memory and time and a fix in a one-line
+:class:`~posecom.errors.ResourceError`:
+
+- training points m (points in T): the exact GPIS holds about :data:`FIT_MATRICES` m x m
+  float64 matrices (kernel, Cholesky factor, derivatives) and one fit costs about
+  :data:`FIT_SECONDS_PER_M3` m^3 seconds;
+- grid points of the isosurface (region volume / grid step^3): the mean is predicted on every
+  grid point, about :data:`GRID_SECONDS_PER_POINT_POINT` seconds per grid point per training
+  point, and :data:`GRID_BYTES_PER_POINT` bytes each;
+- region points (y = +1 on the region's walls, :func:`posecom.gpis.data.region_points`): they
+  enter T, counted without making them;
+- taxels per wrap (arm length / ``taxel_spacing``): a wrap touching with every taxel adds 3
+  points per taxel, which must fit the training-point limit;
+- candidate wraps (planes x directions): a session may wrap them all, each adding about
+  :data:`POINTS_PER_WRAP` training points.
+
+The constants were measured on the development machine (2 cores; docs/reliability.md); the
+limits are the largest m whose fit stays within :func:`memory_limit` and :func:`time_budget`.
+``POSECOM_TIME_BUDGET`` (seconds) raises or lowers the time budget.
+"""
+
+import math
+import os
+
+import numpy as np
+
+from .errors import ResourceError
+
+#: Seconds per m^3 of one cold fit (4 restarts on a subsample, then the full T): 20 s at
+#: m = 3000, 3.3 s at m = 1500 (2 cores).
+FIT_SECONDS_PER_M3 = 7.5e-10
+#: m x m float64 matrices alive at the peak of a fit: 0.61 GB peak at m = 3000, 0.31 GB at 1500.
+FIT_MATRICES = 8
+#: Seconds per (grid point x training point) of one isosurface: 14.6 s for 187,500 grid points
+#: (the default workspace at 4 mm) with m = 3000, 5.0 s with m = 1500.
+GRID_SECONDS_PER_POINT_POINT = 2.6e-8
+#: Bytes per grid point: coordinates, mean, marching-cubes work arrays.
+GRID_BYTES_PER_POINT = 100
+#: Training points a wrap adds, for the forecast of a session (the apple on the default
+#: workspace: 1454 points after 32 wraps, 45 per wrap; 65 for its first wrap).
+POINTS_PER_WRAP = 60
+#: Default time budget (s) of one fit or one isosurface.
+TIME_BUDGET_S = 120.0
+#: Share of the machine's available memory one run may take.
+MEMORY_FRACTION = 0.5
+#: Memory assumed where the machine does not tell (bytes).
+FALLBACK_MEMORY = 8 * 2**30
+
+
+def machine_memory():
+    """Bytes of memory available now (``MemAvailable``), else physical memory, else 8 GiB."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return FALLBACK_MEMORY
+
+
+def memory_limit():
+    """Bytes one run may use: :data:`MEMORY_FRACTION` of :func:`machine_memory`."""
+    return MEMORY_FRACTION * machine_memory()
+
+
+def time_budget():
+    """Seconds one fit or one isosurface may take: ``POSECOM_TIME_BUDGET`` or the default."""
+    try:
+        value = float(os.environ.get("POSECOM_TIME_BUDGET", TIME_BUDGET_S))
+    except ValueError:
+        value = TIME_BUDGET_S
+    return value if math.isfinite(value) and value > 0 else TIME_BUDGET_S
+
+
+def fit_bytes(m):
+    """Peak bytes of one exact GPIS fit on m training points."""
+    return FIT_MATRICES * 8.0 * float(m) ** 2
+
+
+def fit_seconds(m):
+    """Seconds of one cold GPIS fit on m training points (this machine class)."""
+    return FIT_SECONDS_PER_M3 * float(m) ** 3
+
+
+def max_training_points():
+    """The largest m whose fit fits :func:`memory_limit` and :func:`time_budget`."""
+    by_memory = math.sqrt(memory_limit() / (FIT_MATRICES * 8.0))
+    by_time = (time_budget() / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
+    return int(min(by_memory, by_time))
+
+
+def human_bytes(n):
+    """``0.75 GB``, ``1.5 TB``: bytes in decimal units, two significant digits."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size or unit == "MB":
+            v = n / size
+            return f"{v:,.0f} {unit}" if v >= 10 else f"{v:.2g} {unit}"
+    return f"{n:.0f} B"
+
+
+def human_seconds(s):
+    """``3 s``, ``4 min``, ``2.5 h``, ``40 days``."""
+    if s < 90:
+        return f"{max(s, 0.1):.2g} s"
+    if s < 5400:
+        return f"{s / 60:.0f} min"
+    return f"{s / 3600:.2g} h" if s < 2 * 86400 else f"{s / 86400:,.0f} days"
+
+
+def _limits_text(per="fit"):
+    return (f"this machine allows {human_bytes(memory_limit())} and {human_seconds(time_budget())}"
+            f" per {per}")
+
+
+def check_training_points(m, fix, what="training points"):
+    """Refuse a training set of m points whose fit exceeds the memory or the time budget.
+
+    Parameters
+    ----------
+    m : int
+        Points in T.
+    fix : str
+        What the user can do (said after the estimate).
+    what : str
+        What the m points are (said after the number).
+    """
+    if m <= max_training_points():
+        return
+    raise ResourceError(f"{m:,} {what}: the exact GPIS needs "
+                        f"{human_bytes(fit_bytes(m))} and about {human_seconds(fit_seconds(m))} "
+                        f"per fit ({_limits_text()}: {max_training_points():,} points at most); "
+                        f"{fix}")
+
+
+def grid_count(region, step):
+    """Grid points of the isosurface over ``region`` (3, 2) at ``step`` (m), without making
+    them (:func:`posecom.gpis.surface.grid_points`' rule: ceil(extent / step) + 1 per axis)."""
+    extent = np.ptp(np.asarray(region, float), axis=1)
+    return int(np.prod(np.ceil(extent / float(step) - 1e-9) + 1))
+
+
+def check_grid(region, step, m):
+    """Refuse an isosurface grid that exceeds the memory, or the time budget with m points."""
+    n = grid_count(region, step)
+    need, seconds = GRID_BYTES_PER_POINT * float(n), GRID_SECONDS_PER_POINT_POINT * n * max(m, 1)
+    if need <= memory_limit() and seconds <= time_budget():
+        return
+    volume = float(np.prod(np.ptp(np.asarray(region, float), axis=1)))
+    n_max = min(memory_limit() / GRID_BYTES_PER_POINT,
+                time_budget() / (GRID_SECONDS_PER_POINT_POINT * max(m, 1)))
+    step_min = (volume / max(n_max, 1.0)) ** (1.0 / 3.0)
+    raise ResourceError(f"{n:,} grid points (region {volume:.3g} m^3 at a {step * 1e3:g} mm "
+                        f"step): the isosurface needs {human_bytes(need)} and about "
+                        f"{human_seconds(seconds)} with {m:,} training points "
+                        f"({_limits_text('isosurface')}); use --grid-step "
+                        f"{_round_up(step_min)} or more, or a smaller --region")
+
+
+def _round_up(x):
+    """x rounded up to two significant digits (a step that passes the check)."""
+    digits = 1 - int(math.floor(math.log10(x)))
+    return f"{math.ceil(x * 10 ** digits) / 10 ** digits:g}"
+
+
+def region_point_count(region, spacing):
+    """Region points of :func:`posecom.gpis.data.region_points` (walls and ceiling), counted."""
+    n = np.ceil(np.ptp(np.asarray(region, float), axis=1) / spacing - 1e-9).astype(int) + 1
+    inner = max(n[0] - 2, 0) * max(n[1] - 2, 0) * max(n[2] - 1, 0)
+    return int(np.prod(n) - inner)
+
+
+def check_taxels(spec):
+    """Refuse a taxel spacing that would let one wrap exceed the training-point limit."""
+    taxels = int(spec.reach / spec.taxel_spacing)
+    limit = max_training_points() // 3
+    if taxels <= limit:
+        return
+    raise ResourceError(f"taxel_spacing {spec.taxel_spacing:g} m gives {taxels:,} taxels on the "
+                        f"{spec.reach:g} m arm: one wrap touching with all of them adds "
+                        f"{3 * taxels:,} training points, {human_bytes(fit_bytes(3 * taxels))} "
+                        f"and about {human_seconds(fit_seconds(3 * taxels))} per fit "
+                        f"({_limits_text()}); use taxel_spacing >= "
+                        f"{_round_up(spec.reach / limit)} m")
+
+
+def training_points(observations, use_arm_points=True, region_points=0):
+    """Points in T of some wraps: 3 per contact, the arm points of complete wraps, the region's.
+
+    Parameters
+    ----------
+    observations : sequence of WrapObservation
+    use_arm_points : bool
+    region_points : int
+        Region points in T (:func:`region_point_count`), 0 without them.
+    """
+    m = region_points
+    for obs in observations:
+        m += 3 * len(obs.contact_points)
+        m += len(obs.arm_points) if (use_arm_points and obs.complete) else 0
+    return m
+
+
+def settings_region_points(settings):
+    """Region points a session's settings put in T."""
+    from .gpis.data import REGION_POINT_SPACING
+
+    return region_point_count(settings.region, REGION_POINT_SPACING) \
+        if settings.region_points else 0
+
+
+def check_session(spec, settings, n_candidates):
+    """Before a simulated session: taxels, region points, the forecast T and the grid.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    settings : SessionSettings
+    n_candidates : int
+        Candidate wraps of the session.
+    """
+    check_taxels(spec)
+    region = settings_region_points(settings)
+    check_training_points(region, "use a smaller --region, or --no-region-points",
+                          what="region points (y = +1 on the region's walls, every 2 cm)")
+    wraps = n_candidates if settings.max_wraps is None else min(settings.max_wraps, n_candidates)
+    m = region + POINTS_PER_WRAP * wraps
+    k = max((max_training_points() - region) // POINTS_PER_WRAP, settings.n_initial)
+    check_training_points(m, f"bound the session with --max-wraps {k}, or use fewer --planes",
+                          what=f"training points forecast ({wraps} wraps x {POINTS_PER_WRAP} "
+                               f"points + {region} region points)")
+    check_grid(settings.region, settings.grid_step, m)
+
+
+def check_recorded(observations, settings):
+    """Before estimating from recorded wraps: their T and the isosurface grid."""
+    m = training_points(observations, settings.use_arm_points,
+                        settings_region_points(settings))
+    check_training_points(m, "thin the recorded contacts (e.g. keep every 2nd) or estimate "
+                             "from fewer wraps")
+    check_grid(settings.region, settings.grid_step, m)
+    return m
+
+
+def check_contact_count(n_contacts, source):
+    """Refuse, before reading them further, recorded contacts too many to fit (3 points each)."""
+    check_training_points(3 * n_contacts, "thin the recorded contacts (e.g. keep every 2nd) "
+                          "or estimate from fewer wraps",
+                          what=f"training points at least ({n_contacts:,} contacts in {source},"
+                               f" 3 points each)")

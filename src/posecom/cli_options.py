@@ -1,0 +1,108 @@
+"""The command line's shared options and what they are turned into (``posecom.cli``)."""
+
+import click
+
+from .errors import ConfigError, PosecomError
+
+
+def load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up):
+    """The object a command works on: a built-in by name, or a mesh file with placement."""
+    from .scene.objects import DEFAULT_OBJECT, builtin_object, load_mesh
+
+    if mesh is not None:
+        if object_name is not None:
+            raise PosecomError("give either --object or --mesh, not both")
+        return load_mesh(mesh, scale=scale, fit_region=fit_region, recentre=recentre, y_up=y_up)
+    return builtin_object(object_name or DEFAULT_OBJECT)
+
+
+def object_options(f):
+    """The options that choose and place the object, shared by the commands."""
+    f = click.option("--y-up", is_flag=True, help="The mesh is y-up: turn it z-up.")(f)
+    f = click.option("--recentre/--keep-position", default=True, show_default=True,
+                     help="Place a --mesh on the table beside the arm, 2 cm clear of the base "
+                          "axis (docs/conventions.md), or keep the file's coordinates.")(f)
+    f = click.option("--fit-region", is_flag=True,
+                     help="Scale the mesh uniformly to fit the paper's 10 x 10 x 8 cm box.")(f)
+    f = click.option("--scale", type=float, default=1.0, show_default=True,
+                     help="Multiply the mesh coordinates (e.g. 0.001 for millimetres).")(f)
+    f = click.option("--mesh", type=click.Path(dir_okay=False),
+                     help="A mesh file trimesh reads, in metres.")(f)
+    f = click.option("--object", "object_name", metavar="NAME",
+                     help="A built-in object (see `posecom objects`); default apple.")(f)
+    return f
+
+
+def session_options(f):
+    """Options of the estimation side, shared by ``run`` and ``estimate``."""
+    f = click.option("--no-arm-points", is_flag=True,
+                     help="Contacts only (the paper's section 4.2 ablation).")(f)
+    f = click.option("--region", default="workspace", show_default=True,
+                     metavar="NAME|XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+                     help="Query region known to contain the object (m), its floor on the "
+                          "table: 'workspace' (0.2 x 0.2 x 0.3 m beside the arm), 'paper' "
+                          "(the paper's 0.1 x 0.1 x 0.08 m) or six numbers.")(f)
+    f = click.option("--planes", "plane_count", type=int, default=None,
+                     help="Number of wrapping planes (tilts); default from the region "
+                          "(docs/conventions.md).")(f)
+    f = click.option("--prior", type=click.Choice(["hull", "sphere", "ellipsoid", "zero"]),
+                     default="hull", show_default=True,
+                     help="GPIS prior mean: the convex hull of the contacts, a sphere or an "
+                          "ellipsoid fitted to them, or the paper's zero mean "
+                          "(docs/estimation.md).")(f)
+    f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
+                     default="coverage", show_default=True,
+                     help="Stopping rule: 'coverage' needs a closed estimate and a measured "
+                          "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
+    f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default="cold",
+                     show_default=True,
+                     help="The final estimate: a fit on the final data alone ('cold', what "
+                          "`posecom estimate` reproduces) or the last warm-started fit.")(f)
+    f = click.option("--region-points/--no-region-points", default=None,
+                     help="y = +1 points on the region's walls (docs/estimation.md); default "
+                          "on with the zero prior only.")(f)
+    f = click.option("--offset", type=float, default=None,
+                     help="d of the generated points along the contact normal (m); "
+                          "default 0.005.")(f)
+    f = click.option("--grid-step", type=float, default=None,
+                     help="Grid step of the isosurface (m); default 0.004.")(f)
+    f = click.option("--threshold", type=float, default=0.15, show_default=True,
+                     help="Stop when the largest plane uncertainty is below it.")(f)
+    f = click.option("--seed", type=int, default=0, show_default=True,
+                     help="Seeds the initial planes, the random strategy and the skin noise "
+                          "(0..2^32-1).")(f)
+    f = click.option("--overwrite", is_flag=True,
+                     help="Replace the run the --out folder holds (only the files posecom "
+                          "wrote: session.json, wraps.json, points.npz, estimate.ply, "
+                          "figures/, iterations/...).")(f)
+    f = click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")(f)
+    f = click.option("--save-iterations", is_flag=True,
+                     help="Also write iterations/estimate_NN.ply after every wrap.")(f)
+    return f
+
+
+def settings(options, **extra):
+    """SessionSettings from the session options (the rules live in posecom.explore)."""
+    from .explore import settings_from_options
+
+    try:
+        return settings_from_options(**options, **extra)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+
+
+def session_setup(spec, options, **extra):
+    """(settings, candidate planes) of a session from its options."""
+    from .simulate import planes_for
+
+    plane_count = options.pop("plane_count")
+    s = settings(options, **extra)
+    return s, planes_for(spec, s.region, plane_count)
+
+
+_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "prior", "stop_rule",
+                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit")
+
+
+def pop_session_options(kwargs):
+    return {k: kwargs.pop(k) for k in _SESSION_KEYS}

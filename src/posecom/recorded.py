@@ -1,0 +1,295 @@
+"""Checking recorded wraps (``wraps.json``): the published schema, then physical checks.
+
+The schema (``posecom/schemas/wraps-1.schema.json``, JSON Schema 2020-12, checked with
+``jsonschema``) fixes the shape of a document; the checks here add what a schema cannot say
+(docs/wraps-json.md, "Checks"). Every problem is one line naming the first bad field by its
+path, e.g. ``wraps[0].contacts[3].point: NaN``, and what to do.
+
+Errors (:class:`~posecom.errors.DataError`): a document that is not of the schema, an unknown
+format version, a coordinate that is NaN or infinite, a normal that is zero or not of unit
+length within :data:`UNIT_TOLERANCE`, a wrap that is an exact copy of an earlier one, a point
+farther outside the query region than the region's largest side (wrong units), a plane index
+the robot's wrap set does not have. Warnings (:class:`~posecom.errors.DataWarning`): a plane
+wrapped twice with different contacts (both are used), a recorded plane normal more than
+:data:`PLANE_ANGLE_TOLERANCE` from the wrap set's plane of the same index.
+"""
+
+import functools
+import itertools
+import json
+import math
+import warnings
+from importlib import resources
+
+import numpy as np
+
+from .errors import DataError, DataWarning, ResourceError
+
+WRAPS_FORMAT = "posecom.wraps/1"
+SCHEMA_FILE = "wraps-1.schema.json"
+DOCS = "docs/wraps-json.md"
+
+#: Largest accepted deviation of a recorded normal's length from 1 (contact and plane normals).
+UNIT_TOLERANCE = 1e-3
+#: A recorded point farther outside the query region than this many times the region's largest
+#: side is an error (wrong units: millimetres read as metres put the data ~1000 x too far).
+FAR_OUTSIDE_SIDES = 1.0
+#: Angle (deg) between a recorded plane normal and the wrap set's plane of that index above
+#: which a warning says the wrap set may not be the robot's.
+PLANE_ANGLE_TOLERANCE = 1.0
+#: Schema errors looked at to find the first one in document order.
+_MAX_ERRORS = 200
+
+
+@functools.cache
+def schema():
+    """The published JSON Schema of ``wraps.json`` (format :data:`WRAPS_FORMAT`), a dict."""
+    text = resources.files("posecom").joinpath("schemas", SCHEMA_FILE).read_text()
+    return json.loads(text)
+
+
+@functools.cache
+def _validator():
+    from jsonschema import Draft202012Validator
+
+    return Draft202012Validator(schema())
+
+
+def field_path(path):
+    """``wraps[0].contacts[3].point`` from a sequence of keys and indices."""
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text or "(document)"
+
+
+def _short(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return "NaN" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError, RecursionError):
+        text = type(value).__name__
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _json_type(value):
+    names = {dict: "an object", list: "a list", str: "a string", bool: "true/false",
+             type(None): "null", int: "a number", float: "a number"}
+    return names.get(type(value), type(value).__name__)
+
+
+def _document_order(error, document):
+    """Sort key of a schema error: its position in the document (keys in file order)."""
+    key, node = [], document
+    for part in error.absolute_path:
+        if isinstance(node, dict):
+            key.append(list(node).index(part) if part in node else len(node))
+        else:
+            key.append(part)
+        node = node[part]
+    return key
+
+
+def _describe(error):
+    """(path, problem) of one jsonschema error, in the user's words."""
+    path, value, rule = list(error.absolute_path), error.instance, error.validator
+    if rule == "required":
+        missing = next(k for k in error.validator_value if k not in value)
+        return field_path([*path, missing]), "missing (required)"
+    if rule == "type":
+        wanted = "an integer" if error.validator_value == "integer" else \
+            _json_type(_EXAMPLE[error.validator_value])
+        return field_path(path), f"expected {wanted}, got {_json_type(value)} {_short(value)}"
+    if rule in ("enum", "const"):
+        allowed = error.validator_value if rule == "enum" else [error.validator_value]
+        return field_path(path), f"{_short(value)} is not one of " \
+                                 f"{', '.join(json.dumps(a) for a in allowed)}"
+    if rule in ("minItems", "maxItems") and path == ["wraps"]:
+        return field_path(path), "no wraps (at least one is needed)"
+    if rule in ("minItems", "maxItems"):
+        return field_path(path), f"expected {error.validator_value} numbers, got {len(value)}"
+    if rule == "minimum":
+        return field_path(path), f"{_short(value)} is below {error.validator_value}"
+    return field_path(path), error.message.splitlines()[0]
+
+
+_EXAMPLE = {"object": {}, "array": [], "string": "", "number": 0.0, "integer": 0,
+            "boolean": True, "null": None}
+
+
+def _check_format(document, source):
+    if not isinstance(document, dict):
+        raise DataError(f"{source}: (document): expected an object with \"format\" and "
+                        f"\"wraps\", got {_json_type(document)}; see {DOCS}")
+    fmt = document.get("format")
+    if fmt is None:
+        raise DataError(f"{source}: format: missing; add \"format\": \"{WRAPS_FORMAT}\" "
+                        f"(and check the rest against {DOCS})")
+    if fmt != WRAPS_FORMAT:
+        known = isinstance(fmt, str) and fmt.startswith("posecom.wraps/")
+        what = "a version this posecom does not read" if known else "not posecom recorded wraps"
+        raise DataError(f"{source}: format: {_short(fmt)} is {what} (it reads {WRAPS_FORMAT}); "
+                        f"write that format ({DOCS}){' or update posecom' if known else ''}")
+
+
+def check_schema(document, source="wraps.json"):
+    """Raise :class:`DataError` on the first (in document order) departure from the schema."""
+    _check_format(document, source)
+    errors = list(itertools.islice(_validator().iter_errors(document), _MAX_ERRORS))
+    if errors:
+        first = min(errors, key=lambda e: _document_order(e, document))
+        path, problem = _describe(first)
+        raise DataError(f"{source}: {path}: {problem}; fix the data to the schema ({DOCS})")
+
+
+def _first_bad(rows, unit):
+    """(index, problem) of the first row (k, 3) not finite (or, if ``unit``, not unit)."""
+    rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    finite = np.isfinite(rows).all(axis=1)
+    norm = np.linalg.norm(np.where(finite[:, None], rows, 0.0), axis=1)
+    bad = ~finite | (unit & (np.abs(norm - 1.0) > UNIT_TOLERANCE))
+    if not bad.any():
+        return None, None
+    i = int(np.argmax(bad))
+    if not finite[i]:
+        v = rows[i][~np.isfinite(rows[i])][0]
+        return i, "NaN" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return i, "zero vector" if norm[i] < 1e-12 else f"not a unit vector (norm {norm[i]:.4g})"
+
+
+_FIX = {"point": "every coordinate must be a finite number (m); fix or drop that contact",
+        "normal": f"a normal must be a finite outward unit vector (length 1 within "
+                  f"{UNIT_TOLERANCE:g}); fix or normalise it",
+        "tangent": "a tangent must be finite; fix or drop it",
+        "arm": "every coordinate must be a finite number (m); fix or drop that arm point"}
+
+
+def _check_wrap(i, wrap, source):
+    plane = wrap["plane"]
+    for key, unit in (("normal", True), ("point", False)):
+        if key in plane:
+            _, problem = _first_bad([plane[key]], unit)
+            if problem:
+                fix = _FIX["normal"] if unit else "it must be a finite point of the plane (m)"
+                raise DataError(f"{source}: wraps[{i}].plane.{key}: {problem}; {fix}")
+    if "tilt" in plane and not math.isfinite(plane["tilt"]):
+        raise DataError(f"{source}: wraps[{i}].plane.tilt: {_short(plane['tilt'])}; give the "
+                        f"plane's tilt from the table (rad) or leave the key out")
+    contacts = wrap["contacts"]
+    for key, unit in (("point", False), ("normal", True), ("tangent", False)):
+        rows = [c.get(key, [0.0, 0.0, 0.0]) for c in contacts]
+        j, problem = _first_bad(rows, unit)
+        if problem:
+            raise DataError(f"{source}: wraps[{i}].contacts[{j}].{key}: {problem}; {_FIX[key]}")
+    j, problem = _first_bad(wrap["arm_points"], False)
+    if problem:
+        raise DataError(f"{source}: wraps[{i}].arm_points[{j}]: {problem}; {_FIX['arm']}")
+
+
+def _check_repeats(wraps, source):
+    """Error on a wrap that copies an earlier one, warning on a plane wrapped twice."""
+    seen = {}
+    for i, wrap in enumerate(wraps):
+        key = (int(wrap["plane"]["index"]), wrap["direction"])
+        data = json.dumps([wrap["contacts"], wrap["arm_points"]], sort_keys=True)
+        for j, earlier in seen.get(key, []):
+            name = f"plane {key[0]} {key[1]}"
+            if earlier == data:
+                raise DataError(f"{source}: wraps[{i}]: a copy of wraps[{j}] ({name}, the same "
+                                f"{len(wrap['contacts'])} contacts); remove the copy (each "
+                                f"wrap once, or the points count twice)")
+            warnings.warn(f"{source}: wraps[{i}] wraps {name} again (first in wraps[{j}]) with "
+                          f"other contacts; both are used", DataWarning, stacklevel=3)
+        seen.setdefault(key, []).append((i, data))
+
+
+def check_document(document, source="wraps.json"):
+    """The schema, then the physical checks of every wrap; raise on the first problem.
+
+    Parameters
+    ----------
+    document : object
+        The parsed JSON.
+    source : str
+        Where the document came from, for the messages.
+
+    Raises
+    ------
+    DataError
+        One line: the source, the path of the first bad field, the problem and the fix.
+    """
+    _check_format(document, source)
+    wraps = document.get("wraps")
+    if isinstance(wraps, list):  # before the schema, which takes 0.2 ms a contact
+        from .budget import check_contact_count
+
+        try:
+            check_contact_count(sum(len(w["contacts"]) for w in wraps if isinstance(w, dict)
+                                    and isinstance(w.get("contacts"), list)), source)
+        except ResourceError as err:  # the reader raises DataError only
+            raise DataError(str(err)) from None
+    check_schema(document, source)
+    for i, wrap in enumerate(document["wraps"]):
+        _check_wrap(i, wrap, source)
+    _check_repeats(document["wraps"], source)
+
+
+def _far_outside(points, region):
+    """(index, distance) of the first point farther outside ``region`` than allowed."""
+    region = np.asarray(region, float)
+    gap = np.maximum(region[:, 0] - points, points - region[:, 1]).clip(min=0.0)
+    dist = np.linalg.norm(gap, axis=1)
+    far = dist > FAR_OUTSIDE_SIDES * np.ptp(region, axis=1).max()
+    return (int(np.argmax(far)), float(dist[np.argmax(far)])) if far.any() else (None, 0.0)
+
+
+def check_in_region(observations, region, source="wraps.json"):
+    """Refuse recorded points far outside the query region: wrong units or a wrong region.
+
+    A point more than :data:`FAR_OUTSIDE_SIDES` times the region's largest side outside it
+    is an error naming the point; points just outside are data (the CLI warns).
+    """
+    for i, obs in enumerate(observations):
+        for key, rows in (("contacts", obs.contact_points), ("arm_points", obs.arm_points)):
+            j, dist = _far_outside(np.asarray(rows, float).reshape(-1, 3), region)
+            if j is None:
+                continue
+            where = f"wraps[{i}].contacts[{j}].point" if key == "contacts" else \
+                f"wraps[{i}].arm_points[{j}]"
+            point = np.round(np.asarray(rows)[j], 4).tolist()
+            hint = " - millimetres? posecom reads metres (divide by 1000)" \
+                if np.abs(rows).max() > 10 else ""
+            raise DataError(f"{source}: {where}: {point} lies {dist:.3g} m outside the query "
+                            f"region {np.asarray(region).tolist()}: wrong units{hint}, or give "
+                            f"the --region that holds the object")
+
+
+def check_planes(observations, candidates, source="wraps.json"):
+    """Refuse plane indices the wrap set does not have; warn on a plane that is not the set's.
+
+    Parameters
+    ----------
+    observations : sequence of WrapObservation
+    candidates : sequence of CandidatePlane
+        The robot's wrap set (index, direction, unit normal).
+    """
+    by_index = {}
+    for c in candidates:
+        by_index.setdefault(c.index, c)
+    if not by_index:
+        return
+    for i, obs in enumerate(observations):
+        plane = by_index.get(obs.plane_index)
+        if plane is None:
+            raise DataError(f"{source}: wraps[{i}].plane.index: {obs.plane_index} is not a "
+                            f"plane of the wrap set (indices {min(by_index)}..{max(by_index)}"
+                            f" for this region); record the index of the robot's plane, or "
+                            f"give --planes/--region of the robot's wrap set")
+        cos = abs(float(np.dot(plane.normal, obs.plane_normal)))
+        angle = math.degrees(math.acos(min(1.0, cos)))
+        if angle > PLANE_ANGLE_TOLERANCE:
+            warnings.warn(f"{source}: wraps[{i}].plane.normal is {angle:.1f} deg from plane "
+                          f"{obs.plane_index} of the wrap set: the recommendation assumes the "
+                          f"set's planes; give --planes/--region of the robot's wrap set",
+                          DataWarning, stacklevel=2)
