@@ -21,7 +21,8 @@ FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsa
          "--window-size=1280,800", "--virtual-time-budget=10000"]
 
 
-def chromium():
+@pytest.fixture()
+def browser():
     """The Chromium executable; skip (or, under CI=true, fail) without one."""
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
@@ -33,12 +34,12 @@ def chromium():
     return exe
 
 
-def screenshot(page, fragment, tmp_path):
+def screenshot(browser, page, fragment, tmp_path):
     """The page at ``#fragment`` as an (h, w, 3) float array in [0, 1]."""
     from matplotlib.image import imread
 
     out = tmp_path / f"shot_{abs(hash(fragment))}.png"
-    subprocess.run([chromium(), *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
+    subprocess.run([browser, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
                     f"--screenshot={out}", f"{page.as_uri()}#{fragment}"],
                    check=True, capture_output=True, timeout=120)
     return imread(out)[..., :3]
@@ -49,13 +50,15 @@ def changed(a, b, box=SCENE):
     return int(np.count_nonzero(np.abs(a[box] - b[box]).max(axis=2) > 0.1))
 
 
-def test_report_draws_the_mesh_and_follows_the_slider(report_run, tmp_path):
+def test_report_draws_the_mesh_and_follows_the_slider(browser, report_run, tmp_path):
     page = report_run / "report.html"
-    last = screenshot(page, "iteration=5", tmp_path)
-    empty = screenshot(page, f"iteration=5&hide={ALL_LAYERS}", tmp_path)
-    first = screenshot(page, "iteration=1", tmp_path)
-    mesh_only = screenshot(page, "iteration=5&hide=truth,contact,arm,above,below,plane",
-                           tmp_path)
+
+    def shot(fragment):
+        return screenshot(browser, page, fragment, tmp_path)
+
+    last, first = shot("iteration=5"), shot("iteration=1")
+    empty = shot(f"iteration=5&hide={ALL_LAYERS}")
+    mesh_only = shot("iteration=5&hide=truth,contact,arm,above,below,plane")
     # The estimate alone is drawn: saturated colours of the std scale in the plot (left of
     # the colour bar, below the legend), where the scene without layers has none.
     def saturated(shot):
