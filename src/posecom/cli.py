@@ -196,8 +196,8 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     check_skin_noise(*skin_noise)
     settings, planes = session_setup(spec, pop_session_options(options), strategy=strategy,
                                       n_initial=n_initial, max_wraps=max_wraps)
-    check_scene(obj, spec, settings.region, planes)
     check_session(spec, settings, len(planes))
+    check_scene(obj, spec, settings.region, planes)
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
                      save_iterations)
@@ -395,6 +395,7 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, test
     import time
 
     from .bench import load_scores, run_grid, write_reports
+    from .progress import Progress
     from .robot.spec import get_preset
     from .scene.objects import BUILTIN_OBJECTS
 
@@ -404,6 +405,7 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, test
 
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
+        _write_bench_report(out)
         click.echo(f"wrote {out}/ from {from_runs}")
         return
     names = [o for o in objects.split(",") if o]
@@ -416,10 +418,21 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, test
                            f"sequential, probe")
     seeds = 1 if quick else seeds
     start = time.perf_counter()
-    scores = run_grid(names, methods, list(range(seeds)), get_preset("default"), quick=quick,
-                      noise_object=noise_object or None, echo=click.echo, jobs=max(jobs, 1))
+    with Progress("bench runs", echo=click.echo) as bar:
+        scores = run_grid(names, methods, list(range(seeds)), get_preset("default"),
+                          quick=quick, noise_object=noise_object or None, echo=bar.step,
+                          jobs=max(jobs, 1))
     write_reports(scores, out, get_preset("default"))
+    _write_bench_report(out)
     click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s; wrote {out}/")
+
+
+def _write_bench_report(out):
+    """The bench folder's report.html (posecom.report.bench_page)."""
+    from .report.bench_page import write_bench_report
+
+    path, size = write_bench_report(out)
+    click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
 def _bench_generality(out, jobs):
