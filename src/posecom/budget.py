@@ -248,9 +248,9 @@ def check_recorded(observations, settings):
     return m
 
 
-def check_contact_count(n_contacts, source):
+def check_contact_count(n_contacts):
     """Refuse, before reading them further, recorded contacts too many to fit (3 points each)."""
     check_training_points(3 * n_contacts, "thin the recorded contacts (e.g. keep every 2nd) "
                           "or estimate from fewer wraps",
-                          what=f"training points at least ({n_contacts:,} contacts in {source},"
-                               f" 3 points each)")
+                          what=f"training points at least ({n_contacts:,} contacts, 3 points "
+                               f"each)")

@@ -206,16 +206,29 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
                     time.perf_counter() - start)
 
 
-def object_from_record(record):
-    """The placed object a run recorded (``session.json``'s ``object``): built-in or file."""
+def object_from_record(record, data=None):
+    """The placed object a run recorded (``session.json``'s ``object``): built-in or file.
+
+    Raises DataError, saying there is no ground truth, for recorded data (``data``, the file
+    a ``posecom estimate`` read, or a JSON source) and a mesh file that is gone.
+    """
     from .errors import DataError
     from .scene.objects import SceneObject, builtin_object, load_mesh
 
-    source = record.get("source", "")
+    source = record.get("source", "") if isinstance(record, dict) else ""
     if source.startswith("builtin:"):
         return builtin_object(source.split(":", 1)[1])
     if not source:
         raise DataError("the run does not record its object's source; cannot evaluate it")
+    from pathlib import Path
+
+    if Path(source).suffix.lower() == ".json" or source == data:
+        raise DataError(f"no ground truth: the object is recorded data ({source}), not a "
+                        f"simulated one; `posecom evaluate` scores a `posecom run` folder or "
+                        f"a `posecom estimate` of simulated wraps (`posecom wrap`)")
+    if not Path(source).is_file():
+        raise DataError(f"no ground truth: the object's mesh file {source} is not there any "
+                        f"more; put it back to evaluate the run")
     loaded = load_mesh(source)
     transform = np.asarray(record.get("transform", np.eye(4)), float)
     mesh = loaded.mesh.copy()
@@ -241,13 +254,16 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
     except (OSError, ValueError) as err:
         raise DataError(f"{run_dir}: not a finished run ({err}); run `posecom run` first") \
             from None
+    if not isinstance(session, dict) or not isinstance(session.get("settings"), dict):
+        raise DataError(f"{run_dir}/session.json is not a posecom session; run `posecom run`")
     spec = spec or spec_from_dict(session.get("robot", {}), source=str(run_dir))
     region = np.asarray(session["settings"]["region"], float)
-    truth = GroundTruth.of(object_from_record(session.get("object", {})), spec, samples,
-                           region=region)
+    obj = object_from_record(session.get("object", {}), session.get("data"))
+    truth = GroundTruth.of(obj, spec, samples, region=region)
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
+    iterations = session.get("iterations") or [{"iteration": 0}]
     result = {"run": str(run_dir), "object": truth.obj.name,
-              "wraps": len(session.get("iterations", [])), **surface_scores(iso, truth),
+              "wraps": int(iterations[-1]["iteration"]), **surface_scores(iso, truth),
               "iou": iou(iso, truth), "wrap_distance": wrap_distance(iso, truth)}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=1))
     return result

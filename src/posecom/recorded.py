@@ -226,9 +226,9 @@ def check_document(document, source="wraps.json"):
 
         try:
             check_contact_count(sum(len(w["contacts"]) for w in wraps if isinstance(w, dict)
-                                    and isinstance(w.get("contacts"), list)), source)
+                                    and isinstance(w.get("contacts"), list)))
         except ResourceError as err:  # the reader raises DataError only
-            raise DataError(str(err)) from None
+            raise DataError(f"{source}: {err}") from None
     check_schema(document, source)
     for i, wrap in enumerate(document["wraps"]):
         _check_wrap(i, wrap, source)
@@ -258,11 +258,11 @@ def check_in_region(observations, region, source="wraps.json"):
             where = f"wraps[{i}].contacts[{j}].point" if key == "contacts" else \
                 f"wraps[{i}].arm_points[{j}]"
             point = np.round(np.asarray(rows)[j], 4).tolist()
-            hint = " - millimetres? posecom reads metres (divide by 1000)" \
+            hint = " millimetres? posecom reads metres (divide by 1000)" \
                 if np.abs(rows).max() > 10 else ""
             raise DataError(f"{source}: {where}: {point} lies {dist:.3g} m outside the query "
-                            f"region {np.asarray(region).tolist()}: wrong units{hint}, or give "
-                            f"the --region that holds the object")
+                            f"region {np.asarray(region).tolist()}: wrong units?{hint}; give "
+                            f"the data in metres, or the --region that holds the object")
 
 
 def check_planes(observations, candidates, source="wraps.json"):

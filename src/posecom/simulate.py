@@ -47,10 +47,12 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
     if np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance):
         return
     size = np.round(1e3 * (hi - lo)).astype(int).tolist()
+    units = " (a mesh in millimetres? meshes are read in metres: --scale 0.001)" \
+        if np.max(hi - lo) > 2.0 else ""
     raise MeshError(f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
                     f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m) does not fit "
-                    f"the query region {region.tolist()} with {clearance * 1e3:g} mm to spare; "
-                    f"give a larger --region, or --scale the mesh down")
+                    f"the query region {region.tolist()} with {clearance * 1e3:g} mm to spare"
+                    f"{units}; give a larger --region, or --scale the mesh down")
 
 
 def candidate_planes(planes):
