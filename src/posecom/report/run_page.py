@@ -119,13 +119,21 @@ def _iteration(it, mesh, plane, arm, total, threshold):
                            + (f" (next: {chosen})" if chosen else "")}
 
 
+def _wraps(session):
+    """Wraps of the session: the last iteration's number (recorded data: one iteration)."""
+    its = session["iterations"]
+    return its[-1]["iteration"] if its else 0
+
+
 def _summary(run):
     """(label, value) rows of the session's numbers."""
     s, its = run.session, run.session["iterations"]
     st = s.get("settings", {})
+    chosen = (its[-1].get("chosen") or {}).get("plane") if its else None
+    stop = s.get("stop_reason") or (f"none: wrap {chosen} next" if chosen else "none")
     rows = [("object", f"{s.get('object', {}).get('name', '?')} "
                        f"({s.get('object', {}).get('source', '?')})"),
-            ("wraps", len(its)), ("stop reason", s.get("stop_reason") or "(not finished)")]
+            ("wraps", _wraps(s)), ("stop reason", stop)]
     if its and its[-1].get("continue_reason"):
         rows.append(("not known because", its[-1]["continue_reason"]))
     rows += [("strategy", st.get("strategy", "-")), ("seed", st.get("seed", "-")),
@@ -177,7 +185,7 @@ def run_payload(run):
             "points": points, "point_styles": POINT_STYLES,
             "truth": None if run.truth is None else _mesh(*run.truth),
             "plane_keys": _plane_keys(its),
-            "iterations": [_iteration(it, m, p, a, len(its), threshold)
+            "iterations": [_iteration(it, m, p, a, _wraps(s), threshold)
                            for it, m, p, a in zip(its, run.meshes, planes, run.arms,
                                                   strict=True)]}
 
@@ -215,7 +223,7 @@ def write_run_report(run_dir, path=None, step=None):
     run = load_run(run_dir, step)
     path = Path(path) if path is not None else Path(run_dir) / "report.html"
     name = run.session.get("object", {}).get("name", "run")
-    title = f"posecom: {name}, {len(run.session['iterations'])} wraps"
+    title = f"posecom: {name}, {_wraps(run.session)} wraps"
     if step:
         step("page")
     text = render(title, _body(run, title), run_payload(run), asset("viewer.js"))
