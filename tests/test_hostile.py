@@ -310,6 +310,12 @@ def test_wrap_refuses(run, tmp_path, args, fragments):
     refused(run("wrap", "--object", "sphere", "--out", tmp_path / "w", *args), *fragments)
 
 
+def test_wrap_with_the_paper_robot_says_it_touched_nothing(run, tmp_path):
+    result = run("wrap", "--object", "sphere", "--plane", 2, "--direction", "ccw", "--config",
+                 "paper", "--no-figures", "--out", tmp_path / "w")
+    assert result.exit_code == 0 and "warning: no wrap touched the object" in result.output
+
+
 def test_wrap_writes_a_folder_per_object_and_keeps_it(run, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     args = ("wrap", "--plane", 2, "--direction", "ccw", "--no-figures")
@@ -385,6 +391,8 @@ C3 = ("wraps", 0, "contacts", 3)
     (_set(("wraps", 0, "plane", "index"), -1), ("plane.index: -1 is below 0",)),
     (_set(("wraps", 0, "plane", "index"), True), ("expected an integer, got true/false",)),
     (_set(("wraps", 0, "plane", "index"), 2.5), ("expected an integer",)),
+    (_set((*C3, "point"), [10**400, 0.05, 0.02]), ("contacts[3].point: inf",)),
+    (_set(("wraps", 0, "plane", "tilt"), 10**400), ("plane.tilt:",)),
     (_set(("wraps",), {}), ("wraps: expected a list",)),
     (_set(("wraps",), []), ("wraps: no wraps",)),
     (_set(("wraps", 0, "contacts", 0), "x"), ("contacts[0]: expected an object",)),
@@ -547,3 +555,23 @@ def test_a_flat_mesh_is_refused_in_python(tmp_path):
         load_mesh(_mesh_file(tmp_path, "grid.obj", *_tilted_grid()))
     assert math.isfinite(load_mesh(_mesh_file(tmp_path, "box.obj", _box().vertices,
                                               _box().faces)).mesh.volume)
+
+
+def test_the_readme_examples_keep_their_results_apart():
+    """Every `posecom run`/`wrap` line of the README writes its own folder (the quick start's
+    runs/apple included), unless it says --overwrite."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    folders = ["runs/apple"]  # the quick start
+    for line in re.findall(r"^posecom (?:run|wrap) .*$", text, flags=re.M):
+        words = shlex.split(line.split("#")[0])
+        if "--overwrite" in words:
+            continue
+        option = {w: words[i + 1] for i, w in enumerate(words[:-1]) if w.startswith("--")}
+        name = option.get("--object") or Path(option.get("--mesh", "apple")).stem
+        folders.append(option.get("--out", f"{'runs' if words[1] == 'run' else 'out'}/{name}")
+                       .rstrip("/"))
+    assert len(folders) > 8 and len(set(folders)) == len(folders), folders

@@ -159,6 +159,10 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
     for r in results:
         if not r.complete:
             click.echo(f"  plane {r.plane.index} {r.plane.direction}: {r.reason}")
+    if not any(len(r.contacts) for r in results):
+        click.echo(f"warning: no wrap touched the object (robot {spec.name}, kappa <= "
+                   f"{spec.kappa_max:g} 1/m): the data hold nothing to estimate from; see "
+                   f"docs/robot.md", err=True)
 
 
 @main.command()

@@ -75,7 +75,7 @@ def observation_from_record(record, where="wrap"):
                               normal / np.linalg.norm(normal), points, normals, arm,
                               record.get("status", "complete") == "complete",
                               float(plane.get("tilt", float("nan"))))
-    except (KeyError, TypeError, ValueError, IndexError) as err:
+    except (KeyError, TypeError, ValueError, IndexError, OverflowError) as err:
         raise DataError(f"{where}: malformed wrap record ({type(err).__name__}: {err}); see "
                         f"docs/wraps-json.md for the schema") from None
     if obs.direction not in ("ccw", "cw"):

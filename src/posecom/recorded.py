@@ -145,7 +145,10 @@ def check_schema(document, source="wraps.json"):
 
 def _first_bad(rows, unit):
     """(index, problem) of the first row (k, 3) not finite (or, if ``unit``, not unit)."""
-    rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    try:
+        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    except OverflowError:  # an integer beyond float64 (JSON allows any)
+        rows = np.array([[float(v) if abs(v) < 1e308 else np.inf for v in r] for r in rows])
     finite = np.isfinite(rows).all(axis=1)
     norm = np.linalg.norm(np.where(finite[:, None], rows, 0.0), axis=1)
     bad = ~finite | (unit & (np.abs(norm - 1.0) > UNIT_TOLERANCE))
@@ -173,7 +176,7 @@ def _check_wrap(i, wrap, source):
             if problem:
                 fix = _FIX["normal"] if unit else "it must be a finite point of the plane (m)"
                 raise DataError(f"{source}: wraps[{i}].plane.{key}: {problem}; {fix}")
-    if "tilt" in plane and not math.isfinite(plane["tilt"]):
+    if "tilt" in plane and not (abs(plane["tilt"]) < 1e308 and math.isfinite(plane["tilt"])):
         raise DataError(f"{source}: wraps[{i}].plane.tilt: {_short(plane['tilt'])}; give the "
                         f"plane's tilt from the table (rad) or leave the key out")
     contacts = wrap["contacts"]
