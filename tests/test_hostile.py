@@ -72,6 +72,7 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--max-wraps", 1), ("below the initial planes (4)", "--max-wraps >= 4")),
     (("--max-wraps", 0), ("max wraps",)),
     (("--initial", 0), ("initial planes",)),
+    (("--initial", 40), ("--initial 40 is more than the 32 candidate wraps",)),
     (("--offset", 0.5), ("offset 0.5 m", "--offset <=")),
     (("--offset", -0.005), ("offset must be a positive",)),
     (("--offset", 0), ("offset must be a positive",)),
@@ -575,3 +576,12 @@ def test_the_readme_examples_keep_their_results_apart():
         folders.append(option.get("--out", f"{'runs' if words[1] == 'run' else 'out'}/{name}")
                        .rstrip("/"))
     assert len(folders) > 8 and len(set(folders)) == len(folders), folders
+
+
+def test_evaluate_an_estimate_counts_its_wraps(run, tmp_path, wraps_doc):
+    path = _write(tmp_path / "w.json", wraps_doc)  # simulated wraps: the sphere is known
+    assert run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures") \
+        .exit_code == 0
+    result = run("evaluate", tmp_path / "e")
+    assert result.exit_code == 0, result.output
+    assert result.output.startswith("sphere: 3 wraps")

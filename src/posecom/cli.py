@@ -190,7 +190,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     the wraps finished (stop_reason "interrupted", exit status 130).
     """
     from .budget import check_session
-    from .limits import check_skin_noise
+    from .limits import check_initial, check_skin_noise
     from .robot.spec import load_spec
     from .rundir import RunFolder
     from .runs import check_scene
@@ -200,6 +200,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     check_skin_noise(*skin_noise)
     settings, planes = session_setup(spec, pop_session_options(options), strategy=strategy,
                                       n_initial=n_initial, max_wraps=max_wraps)
+    check_initial(settings.n_initial, len(planes))
     check_session(spec, settings, len(planes))
     check_scene(obj, spec, settings.region, planes)
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:

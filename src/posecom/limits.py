@@ -93,3 +93,10 @@ def check_wrap_choice(all_wraps, plane_index, direction, plane_count):
         raise ConfigError(f"--plane must be in 0..{plane_count - 1}, got {plane_index}")
     if not all_wraps and plane_index is None and direction is None:
         raise ConfigError("choose the wraps: --all, or --plane I (and --direction ccw|cw)")
+
+
+def check_initial(n_initial, n_candidates):
+    """Refuse more initial planes than the session has candidate wraps."""
+    if n_initial > n_candidates:
+        raise ConfigError(f"--initial {n_initial} is more than the {n_candidates} candidate "
+                          f"wraps; give --initial <= {n_candidates} or more --planes")
