@@ -67,7 +67,7 @@ def _read(text):
             warnings.simplefilter("ignore")
             try:
                 document, observations = read_wraps(path)
-                check_in_region(observations, WORKSPACE_REGION, str(path))
+                check_in_region(observations, WORKSPACE_REGION, str(path), reach=0.6)
                 check_planes(observations, CANDIDATES, str(path))
             except DataError as err:
                 assert "\n" not in str(err) and str(err).startswith(str(path))

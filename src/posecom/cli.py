@@ -284,7 +284,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
     settings, planes = session_setup(spec, pop_session_options(options))
     candidates = candidate_planes(planes)
-    check_in_region(observations, settings.region, str(data))
+    check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)

@@ -238,34 +238,40 @@ def check_document(document, source="wraps.json"):
     _check_repeats(document["wraps"], source)
 
 
-def _far_outside(points, region):
-    """(index, distance) of the first point farther outside ``region`` than allowed."""
+def _far_outside(points, region, far):
+    """(index, distance) of the first point more than ``far`` (m) outside ``region``."""
     region = np.asarray(region, float)
     gap = np.maximum(region[:, 0] - points, points - region[:, 1]).clip(min=0.0)
-    dist = np.linalg.norm(gap, axis=1)
-    far = dist > FAR_OUTSIDE_SIDES * np.ptp(region, axis=1).max()
-    return (int(np.argmax(far)), float(dist[np.argmax(far)])) if far.any() else (None, 0.0)
+    far_rows = np.flatnonzero(np.linalg.norm(gap, axis=1) > far)
+    if not far_rows.size:
+        return None, 0.0
+    return int(far_rows[0]), float(np.linalg.norm(gap[far_rows[0]]))
 
 
-def check_in_region(observations, region, source="wraps.json"):
+def check_in_region(observations, region, source="wraps.json", reach=None):
     """Refuse recorded points far outside the query region: wrong units or a wrong region.
 
-    A point more than :data:`FAR_OUTSIDE_SIDES` times the region's largest side outside it
-    is an error naming the point; points just outside are data (the CLI warns).
+    A contact more than :data:`FAR_OUTSIDE_SIDES` times the region's largest side outside it
+    is an error naming the point (contacts lie on the object, which the region holds); an arm
+    point, anywhere the arm goes, only beyond ``reach`` (m, the arm's length; the region's
+    side if not given). Points just outside are data (the CLI warns).
     """
+    side = FAR_OUTSIDE_SIDES * float(np.ptp(np.asarray(region, float), axis=1).max())
     for i, obs in enumerate(observations):
-        for key, rows in (("contacts", obs.contact_points), ("arm_points", obs.arm_points)):
-            j, dist = _far_outside(np.asarray(rows, float).reshape(-1, 3), region)
+        for key, rows, far in (("contacts", obs.contact_points, side),
+                               ("arm_points", obs.arm_points, max(side, reach or 0.0))):
+            rows = np.asarray(rows, float).reshape(-1, 3)
+            j, dist = _far_outside(rows, region, far)
             if j is None:
                 continue
             where = f"wraps[{i}].contacts[{j}].point" if key == "contacts" else \
                 f"wraps[{i}].arm_points[{j}]"
-            point = np.round(np.asarray(rows)[j], 4).tolist()
             hint = " millimetres? posecom reads metres (divide by 1000)" \
                 if np.abs(rows).max() > 10 else ""
-            raise DataError(f"{source}: {where}: {point} lies {dist:.3g} m outside the query "
-                            f"region {np.asarray(region).tolist()}: wrong units?{hint}; give "
-                            f"the data in metres, or the --region that holds the object")
+            raise DataError(f"{source}: {where}: {np.round(rows[j], 4).tolist()} lies "
+                            f"{dist:.3g} m outside the query region "
+                            f"{np.asarray(region).tolist()}: wrong units?{hint}; give the data "
+                            f"in metres, or the --region that holds the object")
 
 
 def check_planes(observations, candidates, source="wraps.json"):
