@@ -84,6 +84,7 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--scale", 0, "--mesh", "x.stl"), ("either --object or --mesh",)),
     (("--strategy", "best"), ("Invalid value for '--strategy'",)),
     (("--no-such-option",), ("No such option",)),
+    (("--region", -0.5, 0.5, -0.5, 0.5, 0, 0.5), ("join the values", "--region=-0.5")),
 ])
 def test_run_refuses(run, tmp_path, args, fragments):
     out = tmp_path / "r"

@@ -49,7 +49,10 @@ class _Group(click.Group):
                 return super().invoke(ctx)
             except click.UsageError as err:
                 hint = f" (see `{err.ctx.command_path} --help`)" if err.ctx else ""
-                _fail(f"{err.format_message()}{hint}")
+                if isinstance(err, click.NoSuchOption) and err.option_name[1:2].isdigit():
+                    hint = (": a value starting with '-' reads as an option; join the values "
+                            "to the option, e.g. --region=-0.5,0.5,-0.5,0.5,0,0.5")
+                _fail(f"{err.format_message().rstrip('.')}{hint}")
             except MissingDependencyError as err:
                 _fail(str(err), 3)
             except PosecomError as err:
