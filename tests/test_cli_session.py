@@ -141,7 +141,7 @@ def test_no_surface_in_the_region_keeps_what_was_done(run, tmp_path, monkeypatch
     import posecom.explore as explore
     from posecom.gpis.surface import Isosurface
 
-    def nothing(model, region, step, support=None, vertex_std=True):
+    def nothing(model, region, step, support=None, vertex_std=True, closed_floor=False):
         return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), int), np.zeros(0),
                           np.zeros((2, 2, 2)), np.asarray(region), step, np.full(3, step))
 
@@ -162,8 +162,10 @@ def test_skin_noise_changes_the_contacts_reproducibly(run, tmp_path):
         result = run(*args, "--skin-noise", *noise, "--out", tmp_path / name)
         assert result.exit_code == 0, result.output
     clean, a, b = (np.load(tmp_path / n / "points.npz") for n in ("clean", "a", "b"))
-    contact = clean["kind"] == "contact"
-    offset = np.linalg.norm(a["X"][contact] - clean["X"][contact], axis=1)
+    # Contacts keep their order and number; the generated points that contradict a noisy
+    # contact are dropped, so the rest of T may differ in length.
+    offset = np.linalg.norm(a["X"][a["kind"] == "contact"]
+                            - clean["X"][clean["kind"] == "contact"], axis=1)
     assert 0.0005 < np.median(offset) < 0.003  # ~ sqrt(3) * 1 mm for 3-D Gaussian noise
     np.testing.assert_array_equal(a["X"], b["X"])
     doc = json.loads((tmp_path / "a" / "session.json").read_text())

@@ -5,6 +5,7 @@ from posecom.errors import ConfigError, DataError
 from posecom.explore import PAPER_METHOD, Session, SessionSettings
 from posecom.io import observation_from_record
 from posecom.simulate import candidate_planes
+from posecom.stopping import surface_closed
 from posecom.wrapping.planes import wrapping_planes
 from posecom.wrapping.planner import plan_wrap
 
@@ -76,10 +77,14 @@ def test_threshold_stops_the_session(sphere_wraps):
     session = Session(candidates, replay(records, []),
                       SessionSettings(threshold=10.0, **PAPER_METHOD)).run()
     assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
-    # The coverage rule stops there too: the estimate is closed and every plane cuts it.
+    # The coverage rule stops on the first iteration whose final (cold) estimate is closed and
+    # cut by every plane: after 4 wraps the steering fit is, the cold fit is not (it runs into
+    # the paper box's walls), so the session goes on to the 5th.
     session = Session(candidates, replay(records, []),
                       SessionSettings(threshold=10.0, region="paper")).run()
-    assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
+    assert session.stop_reason_ == "threshold" and len(session.iterations) == 5
+    assert session.iterations[3].continue_reason == "the estimate runs into the region's walls"
+    assert surface_closed(session.isosurfaces_[-1].grid_mean)
 
 
 def test_no_contacts_is_a_clear_error(sphere_wraps):

@@ -220,7 +220,7 @@ def _module_imports(path):
 
 
 #: The estimator side and what it must not import: it sees wraps only as WrapObservation.
-ESTIMATOR = ("gpis", "explore.py", "stopping.py", "region.py")
+ESTIMATOR = ("gpis", "explore.py", "settings.py", "stopping.py", "region.py")
 SIMULATOR = ("posecom.robot", "posecom.scene", "posecom.wrapping", "posecom.sensing",
              "posecom.simulate", "posecom.noise")
 

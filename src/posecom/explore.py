@@ -14,196 +14,29 @@ import time
 import numpy as np
 
 from .errors import ConfigError, DataError
-from .gpis.data import DEFAULT_OFFSET, training_set
-from .gpis.model import DEFAULT_BOUNDS, GPIS
-from .gpis.surface import DEFAULT_GRID_STEP, extract_isosurface, plane_uncertainties
-from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
-from .stopping import DEFAULT_STOP, STOP_RULES, check_stop, relative_uncertainties
-
-STRATEGIES = ("active", "random", "sequential")
-
-#: Restarts of a session's cold fits (the first and the final one), and the subsample (rows)
-#: they run on: a single start from GPIS's fixed guess can end in a poor local optimum (the
-#: sphere, paper setup: LML 17 against 127 on the warm path); 4 starts on all of T cost 14 s at
-#: m = 1565, on 400 rows about 1 s (docs/estimation.md, "The final fit").
-COLD_RESTARTS = 4
-COLD_SUBSAMPLE = 400
-DEFAULT_THRESHOLD = 0.15
-DEFAULT_INITIAL = 4
-
-#: GPIS bounds of a session with the zero prior mean: the estimator's defaults (l from 3 mm).
-#: With the paper's T alone a lower bound of 2 cm was needed (the likelihood chose a few
-#: millimetres, the posterior fell back to the zero prior mean between the wrap lines and the
-#: isosurface broke into sheets); with the region points the fitted l is 0.9-2.6 cm on its own
-#: (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
-SESSION_BOUNDS = DEFAULT_BOUNDS
-
-#: With a geometric prior the length scale is kept >= this many offsets d: the targets are a
-#: step of width 2 d across the surface (-1 at -d, 0, +1 at +d), so structure finer than 2 d
-#: is the labelling's, not the object's. Without the floor, dense wraps pull the likelihood
-#: to l ~ d with sigma_n ~ 0.003 (the bottle after 26 of 32 wraps: l 4.6 mm), and the estimate
-#: falls back to the prior between the wrap lines (docs/estimation.md, "Length scale").
-LENGTH_SCALE_FLOOR_OFFSETS = 2.0
-
-
-#: With a geometric prior, sigma_f stays <= the range of the residual y - m(x): the targets are
-#: in {-1, 0, +1} and the prior in [-1, 1], so |y - m| <= 2. Above it the likelihood buys
-#: sharpness the length-scale floor forbids with amplitude (the cone: sigma_f 9.4 at l = 1 cm),
-#: and the mean swings far from the data into the region's walls.
-RESIDUAL_SIGMA_F_MAX = 2.0
-
-
-def session_bounds(prior, offset):
-    """GPIS hyperparameter bounds of a session: :data:`SESSION_BOUNDS`, and with a geometric
-    prior a floor on l (:data:`LENGTH_SCALE_FLOOR_OFFSETS`) and a cap on sigma_f
-    (:data:`RESIDUAL_SIGMA_F_MAX`)."""
-    if prior == "zero":
-        return SESSION_BOUNDS
-    ((f_lo, f_hi), (l_lo, l_hi), n) = SESSION_BOUNDS
-    return ((f_lo, min(f_hi, RESIDUAL_SIGMA_F_MAX)),
-            (max(l_lo, LENGTH_SCALE_FLOOR_OFFSETS * offset), l_hi), n)
-
-
-@dataclasses.dataclass(frozen=True)
-class CandidatePlane:
-    """A wrap the robot can make: a plane (point, unit normal) and a direction."""
-
-    index: int
-    direction: str
-    point: np.ndarray
-    normal: np.ndarray
-    tilt: float = float("nan")
-
-    @property
-    def key(self):
-        return f"{self.index}{self.direction}"
-
-    def to_dict(self):
-        return {"index": self.index, "direction": self.direction, "tilt": self.tilt,
-                "normal": np.asarray(self.normal).tolist()}
-
-
-@dataclasses.dataclass(frozen=True)
-class SessionSettings:
-    """Settings of a session (all SI units).
-
-    Parameters
-    ----------
-    strategy : str
-        ``active``, ``random`` or ``sequential``.
-    n_initial : int
-        Random initial planes (paper: 4).
-    threshold : float
-        Stop when the largest uncertainty measure of the available planes is below it.
-    seed : int
-        Seeds the initial planes, the ``random`` strategy and the GPIS restarts.
-    region : str or array-like, shape (3, 2), optional
-        Query region (m): a name (``workspace``, ``paper``), six numbers or (min, max) rows;
-        the default workspace box if omitted (:func:`posecom.region.resolve_region`). Never
-        computed from the object.
-    grid_step : float
-        Grid step of the isosurface (m).
-    offset : float
-        d of the generated points (m).
-    use_arm_points : bool
-        False for the contacts-only ablation.
-    region_points : bool, optional
-        Add y = +1 points on the region's walls and ceiling to T
-        (:func:`posecom.gpis.data.region_points`); False gives the paper's T exactly. Default
-        (None): on with the zero prior mean, which needs them far from the data, off with the
-        sphere prior, which is +1 there already (docs/estimation.md).
-    max_wraps : int, optional
-        Stop after this many wraps at most.
-    bounds : tuple, optional
-        GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); default
-        :func:`session_bounds` (l >= 2 d with a geometric prior).
-    prior : str
-        Prior mean of the GPIS (:data:`posecom.gpis.prior.PRIORS`).
-    stop : str
-        Stopping rule (:mod:`posecom.stopping`): ``coverage`` or the paper's.
-    final_fit : str
-        ``cold``: the final estimate is a fit on the final T from the fixed start, a function
-        of the data alone (``posecom estimate`` on the wraps gives the same); ``warm``: the
-        last steering fit, warm-started along the session (depends on the order of the fits).
-    """
-
-    strategy: str = "active"
-    n_initial: int = DEFAULT_INITIAL
-    threshold: float = DEFAULT_THRESHOLD
-    seed: int = 0
-    region: tuple = tuple(map(tuple, WORKSPACE_REGION.tolist()))
-    grid_step: float = DEFAULT_GRID_STEP
-    offset: float = DEFAULT_OFFSET
-    use_arm_points: bool = True
-    region_points: bool | None = None
-    max_wraps: int | None = None
-    bounds: tuple = None
-    prior: str = "hull"
-    stop: str = DEFAULT_STOP
-    final_fit: str = "cold"
-
-    def __post_init__(self):
-        if self.bounds is None:
-            object.__setattr__(self, "bounds", session_bounds(self.prior, self.offset))
-        if self.region_points is None:
-            object.__setattr__(self, "region_points", self.prior == "zero")
-        if self.strategy not in STRATEGIES:
-            raise ConfigError(f"strategy must be one of {', '.join(STRATEGIES)}, "
-                              f"got {self.strategy!r}")
-        if not (isinstance(self.n_initial, int) and self.n_initial >= 1):
-            raise ConfigError(f"the number of initial planes must be >= 1, got {self.n_initial}")
-        if not (np.isfinite(self.threshold) and self.threshold > 0):
-            raise ConfigError(f"threshold must be a positive number, got {self.threshold}")
-        if not (np.isfinite(self.grid_step) and self.grid_step > 0):
-            raise ConfigError(f"grid step must be a positive length (m), got {self.grid_step}")
-        if self.final_fit not in ("cold", "warm"):
-            raise ConfigError(f"final fit must be 'cold' or 'warm', got {self.final_fit!r}")
-        if self.stop not in STOP_RULES:
-            raise ConfigError(f"stop rule must be one of {', '.join(STOP_RULES)}, "
-                              f"got {self.stop!r}")
-        from .gpis.prior import PRIORS
-
-        if self.prior not in PRIORS:
-            raise ConfigError(f"prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
-        if self.max_wraps is not None and self.max_wraps < 1:
-            raise ConfigError(f"max wraps must be >= 1, got {self.max_wraps}")
-        try:
-            region = resolve_region(self.region)
-        except ValueError as err:
-            raise ConfigError(str(err)) from None
-        object.__setattr__(self, "region", tuple(map(tuple, region.tolist())))
-        from .limits import check_settings
-
-        check_settings(self)  # seed, max_wraps >= n_initial, offset within the region
-
-    def to_dict(self):
-        d = dataclasses.asdict(self)
-        d["region"] = [list(r) for r in self.region]
-        return d
-
-
-#: The paper's method on the paper's box: zero prior mean, the paper's stopping rule, the
-#: paper's query region (with the region points, docs/estimation.md) and the warm fits the
-#: paper's tables were made with: with the zero prior the cold optimum on dense wraps is the
-#: degenerate short length scale (docs/estimation.md, "The final fit"). ``SessionSettings(
-#: **PAPER_METHOD)`` reproduces the paper's tables; the defaults are this project's.
-PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
-                "stop": "paper", "final_fit": "warm"}
-
-
-def settings_from_options(*, region=None, prior="hull", stop_rule=DEFAULT_STOP,
-                          region_points=None, offset=None, grid_step=None,
-                          threshold=DEFAULT_THRESHOLD, seed=0, no_arm_points=False,
-                          strategy="active", **extra):
-    """SessionSettings from the command line's words (``None`` keeps each default).
-
-    ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`).
-    """
-    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points,
-              "region": region}
-    return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
-                           use_arm_points=not no_arm_points, prior=prior, stop=stop_rule,
-                           **{k: v for k, v in values.items() if v is not None}, **extra)
+from .gpis.data import training_set
+from .gpis.model import GPIS
+from .gpis.prior import make_prior
+from .gpis.surface import extract_isosurface, plane_uncertainties
+from .settings import (  # noqa: F401  (the session's names, re-exported from posecom.settings)
+    COLD_RESTARTS,  # noqa: F401
+    COLD_SUBSAMPLE,  # noqa: F401
+    DEFAULT_INITIAL,  # noqa: F401
+    DEFAULT_THRESHOLD,  # noqa: F401
+    FIT_ROWS,
+    LENGTH_SCALE_FLOOR_OFFSETS,  # noqa: F401
+    PAPER_METHOD,  # noqa: F401
+    RESIDUAL_SIGMA_F_MAX,  # noqa: F401
+    SESSION_BOUNDS,  # noqa: F401
+    STEERING_FIT_ROWS,
+    STEERING_GRID_FACTOR,  # noqa: F401
+    STRATEGIES,  # noqa: F401
+    CandidatePlane,
+    SessionSettings,
+    session_bounds,  # noqa: F401
+    settings_from_options,  # noqa: F401
+)
+from .stopping import check_stop, relative_uncertainties
 
 
 @dataclasses.dataclass
@@ -288,14 +121,15 @@ class Assessment:
                           settings.threshold, settings.stop)
 
 
-def assess(observations, available, settings, previous=None, vertex_std=True):
+def assess(observations, available, settings, previous=None, vertex_std=True, step=None):
     """Build T, fit the GPIS, extract the isosurface, measure each available plane.
 
     The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
     steering fits between wraps) or, if None, from the fixed starts of a cold fit, so that
     the estimate is a function of T and the settings alone (the final estimate of a session and
     of ``posecom estimate`` on its wraps). ``vertex_std=False`` leaves the isosurface's
-    vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`).
+    vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`);
+    ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None.
 
     Raises
     ------
@@ -304,21 +138,37 @@ def assess(observations, available, settings, previous=None, vertex_std=True):
     """
     s = settings
     T = training_set(observations, s.offset, s.use_arm_points,
-                     region=s.region if s.region_points else None)
+                     region=s.region if s.region_points else None,
+                     consistent=s.consistent_offsets, table=s.table_height)
     if T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
     start = time.perf_counter()
     # A cold fit (no previous) depends on T alone: fixed restarts (not the session's seed)
     # on a subsample, then the full data from the best (GPIS.restart_subsample).
-    model = GPIS(bounds=s.bounds, random_state=0, prior=s.prior, n_restarts=COLD_RESTARTS,
-                 restart_subsample=COLD_SUBSAMPLE).fit(T.X, T.y, warm_start=previous)
-    fit_time = time.perf_counter() - start
+    # The local optimisation runs on at most FIT_ROWS (cold) or STEERING_FIT_ROWS (warm) rows,
+    # then all of T is factorised once (GPIS.fit_subsample).
+    rows = (FIT_ROWS if previous is None else STEERING_FIT_ROWS) if s.subsample_fits else None
+    model = GPIS(bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
+                 prior=make_prior(s.prior, table=s.table_height),
+                 restart_subsample=COLD_SUBSAMPLE, fit_subsample=rows,
+                 ).fit(T.X, T.y, warm_start=previous)
+    return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
+
+
+def measure(training_set, model, available, settings, fit_time=0.0, vertex_std=True,
+            step=None):
+    """The :class:`Assessment` of a fitted model: its isosurface and each plane's u.
+
+    ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None.
+    """
+    s = settings
     start = time.perf_counter()
-    iso = extract_isosurface(model, np.array(s.region), s.grid_step,
-                             support=T.X[T.kind == "contact"], vertex_std=vertex_std)
+    iso = extract_isosurface(model, np.array(s.region), s.grid_step if step is None else step,
+                             support=training_set.X[training_set.kind == "contact"],
+                             vertex_std=vertex_std, closed_floor=s.table)
     u, _ = plane_uncertainties(model, iso, [(p.point, p.normal) for p in available])
-    return Assessment(T, model, iso, np.asarray(u, float), fit_time,
+    return Assessment(training_set, model, iso, np.asarray(u, float), fit_time,
                       time.perf_counter() - start)
 
 
@@ -393,6 +243,27 @@ class Session:
             plane = available[0]
         return plane, s.strategy, a.chosen(plane, available), None
 
+    def _final(self, a, available, stop):
+        """The final assessment at a stop, and the stop (None if it does not confirm it).
+
+        The final estimate is a cold fit on the final T (``final_fit="cold"``) or the last
+        steering fit, on the final grid either way. A "threshold" stop made on the steering
+        assessment stands only if the final estimate passes the same check: "threshold" says
+        the estimate the session returns is known, not one it had before.
+        """
+        s = self.settings
+        if s.final_fit == "cold":  # a function of the final T alone
+            final = assess(self.observations, available, s)
+        elif s.steering_grid_factor == 1:
+            final = dataclasses.replace(a, isosurface=a.isosurface.with_std(a.model))
+        else:
+            final = measure(a.training_set, a.model, available, s, a.fit_time_s)
+        known, why = final.check_stop(s)
+        if stop == "threshold":
+            return final, ("threshold" if known else None)
+        self.continue_reason_ = why  # why the final estimate is not known
+        return final, stop
+
     def run(self):
         s = self.settings
         rng = np.random.default_rng(s.seed)
@@ -406,14 +277,13 @@ class Session:
             observation, wrap_ms = self.wrap(plane)
             self.observations.append(observation)
             available.remove(plane)
-            a = assess(self.observations, available, s, self.model_, vertex_std=False)
+            a = assess(self.observations, available, s, self.model_, vertex_std=False,
+                       step=s.steering_step)
             next_plane, next_why, chosen, stop = self._decide(a, available, initial, rng)
-            if stop is not None and s.final_fit == "cold":  # a function of the final T alone
-                a = assess(self.observations, available, s)
-            elif stop is not None:
-                a.isosurface = a.isosurface.with_std(a.model)
-            if stop not in (None, "threshold"):  # why the final estimate is not known
-                self.continue_reason_ = a.check_stop(s)[1]
+            if stop is not None:
+                a, stop = self._final(a, available, stop)
+                if stop is None:  # the final estimate is not known after all: go on from it
+                    next_plane, next_why, chosen, _ = self._decide(a, available, initial, rng)
             self.model_, self.training_set_ = a.model, a.training_set
             self.isosurfaces_.append(a.isosurface)
             record = iteration_record(len(self.observations), plane, why, observation, a,

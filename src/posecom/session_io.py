@@ -58,7 +58,8 @@ class SessionWriter:
         ``model`` gives the isosurface its vertex std when an output needs it and the
         session did not compute it (:meth:`posecom.gpis.surface.Isosurface.with_std`).
         """
-        if model is not None and (self.save_iterations or self.figures or self.report):
+        figure = self.figures and record.number >= n_initial
+        if model is not None and (self.save_iterations or figure):
             isosurface = isosurface.with_std(model)
         self.iterations.append(record.to_dict())
         self.n_initial = n_initial
@@ -69,14 +70,14 @@ class SessionWriter:
 
             (self.out / "iterations").mkdir(exist_ok=True)
             write_iteration_mesh(isosurface, self.out / "iterations" /
-                                 f"mesh_{record.number:02d}.npz")
+                                 f"mesh_{record.number:02d}.npz", model=model)
         if self.save_iterations:
             from .report.estimate import write_estimate_ply
 
             (self.out / "iterations").mkdir(exist_ok=True)
             write_estimate_ply(isosurface, self.out / "iterations" /
                                f"estimate_{record.number:02d}.ply", vmax=self.vmax)
-        if self.figures and record.number >= n_initial:
+        if figure:
             from .report.estimate import plot_estimate
 
             self.vmax = STD_SCALE

@@ -76,3 +76,43 @@ def test_training_set_appends_region_points_last():
 def test_region_points_reject_a_bad_spacing(spacing):
     with pytest.raises(DataError, match="spacing"):
         region_points(REGION, spacing)
+
+
+def _ring_observation(radius, z, n=64, tip=None):
+    """Contacts on a horizontal circle with outward radial normals (a wrap of a cylinder)."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    normals = np.column_stack([np.cos(t), np.sin(t), np.zeros(n)])
+    points = np.array([0.1, 0.1, z]) + radius * normals
+    return WrapObservation(0, "ccw", np.zeros(3), np.array([0.0, 0.0, 1.0]), points, normals,
+                           np.zeros((0, 3)), False)
+
+
+def test_consistent_offsets_keep_a_wide_wrap_and_drop_the_crossings_of_a_thin_one():
+    from posecom.gpis.data import OFFSET_CONSISTENCY
+
+    d = 0.005
+    wide = training_set([_ring_observation(0.04, 0.05)], d, consistent=True)
+    assert wide.counts()["below"] == 64 and wide.counts()["above"] == 64
+    # A ring of radius 3 mm < d: each point below crosses the axis and lies within 2 mm of
+    # the contact opposite, closer than 0.9 d; the points above stay.
+    thin = training_set([_ring_observation(0.003, 0.05)], d, consistent=True)
+    assert thin.counts()["below"] == 0 and thin.counts()["above"] == 64
+    # The threshold itself: a ring whose opposite contact is just beyond 0.9 d of the point
+    # below (distance 2 r - d) keeps it, one just within drops it.
+    r_keep = (1.0 + OFFSET_CONSISTENCY) * d / 2 + 1e-5
+    r_drop = (1.0 + OFFSET_CONSISTENCY) * d / 2 - 1e-5
+    assert training_set([_ring_observation(r_keep, 0.05, 400)], d,
+                        consistent=True).counts()["below"] > 0
+    assert training_set([_ring_observation(r_drop, 0.05, 400)], d,
+                        consistent=True).counts()["below"] == 0
+    assert training_set([_ring_observation(0.003, 0.05)], d).counts()["below"] == 64  # paper's T
+
+
+def test_generated_points_below_the_table_are_dropped():
+    obs = _ring_observation(0.04, 0.002)
+    obs.contact_normals = obs.contact_normals * np.sqrt(0.5) + [0, 0, np.sqrt(0.5)]
+    T = training_set([obs], 0.005, table=0.0)
+    below = T.X[T.kind == "below"]
+    assert len(below) == 0  # 0.002 - 0.005 / sqrt(2) < 0: all under the table
+    assert T.counts()["above"] == 64 and T.counts()["contact"] == 64
+    assert training_set([obs], 0.005).counts()["below"] == 64

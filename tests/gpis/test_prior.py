@@ -178,3 +178,45 @@ def test_hull_mean_falls_back_to_the_sphere_on_one_wraps_coplanar_contacts():
     sphere = SphereMean().fit(ring, np.zeros(40))
     Q = np.random.default_rng(9).uniform(0, 0.1, (50, 3))
     np.testing.assert_allclose(hull(Q), sphere(Q))
+
+
+@pytest.mark.parametrize("n_contacts", [12, 400, 3000])
+def test_hull_mean_cube_bounds_give_the_pointwise_clip(n_contacts):
+    """The fast path (cubes decided whole) equals clip(s / w) point by point on a grid."""
+    from posecom.gpis.prior import HullMean
+
+    rng = np.random.default_rng(n_contacts)
+    t, z = rng.uniform(0, 2 * np.pi, n_contacts), rng.uniform(0, 0.09, n_contacts)
+    r = 0.04 + 0.01 * np.sin(3 * t) * np.cos(20 * z)
+    P = np.column_stack([0.1 + r * np.cos(t), 0.1 + r * np.sin(t), z])
+    prior = HullMean().fit(P, np.zeros(n_contacts))
+    axes = [np.linspace(0, 0.2, 41), np.linspace(0, 0.2, 41), np.linspace(0, 0.3, 61)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    Q = np.vstack([grid, rng.uniform(-0.1, 0.3, (3000, 3)), P])
+    m = prior(Q)
+    np.testing.assert_array_equal(m, np.clip(prior.signed_distance(Q) / prior.width, -1, 1))
+    assert np.count_nonzero(m == 1.0) and np.count_nonzero(m == -1.0)
+    assert np.count_nonzero(np.abs(m) < 1.0) > 100  # the band near the surface is evaluated
+    assert prior(np.zeros((0, 3))).shape == (0,)
+
+
+def test_hull_mean_on_a_table_reaches_down_to_it():
+    from posecom.gpis.prior import HullMean
+
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    rings = [np.column_stack([0.1 + 0.03 * np.cos(t), 0.1 + 0.03 * np.sin(t), np.full(40, z)])
+             for z in (0.05, 0.07)]
+    # An overhang: a wider ring higher up. Only the foot (the lowest ring, within 2 w) goes
+    # down to the table, so under the overhang, beyond the foot, the prior stays outside.
+    overhang = np.column_stack([0.1 + 0.06 * np.cos(t), 0.1 + 0.06 * np.sin(t),
+                                np.full(40, 0.09)])
+    P = np.vstack(rings + [overhang])
+    under = np.array([[0.1, 0.1, 0.01], [0.1, 0.1, 0.045]])
+    alone = HullMean().fit(P, np.zeros(len(P)))
+    on_table = HullMean(table=0.0).fit(P, np.zeros(len(P)))
+    np.testing.assert_allclose(alone(under), [1.0, 1.0])  # below the lowest wrap: outside
+    np.testing.assert_allclose(on_table(under), [-1.0, -1.0])  # down to the table: inside
+    np.testing.assert_allclose(on_table(np.array([[0.1, 0.1, -0.01]])), [1.0])
+    np.testing.assert_allclose(on_table(np.array([[0.155, 0.1, 0.01]])), [1.0])  # overhang
+    np.testing.assert_allclose(alone(np.array([[0.14, 0.1, 0.085]])), [-1.0])  # within hull
+    assert on_table.to_dict()["table"] == 0.0

@@ -350,3 +350,25 @@ def test_supported_components_drop_unsupported_sheets():
     np.testing.assert_array_equal(f, b.faces)
     keep, v, f = supported_components(both.vertices, both.faces, support + 1.0, 0.002)
     assert not keep.any() and len(v) == 0 and len(f) == 0
+
+
+def test_closed_floor_caps_the_estimate_with_the_table_plane():
+    """A sphere cut by the floor: open at the grid's edge, closed by the table with the flag."""
+    region = np.array([[0.0, 0.1], [0.0, 0.1], [0.0, 0.08]])
+    fake = FakeSphere(centre=(0.05, 0.05, 0.01), radius=0.03)
+    open_ = extract_isosurface(fake, region, 0.002)
+    closed = extract_isosurface(fake, region, 0.002, closed_floor=True)
+    assert not is_closed(open_.faces) and is_closed(closed.faces)
+    assert closed.vertices[:, 2].min() == 0.0
+    # The volume of the sphere above z = 0: a ball less a cap of height h = r - 0.01.
+    r, h = 0.03, 0.02
+    exact = 4 / 3 * np.pi * r**3 - np.pi * h**2 * (3 * r - h) / 3
+    assert signed_volume(closed.vertices, closed.faces) == pytest.approx(exact, rel=0.02)
+    cap = closed.vertices[closed.vertices[:, 2] == 0.0]
+    assert np.linalg.norm(cap[:, :2] - 0.05, axis=1).max() <= np.sqrt(r**2 - 0.01**2) + 0.002
+    # A surface that does not reach the floor is the same with or without the flag.
+    fake = FakeSphere(centre=(0.05, 0.05, 0.04), radius=0.03)
+    a, b = extract_isosurface(fake, region, 0.002), extract_isosurface(fake, region, 0.002,
+                                                                         closed_floor=True)
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-8)  # float32 grid coordinates

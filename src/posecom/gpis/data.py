@@ -138,7 +138,37 @@ def region_points(region, spacing=REGION_POINT_SPACING):
     return P[on_wall]
 
 
-def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None):
+#: A generated point is kept only where its own contact is, within this factor, its nearest
+#: contact: where another contact is closer than 0.9 d, the offset crossed to the other side of
+#: a part thinner than 2 d or a tip sharper than d, and its label +-1 contradicts that
+#: contact's surface (the cone's apex: F5 0.94 -> 0.97 on the same wraps; docs/estimation.md,
+#: "Generated points").
+OFFSET_CONSISTENCY = 0.9
+
+
+def consistent_offsets(X, kind, offset, table=None):
+    """Mask of the rows of T to keep: every row but the generated points that contradict it.
+
+    A generated point (``above``, ``below``) is dropped where another contact is closer to it
+    than :data:`OFFSET_CONSISTENCY` d, and, with ``table`` (m), where it lies below the table
+    the object rests on (the point below a contact at the object's foot is in the table, not
+    in the object). The rule depends on the set of contacts, not on their order.
+    """
+    from scipy.spatial import cKDTree
+
+    generated = np.isin(kind, ("above", "below"))
+    keep = np.ones(len(X), dtype=bool)
+    contacts = X[kind == "contact"]
+    if len(contacts) and np.any(generated):
+        nearest, _ = cKDTree(contacts).query(X[generated])
+        keep[generated] = nearest >= OFFSET_CONSISTENCY * offset * (1.0 - 1e-9)
+    if table is not None:
+        keep &= ~(generated & (X[:, 2] < table))
+    return keep
+
+
+def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None,
+                 consistent=False, table=None):
     """Build T from wraps in the order they were conducted.
 
     Parameters
@@ -151,6 +181,11 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
     region : array-like, shape (3, 2), optional
         Query region whose walls and ceiling get region points (y = +1, kind ``region``,
         wrap -1) after the wraps' points; none if omitted (the paper's T).
+    consistent : bool
+        Drop the generated points that contradict a contact (:func:`consistent_offsets`);
+        False keeps them all (the paper's T).
+    table : float, optional
+        Height (m) of the table the object rests on: generated points below it are dropped.
 
     Returns
     -------
@@ -178,6 +213,9 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
     X = np.concatenate(X) if X else np.zeros((0, 3))
     if not np.all(np.isfinite(X)):
         raise DataError("the wraps hold NaN or infinite coordinates; check the recorded data")
-    kind = np.array(kind, dtype="<U7")
+    kind, wrap = np.array(kind, dtype="<U7"), np.array(wrap, dtype=int)
+    if consistent or table is not None:
+        keep = consistent_offsets(X, kind, offset if consistent else 0.0, table)
+        X, kind, wrap = X[keep], kind[keep], wrap[keep]
     y = np.array([KIND_VALUE[k] for k in kind], dtype=float)
-    return TrainingSet(X, y, kind, np.array(wrap, dtype=int))
+    return TrainingSet(X, y, kind, wrap)

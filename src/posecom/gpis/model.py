@@ -37,7 +37,7 @@ OPTIMIZERS = {"newton": maximize_newton, "L-BFGS-B": maximize_lbfgsb}
 
 _CHUNK = 4096  # query rows per block in predict, bounds memory to ~ _CHUNK * m floats
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
-                "random_state", "optimizer", "prior", "restart_subsample")
+                "random_state", "optimizer", "prior", "restart_subsample", "fit_subsample")
 
 
 def _one_blas_thread():
@@ -54,6 +54,21 @@ def _one_blas_thread():
 
 class NotFittedError(PosecomError, AttributeError):
     """A :class:`GPIS` was used before ``fit``."""
+
+
+def subsample_rows(X, k):
+    """``k`` rows of ``X`` evenly spaced in lexicographic order (by x, then y, then z).
+
+    The choice depends on the set of points, not on the order of the rows, so a fit on the
+    subsample is a function of the training set alone.
+    """
+    order = np.lexsort(np.asarray(X).T[::-1])
+    return order[np.linspace(0, len(X) - 1, int(k)).round().astype(int)]
+
+
+def _over(m, k):
+    """Whether ``m`` rows exceed a subsample size ``k`` (None: no subsampling)."""
+    return k is not None and m > k
 
 
 class GPIS:
@@ -92,9 +107,13 @@ class GPIS:
     restart_subsample : int, optional
         Cold fits with restarts on more points than this run every start on a subsample of
         this many rows (evenly spaced in lexicographic order of X, so it does not depend on the
-        order of the rows), then one local optimisation on all rows from the best of them and
-        one from the initial guess; the higher likelihood wins. ``None``: every start on all
-        rows.
+        order of the rows), then one local optimisation on all rows from the best of them.
+        ``None``: every start on all rows.
+    fit_subsample : int, optional
+        Fits on more rows than this optimise the hyperparameters (from the warm start, or the
+        best restart) on a subsample of this many rows (chosen as above), then factorise all
+        rows once at that optimum: the cost of a fit is then one Cholesky of the full K, not
+        one per optimiser step. ``None``: the optimisation runs on all rows.
 
     Attributes
     ----------
@@ -119,7 +138,7 @@ class GPIS:
 
     def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
                  n_restarts=3, random_state=0, optimizer="newton", prior="zero",
-                 restart_subsample=None):
+                 restart_subsample=None, fit_subsample=None):
         self.sigma_f = sigma_f
         self.length_scale = length_scale
         self.sigma_n = sigma_n
@@ -130,6 +149,7 @@ class GPIS:
         self.optimizer = optimizer
         self.prior = prior
         self.restart_subsample = restart_subsample
+        self.fit_subsample = fit_subsample
 
     def get_params(self, deep=True):
         """Return the constructor parameters as a dict (scikit-learn convention)."""
@@ -231,7 +251,12 @@ class GPIS:
                     starts += list(rng.uniform(log_bounds[:, 0], log_bounds[:, 1],
                                                size=(self.n_restarts, 3)))
                     starts = self._subsample_starts(X, y - prior(X), starts, log_bounds)
-                theta = self._best_of(lik, starts, log_bounds)
+                if _over(len(X), self.fit_subsample):
+                    rows = subsample_rows(X, self.fit_subsample)
+                    sub = LogMarginalLikelihood(X[rows], (y - prior(X))[rows])
+                    theta = self._best_of(sub, starts, log_bounds)
+                else:
+                    theta = self._best_of(lik, starts, log_bounds)
             else:
                 theta = theta0
             self.L_, self.alpha_, self.log_marginal_likelihood_value_ = lik.fitted_state(theta)
@@ -241,15 +266,12 @@ class GPIS:
         return self
 
     def _subsample_starts(self, X, r, starts, log_bounds):
-        """The starts of the full fit: all of them, or the fixed one and the best of them on a
-        subsample (``restart_subsample``)."""
-        k = self.restart_subsample
-        if k is None or len(X) <= k:
+        """The starts of the full fit: all of them, or the best of them on a subsample
+        (``restart_subsample``)."""
+        if not _over(len(X), self.restart_subsample):
             return starts
-        order = np.lexsort(X.T[::-1])  # by x, then y, then z: independent of the row order
-        rows = order[np.linspace(0, len(X) - 1, int(k)).round().astype(int)]
-        best = self._best_of(LogMarginalLikelihood(X[rows], r[rows]), starts, log_bounds)
-        return [starts[0], best]
+        rows = subsample_rows(X, self.restart_subsample)
+        return [self._best_of(LogMarginalLikelihood(X[rows], r[rows]), starts, log_bounds)]
 
     def _best_of(self, lik, starts, log_bounds):
         """Maximise from each start with ``self.optimizer``; return the best theta."""

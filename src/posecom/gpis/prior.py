@@ -216,6 +216,16 @@ class HullMean(SphereMean):
     extends far beyond the data. While the contacts are coplanar (one wrap) or too few for a
     3-D hull, the sphere fit stands in.
 
+    Parameters
+    ----------
+    width : float
+        w (m), as :class:`SphereMean`'s.
+    table : float, optional
+        Height (m) of the table the object rests on: the hull is that of the contacts and of
+        the projections on the table of its foot, the contacts within :data:`FOOT_BAND` w of
+        the lowest, so the prior says "inside" from the lowest wrap down to the table, where
+        no wrap reaches. None: the contacts' hull alone.
+
     Attributes
     ----------
     equations_ : ndarray, shape (f, 4)
@@ -224,12 +234,20 @@ class HullMean(SphereMean):
 
     name = "hull"
 
+    def __init__(self, width=DEFAULT_WIDTH, table=None):
+        super().__init__(width)
+        self.table = table
+
     def fit(self, X, y):
         """Fit the hull of the rows of ``X`` with ``y == 0``; returns self."""
         from scipy.spatial import ConvexHull, QhullError
 
         super().fit(X, y)
         surface = check_points(X, "X")[np.asarray(y) == 0]
+        if self.table is not None and len(surface):  # the foot continues down to the table
+            foot = surface[surface[:, 2] <= surface[:, 2].min() + FOOT_BAND * self.width].copy()
+            foot[:, 2] = float(self.table)
+            surface = np.vstack([surface, foot])
         self.equations_ = None
         if len(surface) >= 4:
             try:
@@ -250,14 +268,73 @@ class HullMean(SphereMean):
             out[i:i + _HULL_CHUNK] = (X[i:i + _HULL_CHUNK] @ n.T + b).max(axis=1)
         return out
 
+    def __call__(self, X):
+        """clip(s / w, -1, 1), with s evaluated only where the clip does not decide it.
+
+        The points are binned in cubes (sides :data:`HULL_CELLS`, coarse to fine); on each
+        cube's bounding box a facet's n . x + b ranges over n . c + b -+ |n| . h (centre c,
+        half-widths h). Where some facet's minimum is >= w the whole box has s >= w (m = +1);
+        where every facet's maximum is <= -w, s <= -w (m = -1). The undecided boxes go to the
+        next, finer cubes, and what is left, within about w of the hull's surface, is evaluated
+        point by point: the same values, a fraction of the work on a grid over a region much
+        larger than the object.
+        """
+        if self.equations_ is None:
+            return super().__call__(X)
+        X = np.asarray(X, float).reshape(-1, 3)
+        out = np.empty(len(X))
+        rows = np.arange(len(X))
+        for side in HULL_CELLS:
+            if len(rows) == 0:
+                return out
+            value = self._decided(X[rows], side)
+            out[rows] = value
+            rows = rows[value == 0.0]
+        if len(rows):
+            out[rows] = np.clip(self.signed_distance(X[rows]) / self.width, -1.0, 1.0)
+        return out
+
+    def _decided(self, X, side):
+        """Per row of ``X``: +1 or -1 where its cube of ``side`` (m) decides m, else 0."""
+        cells = np.floor((X - X.min(axis=0)) / side).astype(np.int64)
+        dims = cells.max(axis=0) + 1
+        ids = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+        order = np.argsort(ids, kind="stable")
+        new_cell = np.r_[True, ids[order][1:] != ids[order][:-1]]
+        starts = np.flatnonzero(new_cell)
+        cell = np.empty(len(X), dtype=np.int64)
+        cell[order] = np.cumsum(new_cell) - 1
+        lo = np.minimum.reduceat(X[order], starts, axis=0)
+        hi = np.maximum.reduceat(X[order], starts, axis=0)
+        n, b = self.equations_[:, :3], self.equations_[:, 3]
+        mid = 0.5 * (lo + hi) @ n.T + b
+        spread = 0.5 * (hi - lo) @ np.abs(n).T
+        value = np.zeros(len(starts))
+        value[(mid - spread).max(axis=1) >= self.width] = 1.0
+        value[(mid + spread).max(axis=1) <= -self.width] = -1.0
+        return value[cell]
+
     def to_dict(self):
         d = {"name": self.name, "width": self.width}
         if self.equations_ is None:
             d.update(fallback="sphere", centre=self.centre_.tolist(), radius=self.radius_)
         else:
             d["facets"] = int(len(self.equations_))
+        if self.table is not None:
+            d["table"] = float(self.table)
         return d
 
+
+#: Sides (m) of the cubes, coarse to fine, in which :meth:`HullMean.__call__` bounds the facet
+#: planes: most cubes of a region far larger than the object are decided whole at the first,
+#: most of the rest within a few millimetres of the hull at the second.
+HULL_CELLS = (0.032, 0.008)
+
+#: The foot of an object on the table: the contacts within this many prior widths w (2 w =
+#: 2 d = 1 cm, the targets' step) of the lowest one, projected on the table by
+#: :class:`HullMean`. Projecting every contact instead claims the space under any overhang
+#: (a table-like mesh with legs: F5 0.75 -> 0.55); docs/estimation.md, "The table".
+FOOT_BAND = 2.0
 
 #: Smallest hull volume (m^3) taken as 3-D: contacts of one wrap lie in its plane.
 MIN_HULL_VOLUME = 1e-9
@@ -266,13 +343,19 @@ MIN_HULL_VOLUME = 1e-9
 PRIORS = {"zero": ZeroMean, "sphere": SphereMean, "ellipsoid": EllipsoidMean, "hull": HullMean}
 
 
-def make_prior(prior):
-    """A new, unfitted prior from a name in :data:`PRIORS` or a prior instance (copied)."""
+def make_prior(prior, table=None):
+    """A new, unfitted prior from a name in :data:`PRIORS` or a prior instance (copied).
+
+    ``table`` (m), the height of the table the object rests on, goes to the priors that use it
+    (:class:`HullMean`); a name without it gives the prior of the contacts alone.
+    """
     if prior is None:
         return ZeroMean()
     if isinstance(prior, str):
         if prior not in PRIORS:
             raise ValueError(f"Expected a prior among {sorted(PRIORS)}, got {prior!r}")
+        if table is not None and PRIORS[prior] is HullMean:
+            return HullMean(table=table)
         return PRIORS[prior]()
     if not (hasattr(prior, "fit") and callable(prior)):
         raise ValueError(f"Expected a prior name or an object with fit(X, y) and __call__(X), "

@@ -81,6 +81,11 @@ class Isosurface:
         return dataclasses.replace(self, std=std)
 
 
+def vertex_std(estimator, vertices):
+    """Posterior std (units of y) at points, shape (k,): the std an isosurface's vertices get."""
+    return _predict(estimator, check_points(vertices, "vertices"), True)[1]
+
+
 def _check_step(step, name="step"):
     step = float(step)
     if not np.isfinite(step) or step <= 0:
@@ -196,7 +201,7 @@ def supported_components(vertices, faces, support, radius):
 
 
 def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP, support=None,
-                       support_radius=None, vertex_std=True):
+                       support_radius=None, vertex_std=True, closed_floor=False):
     """Zero-mean isosurface of an estimator over a region, with the posterior std at its vertices.
 
     Parameters
@@ -217,6 +222,10 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
         Predict the std at the vertices; if False it is NaN (:meth:`Isosurface.with_std`
         adds it later), which saves a (v x m) triangular solve when only the plane cuts need
         the std.
+    closed_floor : bool
+        The region's floor is the table the object rests on: where the estimate reaches it
+        (mean < 0 on the floor), the surface is closed there by the table plane, as the object
+        is, instead of left open at the grid's edge.
 
     Returns
     -------
@@ -238,9 +247,15 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
                           grid_mean, region, step, spacing)
     # With 'descent' skimage winds faces so that right-hand normals point toward increasing values
     # (its docs speak of a left-hand rule), i.e. outward here; the tests check the signed volume.
+    origin = region[:, 0].copy()
+    if closed_floor:  # one layer of "outside" below the floor, then the cap moved onto it
+        volume = np.concatenate([np.ones_like(volume[:, :, :1]), volume], axis=2)
+        origin[2] -= spacing[2]
     verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=tuple(spacing),
                                         gradient_direction="descent", allow_degenerate=False)
-    vertices = verts.astype(np.float64) + region[:, 0]
+    vertices = verts.astype(np.float64) + origin
+    if closed_floor:
+        np.maximum(vertices[:, 2], region[2, 0], out=vertices[:, 2])
     faces = faces.astype(np.int64)
     if support is not None:
         radius = 2.0 * float(spacing.max()) if support_radius is None else float(support_radius)

@@ -68,13 +68,21 @@ class RunData:
     notes: list
 
 
-def write_iteration_mesh(isosurface, path, max_faces=MESH_FACES):
+def write_iteration_mesh(isosurface, path, max_faces=MESH_FACES, model=None):
     """Write an iteration's estimate for the report: decimated, std per vertex (npz).
 
-    The isosurface must carry its vertex std (:meth:`Isosurface.with_std`).
+    The std is the isosurface's (averaged over merged vertices) when it has one
+    (:meth:`Isosurface.with_std`), else ``model``'s at the decimated vertices: the (v x m)
+    solve then runs on at most the budget's vertices, not on the full surface's.
     """
-    v, f, std = decimate_mesh(isosurface.vertices, isosurface.faces, isosurface.std,
-                              max_faces)
+    if isosurface.has_std or model is None:
+        v, f, std = decimate_mesh(isosurface.vertices, isosurface.faces, isosurface.std,
+                                  max_faces)
+    else:
+        from posecom.gpis.surface import vertex_std
+
+        v, f, _ = decimate_mesh(isosurface.vertices, isosurface.faces, None, max_faces)
+        std = vertex_std(model, v)
     np.savez_compressed(Path(path), vertices=v.astype(np.float32), faces=f.astype(np.int32),
                         std=std.astype(np.float32), faces_full=len(isosurface.faces))
 

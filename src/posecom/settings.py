@@ -1,0 +1,251 @@
+"""Settings of a session: strategy, stopping rule, prior mean, bounds, region (all SI units).
+
+The values a session (:mod:`posecom.explore`) and recorded data (:func:`posecom.explore.
+estimate_recorded`) are run with, validated once here; ``PAPER_METHOD`` holds the paper's.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from .errors import ConfigError
+from .gpis.data import DEFAULT_OFFSET
+from .gpis.model import DEFAULT_BOUNDS
+from .gpis.surface import DEFAULT_GRID_STEP
+from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
+from .stopping import DEFAULT_STOP, STOP_RULES
+
+STRATEGIES = ("active", "random", "sequential")
+
+#: Restarts of a session's cold fits (the first and the final one), and the subsample (rows)
+#: they run on: a single start from GPIS's fixed guess can end in a poor local optimum (the
+#: sphere, paper setup: LML 17 against 127 on the warm path); 4 starts on all of T cost 14 s at
+#: m = 1565, on 400 rows about 1 s (docs/estimation.md, "The final fit").
+COLD_RESTARTS = 4
+COLD_SUBSAMPLE = 400
+
+#: Rows the hyperparameters are optimised on (a subsample in lexicographic order, so a
+#: function of T), before all of T is factorised once at the optimum: in a cold fit, from the
+#: best restart; in a steering fit between wraps, from the previous fit's values. Three
+#: hyperparameters are well determined by a thousand points, while a Newton step on all of T
+#: costs O(m^3): 43 s for the cold fit of a 10 cm can's 32 wraps (m = 3171) on all rows
+#: (docs/estimation.md, "Speed").
+FIT_ROWS = 1200
+STEERING_FIT_ROWS = 400
+DEFAULT_THRESHOLD = 0.15
+DEFAULT_INITIAL = 4
+
+#: GPIS bounds of a session with the zero prior mean: the estimator's defaults (l from 3 mm).
+#: With the paper's T alone a lower bound of 2 cm was needed (the likelihood chose a few
+#: millimetres, the posterior fell back to the zero prior mean between the wrap lines and the
+#: isosurface broke into sheets); with the region points the fitted l is 0.9-2.6 cm on its own
+#: (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
+SESSION_BOUNDS = DEFAULT_BOUNDS
+
+#: With a geometric prior the length scale is kept >= this many offsets d: the targets are a
+#: step of width 2 d across the surface (-1 at -d, 0, +1 at +d), so structure finer than 2 d
+#: is the labelling's, not the object's. Without the floor, dense wraps pull the likelihood
+#: to l ~ d with sigma_n ~ 0.003 (the bottle after 26 of 32 wraps: l 4.6 mm), and the estimate
+#: falls back to the prior between the wrap lines (docs/estimation.md, "Length scale").
+LENGTH_SCALE_FLOOR_OFFSETS = 2.0
+
+
+#: With a geometric prior, sigma_f stays <= the range of the residual y - m(x): the targets are
+#: in {-1, 0, +1} and the prior in [-1, 1], so |y - m| <= 2. Above it the likelihood buys
+#: sharpness the length-scale floor forbids with amplitude (the cone: sigma_f 9.4 at l = 1 cm),
+#: and the mean swings far from the data into the region's walls.
+RESIDUAL_SIGMA_F_MAX = 2.0
+
+#: Steering assessments run on a grid this many times coarser than the final one: an eighth of
+#: the grid points, where the mean on the grid is most of an assessment's time over a region
+#: much larger than the object; a stop is confirmed on the final grid (:class:`Session`).
+STEERING_GRID_FACTOR = 2
+
+
+def session_bounds(prior, offset):
+    """GPIS hyperparameter bounds of a session: :data:`SESSION_BOUNDS`, and with a geometric
+    prior a floor on l (:data:`LENGTH_SCALE_FLOOR_OFFSETS`) and a cap on sigma_f
+    (:data:`RESIDUAL_SIGMA_F_MAX`)."""
+    if prior == "zero":
+        return SESSION_BOUNDS
+    ((f_lo, f_hi), (l_lo, l_hi), n) = SESSION_BOUNDS
+    return ((f_lo, min(f_hi, RESIDUAL_SIGMA_F_MAX)),
+            (max(l_lo, LENGTH_SCALE_FLOOR_OFFSETS * offset), l_hi), n)
+
+
+@dataclasses.dataclass(frozen=True)
+class CandidatePlane:
+    """A wrap the robot can make: a plane (point, unit normal) and a direction."""
+
+    index: int
+    direction: str
+    point: np.ndarray
+    normal: np.ndarray
+    tilt: float = float("nan")
+
+    @property
+    def key(self):
+        return f"{self.index}{self.direction}"
+
+    def to_dict(self):
+        return {"index": self.index, "direction": self.direction, "tilt": self.tilt,
+                "normal": np.asarray(self.normal).tolist()}
+
+
+@dataclasses.dataclass(frozen=True)
+class SessionSettings:
+    """Settings of a session (all SI units).
+
+    Parameters
+    ----------
+    strategy : str
+        ``active``, ``random`` or ``sequential``.
+    n_initial : int
+        Random initial planes (paper: 4).
+    threshold : float
+        Stop when the largest uncertainty measure of the available planes is below it.
+    seed : int
+        Seeds the initial planes, the ``random`` strategy and the GPIS restarts.
+    region : str or array-like, shape (3, 2), optional
+        Query region (m): a name (``workspace``, ``paper``), six numbers or (min, max) rows;
+        the default workspace box if omitted (:func:`posecom.region.resolve_region`). Never
+        computed from the object.
+    grid_step : float
+        Grid step of the isosurface (m).
+    offset : float
+        d of the generated points (m).
+    use_arm_points : bool
+        False for the contacts-only ablation.
+    region_points : bool, optional
+        Add y = +1 points on the region's walls and ceiling to T
+        (:func:`posecom.gpis.data.region_points`); False gives the paper's T exactly. Default
+        (None): on with the zero prior mean, which needs them far from the data, off with the
+        sphere prior, which is +1 there already (docs/estimation.md).
+    max_wraps : int, optional
+        Stop after this many wraps at most.
+    bounds : tuple, optional
+        GPIS hyperparameter bounds ((sigma_f), (length_scale), (sigma_n)); default
+        :func:`session_bounds` (l >= 2 d with a geometric prior).
+    prior : str
+        Prior mean of the GPIS (:data:`posecom.gpis.prior.PRIORS`).
+    stop : str
+        Stopping rule (:mod:`posecom.stopping`): ``coverage`` or the paper's.
+    final_fit : str
+        ``cold``: the final estimate is a fit on the final T from the fixed start, a function
+        of the data alone (``posecom estimate`` on the wraps gives the same); ``warm``: the
+        last steering fit, warm-started along the session (depends on the order of the fits).
+    steering_grid_factor : int
+        The steering assessments between wraps (which plane next, may the session stop) run
+        on a grid this many times coarser than ``grid_step``; the final estimate, and the check
+        that confirms a stop, on ``grid_step`` itself. 1 steers on the final grid (the paper's
+        tables); 2, the default, costs an eighth of the grid (docs/estimation.md, "Speed").
+    subsample_fits : bool
+        Optimise the hyperparameters on at most :data:`FIT_ROWS` rows (the final and first
+        fits) or :data:`STEERING_FIT_ROWS` (the steering fits), then factorise all of T once;
+        False optimises on all of T (the paper's tables).
+    table : bool
+        The object rests on the table, the region's floor (a tabletop setup): the hull prior
+        is that of the contacts and their projections on the table, and the estimate is
+        closed by the table where it reaches it (docs/estimation.md, "The table"). False:
+        nothing is assumed below the lowest contact (the paper's tables). Generated points
+        below the table are dropped.
+    consistent_offsets : bool
+        Drop the generated +-d points that lie closer to another contact than to their own
+        (:func:`posecom.gpis.data.consistent_offsets`); False keeps the paper's T.
+    """
+
+    strategy: str = "active"
+    n_initial: int = DEFAULT_INITIAL
+    threshold: float = DEFAULT_THRESHOLD
+    seed: int = 0
+    region: tuple = tuple(map(tuple, WORKSPACE_REGION.tolist()))
+    grid_step: float = DEFAULT_GRID_STEP
+    offset: float = DEFAULT_OFFSET
+    use_arm_points: bool = True
+    region_points: bool | None = None
+    max_wraps: int | None = None
+    bounds: tuple = None
+    prior: str = "hull"
+    stop: str = DEFAULT_STOP
+    final_fit: str = "cold"
+    steering_grid_factor: int = STEERING_GRID_FACTOR
+    subsample_fits: bool = True
+    table: bool = True
+    consistent_offsets: bool = True
+
+    def __post_init__(self):
+        if self.bounds is None:
+            object.__setattr__(self, "bounds", session_bounds(self.prior, self.offset))
+        if self.region_points is None:
+            object.__setattr__(self, "region_points", self.prior == "zero")
+        if self.strategy not in STRATEGIES:
+            raise ConfigError(f"strategy must be one of {', '.join(STRATEGIES)}, "
+                              f"got {self.strategy!r}")
+        if not (isinstance(self.n_initial, int) and self.n_initial >= 1):
+            raise ConfigError(f"the number of initial planes must be >= 1, got {self.n_initial}")
+        if not (np.isfinite(self.threshold) and self.threshold > 0):
+            raise ConfigError(f"threshold must be a positive number, got {self.threshold}")
+        if not (np.isfinite(self.grid_step) and self.grid_step > 0):
+            raise ConfigError(f"grid step must be a positive length (m), got {self.grid_step}")
+        if not (isinstance(self.steering_grid_factor, int) and self.steering_grid_factor >= 1):
+            raise ConfigError(f"the steering grid factor must be an integer >= 1, got "
+                              f"{self.steering_grid_factor!r}")
+        if self.final_fit not in ("cold", "warm"):
+            raise ConfigError(f"final fit must be 'cold' or 'warm', got {self.final_fit!r}")
+        if self.stop not in STOP_RULES:
+            raise ConfigError(f"stop rule must be one of {', '.join(STOP_RULES)}, "
+                              f"got {self.stop!r}")
+        from .gpis.prior import PRIORS
+
+        if self.prior not in PRIORS:
+            raise ConfigError(f"prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
+        if self.max_wraps is not None and self.max_wraps < 1:
+            raise ConfigError(f"max wraps must be >= 1, got {self.max_wraps}")
+        try:
+            region = resolve_region(self.region)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        object.__setattr__(self, "region", tuple(map(tuple, region.tolist())))
+        from .limits import check_settings
+
+        check_settings(self)  # seed, max_wraps >= n_initial, offset within the region
+
+    @property
+    def steering_step(self):
+        """Grid step (m) of the steering assessments between wraps."""
+        return self.grid_step * self.steering_grid_factor
+
+    @property
+    def table_height(self):
+        """Height (m) of the table the object rests on (the region's floor), or None."""
+        return float(self.region[2][0]) if self.table else None
+
+    def to_dict(self):
+        d = dataclasses.asdict(self)
+        d["region"] = [list(r) for r in self.region]
+        return d
+
+
+#: The paper's method on the paper's box: zero prior mean, the paper's stopping rule, the
+#: paper's query region (with the region points, docs/estimation.md) and the warm fits the
+#: paper's tables were made with: with the zero prior the cold optimum on dense wraps is the
+#: degenerate short length scale (docs/estimation.md, "The final fit"). ``SessionSettings(
+#: **PAPER_METHOD)`` reproduces the paper's tables; the defaults are this project's.
+PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
+                "stop": "paper", "final_fit": "warm", "steering_grid_factor": 1,
+                "subsample_fits": False, "table": False, "consistent_offsets": False}
+
+
+def settings_from_options(*, region=None, prior="hull", stop_rule=DEFAULT_STOP,
+                          region_points=None, offset=None, grid_step=None,
+                          threshold=DEFAULT_THRESHOLD, seed=0, no_arm_points=False,
+                          strategy="active", **extra):
+    """SessionSettings from the command line's words (``None`` keeps each default).
+
+    ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`).
+    """
+    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points,
+              "region": region}
+    return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
+                           use_arm_points=not no_arm_points, prior=prior, stop=stop_rule,
+                           **{k: v for k, v in values.items() if v is not None}, **extra)
