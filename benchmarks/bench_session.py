@@ -4,6 +4,7 @@
                                        [--length-scale-min 0.02] [--offset 0.005]
                                        [--region-points | --no-region-points]
                                        [--threshold 0.15] [--region workspace|paper|6 numbers]
+                                       [--method default|paper]
                                        [--prior sphere|zero] [--stop coverage|paper]
                                        [--final-fit cold|warm] [--objects a,b]
 
@@ -13,15 +14,16 @@ and the median wall time over repeats (no figures, no files), beside the goal of
 """
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
 from posecom.evaluate import GroundTruth, surface_scores
-from posecom.explore import SessionSettings, session_bounds
 from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
+from posecom.settings import session_bounds, settings_from_options
 from posecom.simulate import simulated_session
 
 
@@ -37,22 +39,25 @@ def main():
     parser.add_argument("--region-points", action=argparse.BooleanOptionalAction, default=None,
                         help="y = +1 points on the region's walls (default: with the zero prior)")
     parser.add_argument("--region", default="workspace")
-    parser.add_argument("--prior", default="hull")
-    parser.add_argument("--stop", default="coverage")
-    parser.add_argument("--final-fit", default="cold")
+    parser.add_argument("--method", default="default", choices=["default", "paper"],
+                        help="the estimator (posecom.settings.METHODS); the three below "
+                             "override it")
+    parser.add_argument("--prior", default=None)
+    parser.add_argument("--stop", default=None)
+    parser.add_argument("--final-fit", default=None)
     parser.add_argument("--objects", default=",".join(BUILTIN_OBJECTS))
     parser.add_argument("--threshold", type=float, default=0.15,
                         help="stop rule; a tiny value such as 1e-9 makes every session use "
                              "all 12 planes")
     args = parser.parse_args()
-    bounds = None
+    settings = settings_from_options(
+        method=args.method, strategy=args.strategy, seed=args.seed, offset=args.offset,
+        region_points=args.region_points, threshold=args.threshold, region=args.region,
+        prior=args.prior, stop_rule=args.stop, final_fit=args.final_fit)
     if args.length_scale_min is not None:
-        f, (_, l_hi), n = session_bounds(args.prior, args.offset)
-        bounds = (f, (args.length_scale_min, l_hi), n)
-    settings = SessionSettings(strategy=args.strategy, seed=args.seed, bounds=bounds,
-                               offset=args.offset, region_points=args.region_points,
-                               threshold=args.threshold, region=args.region, prior=args.prior,
-                               stop=args.stop, final_fit=args.final_fit)
+        f, (_, l_hi), n = session_bounds(settings.prior, args.offset)
+        settings = dataclasses.replace(settings, bounds=(f, (args.length_scale_min, l_hi), n))
+    args.prior, args.stop, args.final_fit = settings.prior, settings.stop, settings.final_fit
     spec = get_preset("default")
     print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
           f"{settings.bounds[1][0]} m, offset {args.offset} m, region {args.region}, prior "

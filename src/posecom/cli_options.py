@@ -45,19 +45,25 @@ def session_options(f):
     f = click.option("--planes", "plane_count", type=int, default=None,
                      help="Number of wrapping planes (tilts); default from the region "
                           "(docs/conventions.md).")(f)
+    f = click.option("--method", type=click.Choice(["default", "paper"]), default="default",
+                     show_default=True,
+                     help="'paper': the paper's estimator (zero prior mean with region points, "
+                          "its stopping rule, warm fits, nothing assumed of the table); "
+                          "--prior, --stop and --final-fit override it (docs/estimation.md).")(f)
     f = click.option("--prior", type=click.Choice(["hull", "sphere", "ellipsoid", "zero"]),
-                     default="hull", show_default=True,
-                     help="GPIS prior mean: the convex hull of the contacts, a sphere or an "
-                          "ellipsoid fitted to them, or the paper's zero mean "
+                     default=None,
+                     help="GPIS prior mean: the convex hull of the contacts (default), a sphere "
+                          "or an ellipsoid fitted to them, or the paper's zero mean "
                           "(docs/estimation.md).")(f)
     f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
-                     default="coverage", show_default=True,
-                     help="Stopping rule: 'coverage' needs a closed estimate and a measured "
-                          "u on every plane; 'paper' is the paper's (docs/estimation.md).")(f)
-    f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default="cold",
-                     show_default=True,
-                     help="The final estimate: a fit on the final data alone ('cold', what "
-                          "`posecom estimate` reproduces) or the last warm-started fit.")(f)
+                     default=None,
+                     help="Stopping rule: 'coverage' (default) needs a closed estimate and a "
+                          "measured u on every plane; 'paper' is the paper's "
+                          "(docs/estimation.md).")(f)
+    f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default=None,
+                     help="The final estimate: a fit on the final data alone ('cold', the "
+                          "default, what `posecom estimate` reproduces) or the last "
+                          "warm-started fit.")(f)
     f = click.option("--region-points/--no-region-points", default=None,
                      help="y = +1 points on the region's walls (docs/estimation.md); default "
                           "on with the zero prior only.")(f)
@@ -100,7 +106,7 @@ def session_setup(spec, options, **extra):
     return s, planes_for(spec, s.region, plane_count)
 
 
-_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "prior", "stop_rule",
+_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "method", "prior", "stop_rule",
                  "region_points", "offset", "grid_step", "threshold", "seed", "final_fit")
 
 

@@ -236,16 +236,25 @@ PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "ze
                 "subsample_fits": False, "table": False, "consistent_offsets": False}
 
 
-def settings_from_options(*, region=None, prior="hull", stop_rule=DEFAULT_STOP,
-                          region_points=None, offset=None, grid_step=None,
+#: The estimators by name (``posecom run --method``): this project's defaults, or the paper's
+#: method (``PAPER_METHOD`` but its region, which is a setup of its own: ``--region paper``).
+METHODS = {"default": {}, "paper": {k: v for k, v in PAPER_METHOD.items() if k != "region"}}
+
+
+def settings_from_options(*, region=None, method="default", prior=None, stop_rule=None,
+                          final_fit=None, region_points=None, offset=None, grid_step=None,
                           threshold=DEFAULT_THRESHOLD, seed=0, no_arm_points=False,
                           strategy="active", **extra):
     """SessionSettings from the command line's words (``None`` keeps each default).
 
-    ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`).
+    ``region`` is a name, six numbers or a (3, 2) array (:func:`posecom.region.resolve_region`);
+    ``method`` a key of :data:`METHODS`, whose values ``prior``, ``stop_rule`` and
+    ``final_fit`` override when given.
     """
-    values = {"offset": offset, "grid_step": grid_step, "region_points": region_points,
-              "region": region}
+    if method not in METHODS:
+        raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    given = {"offset": offset, "grid_step": grid_step, "region_points": region_points,
+             "region": region, "prior": prior, "stop": stop_rule, "final_fit": final_fit}
+    values = {**METHODS[method], **{k: v for k, v in given.items() if v is not None}}
     return SessionSettings(strategy=strategy, seed=seed, threshold=threshold,
-                           use_arm_points=not no_arm_points, prior=prior, stop=stop_rule,
-                           **{k: v for k, v in values.items() if v is not None}, **extra)
+                           use_arm_points=not no_arm_points, **values, **extra)
