@@ -220,7 +220,8 @@ def _module_imports(path):
 
 
 #: The estimator side and what it must not import: it sees wraps only as WrapObservation.
-ESTIMATOR = ("gpis", "explore.py", "settings.py", "stopping.py", "region.py")
+ESTIMATOR = ("gpis", "explore.py", "engine.py", "strategies.py", "settings.py", "stopping.py",
+             "region.py")
 SIMULATOR = ("posecom.robot", "posecom.scene", "posecom.wrapping", "posecom.sensing",
              "posecom.simulate", "posecom.noise")
 

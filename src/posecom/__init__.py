@@ -2,10 +2,10 @@
 
 The simulator side (:mod:`posecom.robot`, :mod:`posecom.scene`, :mod:`posecom.wrapping`)
 produces wraps; the estimator side (:mod:`posecom.gpis`) turns contacts and arm points from any
-source into a shape estimate; :class:`Session` runs the loop of the paper's Fig. 3 (wrap, fit,
-measure every plane, choose the next) on the simulator (:func:`simulated_session`) or on
-recorded wraps (:func:`estimate_recorded`). SI units everywhere; ``docs/api.md`` lists the
-public names with an example each.
+source into a shape estimate; :class:`Explorer` (ask/tell) runs the loop of the paper's Fig. 3
+(wrap, fit, measure every plane, choose the next), driven by :class:`Session` on the simulator
+(:func:`simulated_session`) or on recorded wraps (:func:`estimate_recorded`). SI units
+everywhere; ``docs/api.md`` lists the public names with an example each.
 
 The names below are imported on first use (PEP 562), so ``import posecom`` stays fast.
 """
@@ -21,6 +21,9 @@ _EXPORTS = {
     "estimate_recorded": ".explore", "RecordedEstimate": ".explore",
     "settings_from_options": ".explore", "PAPER_METHOD": ".explore", "STRATEGIES": ".explore",
     "check_stop": ".stopping", "STOP_RULES": ".stopping",
+    # the stepwise engine (ask/tell) and its strategies
+    "Explorer": ".engine", "Step": ".engine", "Stop": ".engine", "Strategy": ".strategies",
+    "make_strategy": ".strategies", "BUILTIN_STRATEGIES": ".strategies",
     # the query region
     "resolve_region": ".region", "PAPER_REGION": ".region", "WORKSPACE_REGION": ".region",
     "NAMED_REGIONS": ".region",
@@ -43,15 +46,17 @@ _EXPORTS = {
     "wrapping": None,
 }
 
-__all__ = ["Assessment", "CandidatePlane", "ConfigError", "Contacts", "DataError",
-           "GroundTruth", "Iteration", "MeshError", "MissingDependencyError", "NAMED_REGIONS",
-           "PAPER_METHOD", "PAPER_REGION", "PosecomError", "RecordedEstimate", "STOP_RULES",
-           "STRATEGIES", "Session", "SessionSettings", "SessionWriter", "WORKSPACE_REGION",
+__all__ = ["Assessment", "BUILTIN_STRATEGIES", "CandidatePlane", "ConfigError", "Contacts",
+           "DataError", "Explorer", "GroundTruth", "Iteration", "MeshError",
+           "MissingDependencyError", "NAMED_REGIONS", "PAPER_METHOD", "PAPER_REGION",
+           "PosecomError", "RecordedEstimate", "STOP_RULES", "STRATEGIES", "Session",
+           "SessionSettings", "SessionWriter", "Step", "Stop", "Strategy", "WORKSPACE_REGION",
            "assess", "baselines", "candidate_planes", "chamfer_distance", "check_object_in_region",
            "check_stop", "config_distance", "estimate_recorded", "evaluate_directory",
-           "evaluate_run", "f_score", "gpis", "mesh_f_score", "observation_from_record",
-           "perturb_contacts", "perturb_observation", "planes_for", "read_wraps", "report",
-           "resolve_region", "robot", "scene", "settings_from_options", "simulated_session",
-           "surface_scores", "volumetric_iou", "wrapping", "wraps_document", "write_json"]
+           "evaluate_run", "f_score", "gpis", "make_strategy", "mesh_f_score",
+           "observation_from_record", "perturb_contacts", "perturb_observation", "planes_for",
+           "read_wraps", "report", "resolve_region", "robot", "scene", "settings_from_options",
+           "simulated_session", "surface_scores", "volumetric_iou", "wrapping", "wraps_document",
+           "write_json"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

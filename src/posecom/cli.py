@@ -182,15 +182,19 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
               help="Tactile skin noise: contact position std (m) and normal std (rad).")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Output folder; default runs/<object>.")
+@click.option("--resume", is_flag=True,
+              help="Continue the interrupted or killed run in --out (its own object, robot "
+                   "and settings), plane for plane as if it had not stopped.")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, no_figures, save_iterations, overwrite, **options):
+        max_wraps, skin_noise, out, resume, no_figures, save_iterations, overwrite, **options):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
-    Writes session.json, points.npz and estimate.ply into OUT (after every wrap, so an error
-    keeps what was done), figures/ and wraps.json. OUT must not hold another run (unless
-    --overwrite) nor be in use by another posecom. Ctrl-C ends the run with the estimate of
-    the wraps finished (stop_reason "interrupted", exit status 130).
+    Writes session.json, points.npz, state.json and estimate.ply into OUT (after every wrap,
+    so an error keeps what was done), figures/ and wraps.json. OUT must not hold another run
+    (unless --overwrite or --resume) nor be in use by another posecom. Ctrl-C ends the run
+    with the estimate of the wraps finished (stop_reason "interrupted", exit status 130);
+    `posecom run --resume --out OUT` continues it, or a killed run, from state.json.
     """
     from .budget import check_session
     from .limits import check_initial, check_skin_noise
@@ -198,40 +202,74 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     from .rundir import RunFolder
     from .runs import check_scene
 
+    if resume:
+        _resume(out, overwrite, not no_figures, save_iterations)
+        return
     spec = load_spec(config)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_skin_noise(*skin_noise)
-    settings, planes = session_setup(spec, pop_session_options(options), strategy=strategy,
-                                      n_initial=n_initial, max_wraps=max_wraps)
+    options = pop_session_options(options)
+    plane_count = options["plane_count"]
+    settings, planes = session_setup(spec, options, strategy=strategy, n_initial=n_initial,
+                                      max_wraps=max_wraps)
     check_initial(settings.n_initial, len(planes))
     check_session(spec, settings, len(planes))
     check_scene(obj, spec, settings.region, planes)
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
-                     save_iterations)
+                     save_iterations, plane_count)
 
 
-def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations):
-    """``posecom run`` in its locked folder: progress lines, outputs, the end or an interrupt."""
+def _resume(out, overwrite, figures, save_iterations):
+    """``posecom run --resume``: the run in OUT continued with its own options."""
+    from .rundir import RunFolder
+    from .runs import resume_run
+
+    ctx = click.get_current_context()
+    given = [f"--{name.replace('_', '-')}" for name in ctx.params
+             if name not in ("out", "resume", "no_figures", "save_iterations", "overwrite")
+             and ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+    if out is None:
+        raise PosecomError("--resume needs --out: the folder of the run to continue")
+    if given:
+        raise PosecomError(f"--resume continues the run with the options it was started with;"
+                           f" drop {', '.join(given)}")
+    with RunFolder(out, overwrite, "run", resume=True) as out:
+        r = resume_run(out, figures, save_iterations)
+        click.echo(f"resuming the run in {out}/ after {len(r.explorer.observations_)} wraps")
+        _drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
+                       r.plane_count, r.explorer)
+
+
+def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
+                 plane_count):
+    """``posecom run`` in its locked folder: a new session's writer and recorder."""
+    from .runs import WrapRecorder, run_header
+    from .session_io import SessionWriter
+
+    writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
+                           save_iterations=save_iterations)
+    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed)
+    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
+
+
+def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
+                   explorer=None):
+    """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 
     from .progress import Progress
-    from .runs import INTERRUPTED_EXIT, WrapRecorder, finish, finish_interrupted
-    from .session_io import SessionWriter, summary_line
+    from .runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
+    from .session_io import summary_line
     from .simulate import simulated_session
 
-    header = {"object": {"name": obj.name, "source": obj.source,
-                         "transform": obj.transform.tolist()},
-              "robot": spec.to_dict(), "settings": settings.to_dict(),
-              "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
-    writer = SessionWriter(out, header, figures=figures, save_iterations=save_iterations)
-    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed)
     bar = Progress("wraps", total=len(planes), echo=click.echo)
 
     def progress(record, session):
         bar.step(summary_line(record, len(session.candidates)))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
+        save_state(out, session.explorer_, recorder, plane_count)
 
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
@@ -243,7 +281,7 @@ def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_ite
         with bar:
             session, _ = simulated_session(obj, spec, settings, planes=planes,
                                            on_iteration=progress, on_wrap=recorder.on_wrap,
-                                           observe=recorder.observe)
+                                           observe=recorder.observe, explorer=explorer)
     except KeyboardInterrupt:
         click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
         sys.exit(INTERRUPTED_EXIT)

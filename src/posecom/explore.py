@@ -1,11 +1,13 @@
-"""The POSE-CoM session (paper Fig. 3, section 3.4): wrap, fit, measure, choose, repeat.
+"""The pieces of the POSE-CoM session (paper Fig. 3, section 3.4): fit, measure, record.
 
-Four seeded random initial planes, then a strategy picks each next plane among those not yet
-used: ``active`` (the plane of largest uncertainty measure u, the paper's), ``random`` or
-``sequential`` (by index), all with the same stopping rule: stop when the largest u of the
-still-available planes is below the threshold (0.15) or no plane is left. The session only sees
-wraps through a callable that returns :class:`posecom.gpis.data.WrapObservation`, so the same
-loop runs on the simulator or on recorded data.
+:func:`assess` builds T from the wraps so far, fits the GPIS and measures the uncertainty u of
+every plane left; :class:`Iteration` is the record of one wrap. The rules of the loop (four
+seeded random initial planes, then a strategy, the stop when the largest u of the planes left is
+below the threshold or no plane is left) are those of the stepwise engine,
+:class:`posecom.engine.Explorer`; :class:`Session` (a wrap callable driven to the stop) and
+:func:`estimate_recorded` (the estimate of recorded wraps) are thin wrappers over it. The
+session only sees wraps as :class:`posecom.gpis.data.WrapObservation`, so the same loop runs on
+the simulator or on recorded data.
 """
 
 import dataclasses
@@ -13,7 +15,7 @@ import time
 
 import numpy as np
 
-from .errors import ConfigError, DataError
+from .errors import DataError
 from .gpis.data import training_set
 from .gpis.model import GPIS
 from .gpis.prior import make_prior
@@ -68,6 +70,15 @@ class Iteration:
                 "chosen": self.chosen, "surface_vertices": self.surface_vertices,
                 "wrap_time_ms": self.wrap_time_ms, "fit_time_s": self.fit_time_s,
                 "query_time_s": self.query_time_s, "continue_reason": self.continue_reason}
+
+    @classmethod
+    def from_dict(cls, d, plane):
+        """The iteration of :meth:`to_dict` (JSON ``null`` u back to NaN), of ``plane``."""
+        u = {k: (float("nan") if v is None else v) for k, v in d["uncertainties"].items()}
+        return cls(d["iteration"], plane, d["why"], d["status"], d["points"],
+                   d["hyperparameters"], d["log_marginal_likelihood"], u, d["chosen"],
+                   d["surface_vertices"], d["wrap_time_ms"], d["fit_time_s"],
+                   d["query_time_s"], d.get("continue_reason", ""))
 
 
 @dataclasses.dataclass
@@ -137,12 +148,7 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
         If the wraps hold no contact point.
     """
     s = settings
-    T = training_set(observations, s.offset, s.use_arm_points,
-                     region=s.region if s.region_points else None,
-                     consistent=s.consistent_offsets, table=s.table_height)
-    if T.counts()["contact"] == 0:
-        raise DataError("no contact points in the wraps so far: the robot never touched the "
-                        "object (is it within reach of the wrapping planes?)")
+    T = session_training_set(observations, s)
     start = time.perf_counter()
     # A cold fit (no previous) depends on T alone: fixed restarts (not the session's seed)
     # on a subsample, then the full data from the best (GPIS.restart_subsample).
@@ -154,6 +160,44 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
                  restart_subsample=COLD_SUBSAMPLE, fit_subsample=rows,
                  ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
+
+
+def session_training_set(observations, settings):
+    """T of a session's wraps on its settings (:func:`posecom.gpis.data.training_set`).
+
+    Raises
+    ------
+    DataError
+        If the wraps hold no contact point.
+    """
+    s = settings
+    T = training_set(observations, s.offset, s.use_arm_points,
+                     region=s.region if s.region_points else None,
+                     consistent=s.consistent_offsets, table=s.table_height)
+    if T.counts()["contact"] == 0:
+        raise DataError("no contact points in the wraps so far: the robot never touched the "
+                        "object (is it within reach of the wrapping planes?)")
+    return T
+
+
+def refit(observations, settings, hyperparameters):
+    """(T, GPIS) of the wraps at given hyperparameters, not optimised (a model rebuilt).
+
+    ``hyperparameters`` is (sigma_f, length_scale, sigma_n) as :func:`hyperparameters` gives
+    them; the model is the one fitted at those values on the same T, up to the rounding of
+    ``log(exp(theta))`` in ``theta_`` (one unit in the last place at most).
+    """
+    s = settings
+    T = session_training_set(observations, s)
+    model = GPIS(bounds=s.bounds, optimize=False, prior=make_prior(s.prior, table=s.table_height),
+                 ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
+    return T, model
+
+
+def hyperparameters(model):
+    """The fitted hyperparameters of a GPIS as a record: sigma_f, length_scale (m), sigma_n."""
+    return {"sigma_f": model.sigma_f_, "length_scale": model.length_scale_,
+            "sigma_n": model.sigma_n_}
 
 
 def measure(training_set, model, available, settings, fit_time=0.0, vertex_std=True,
@@ -179,8 +223,7 @@ def iteration_record(number, plane, why, observation, a, available, chosen, wrap
         number=number, plane=plane, why=why,
         status="complete" if observation.complete else "partial",
         points=a.training_set.counts(),
-        hyperparameters={"sigma_f": model.sigma_f_, "length_scale": model.length_scale_,
-                         "sigma_n": model.sigma_n_},
+        hyperparameters=hyperparameters(model),
         log_marginal_likelihood=float(model.log_marginal_likelihood_value_),
         uncertainties={p.key: float(v) for p, v in zip(available, a.uncertainties,
                                                         strict=True)},
@@ -189,7 +232,10 @@ def iteration_record(number, plane, why, observation, a, available, chosen, wrap
 
 
 class Session:
-    """A POSE-CoM session over a set of candidate planes.
+    """A POSE-CoM session over a set of candidate planes: the engine driven to its stop.
+
+    ``run`` is ``while not (step := explorer.ask()).done: explorer.tell(*wrap(step.plane))``
+    on a :class:`posecom.engine.Explorer`, whose fitted state the attributes below show.
 
     Parameters
     ----------
@@ -199,9 +245,15 @@ class Session:
     settings : SessionSettings
     on_iteration : callable, optional
         Called with each :class:`Iteration` as soon as it is recorded (progress, saving).
+    strategy : str or Strategy, optional
+        The settings' strategy if omitted (:mod:`posecom.strategies`).
+    explorer : Explorer, optional
+        An engine to continue (e.g. :meth:`posecom.engine.Explorer.from_state`); a new one on
+        ``candidates`` and ``settings`` if omitted.
 
     Attributes (after :meth:`run`)
     ------------------------------
+    explorer_ : Explorer
     iterations, observations : list
     training_set_ : TrainingSet
     model_ : GPIS
@@ -213,89 +265,42 @@ class Session:
         Why the last threshold check did not stop ("" if it did, or was never made).
     """
 
-    def __init__(self, candidates, wrap, settings=None, on_iteration=None):
+    def __init__(self, candidates, wrap, settings=None, on_iteration=None, strategy=None,
+                 explorer=None):
         self.candidates = list(candidates)
         self.wrap = wrap
         self.settings = SessionSettings() if settings is None else settings
         self.on_iteration = on_iteration
-        self.iterations, self.observations, self.isosurfaces_ = [], [], []
-        self.model_ = self.training_set_ = None
-        self.stop_reason_ = None
-        self.continue_reason_ = ""
+        self.strategy = strategy
+        self.explorer_ = explorer
 
-    def _decide(self, a, available, initial, rng):
-        """(next plane, why, chosen record, stop reason) after an assessment."""
-        s, done = self.settings, len(self.observations)
-        if done < s.n_initial:
-            return initial[done], "initial", None, None
-        if not available:
-            return None, None, None, "planes exhausted"
-        if s.max_wraps is not None and done >= s.max_wraps:
-            return None, None, None, "max wraps"
-        stop, self.continue_reason_ = a.check_stop(s)
-        if stop:
-            return None, None, None, "threshold"
-        if s.strategy == "active":
-            plane = available[a.active_choice(s)]
-        elif s.strategy == "random":
-            plane = available[int(rng.integers(len(available)))]
-        else:
-            plane = available[0]
-        return plane, s.strategy, a.chosen(plane, available), None
-
-    def _final(self, a, available, stop):
-        """The final assessment at a stop, and the stop (None if it does not confirm it).
-
-        The final estimate is a cold fit on the final T (``final_fit="cold"``) or the last
-        steering fit, on the final grid either way. A "threshold" stop made on the steering
-        assessment stands only if the final estimate passes the same check: "threshold" says
-        the estimate the session returns is known, not one it had before.
-        """
-        s = self.settings
-        if s.final_fit == "cold":  # a function of the final T alone
-            final = assess(self.observations, available, s)
-        elif s.steering_grid_factor == 1:
-            final = dataclasses.replace(a, isosurface=a.isosurface.with_std(a.model))
-        else:
-            final = measure(a.training_set, a.model, available, s, a.fit_time_s)
-        known, why = final.check_stop(s)
-        if stop == "threshold":
-            return final, ("threshold" if known else None)
-        self.continue_reason_ = why  # why the final estimate is not known
-        return final, stop
+    def __getattr__(self, name):
+        """The engine's fitted state (``iterations``, ``model_``, ...); empty before a run."""
+        names = {"iterations": "iterations_", "observations": "observations_",
+                 "isosurfaces_": "isosurfaces_", "model_": "model_",
+                 "training_set_": "training_set_", "stop_reason_": "stop_reason_",
+                 "continue_reason_": "continue_reason_"}
+        if name not in names:
+            raise AttributeError(name)
+        explorer = self.__dict__.get("explorer_")
+        if explorer is None:
+            return [] if name in ("iterations", "observations", "isosurfaces_") else (
+                "" if name == "continue_reason_" else None)
+        return getattr(explorer, names[name])
 
     def run(self):
-        s = self.settings
-        rng = np.random.default_rng(s.seed)
-        available = list(self.candidates)
-        if len(available) < s.n_initial:
-            raise ConfigError(f"{s.n_initial} initial planes requested but only "
-                              f"{len(available)} planes are available")
-        initial = [available[i] for i in rng.choice(len(available), s.n_initial, replace=False)]
-        plane, why = initial[0], "initial"
-        while True:
-            observation, wrap_ms = self.wrap(plane)
-            self.observations.append(observation)
-            available.remove(plane)
-            a = assess(self.observations, available, s, self.model_, vertex_std=False,
-                       step=s.steering_step)
-            next_plane, next_why, chosen, stop = self._decide(a, available, initial, rng)
-            if stop is not None:
-                a, stop = self._final(a, available, stop)
-                if stop is None:  # the final estimate is not known after all: go on from it
-                    next_plane, next_why, chosen, _ = self._decide(a, available, initial, rng)
-            self.model_, self.training_set_ = a.model, a.training_set
-            self.isosurfaces_.append(a.isosurface)
-            record = iteration_record(len(self.observations), plane, why, observation, a,
-                                      available, chosen, wrap_ms)
-            record.continue_reason = "" if stop == "threshold" else self.continue_reason_
-            self.iterations.append(record)
+        """Wrap the planes the engine asks for until it stops; returns self."""
+        from .engine import Explorer
+
+        if self.explorer_ is None:
+            self.explorer_ = Explorer(self.candidates, self.settings, self.strategy)
+        explorer = self.explorer_
+        while not (step := explorer.ask()).done:
+            observation, wrap_ms = self.wrap(step.plane)
+            record = explorer.tell(observation, wrap_ms, plane=step.plane)
             if self.on_iteration is not None:
                 self.on_iteration(record)
-            if stop is not None:
-                self.stop_reason_ = stop
-                return self
-            plane, why = next_plane, next_why
+        return self
 
 
 @dataclasses.dataclass
@@ -310,12 +315,13 @@ class RecordedEstimate:
     outside: int
 
 
-def estimate_recorded(observations, candidates, settings):
+def estimate_recorded(observations, candidates, settings, strategy="active"):
     """The estimate of a set of recorded wraps, as a session's final estimate would be.
 
-    One cold fit on T (:func:`assess` without a warm start), so a session's wraps replayed give
-    that session's final estimate; the candidates not yet wrapped are measured, and the stop
-    rule of the settings says whether the shape is known or which plane to wrap next.
+    One cold fit on T (:meth:`posecom.engine.Explorer.tell_recorded`), so a session's wraps
+    replayed give that session's final estimate; the candidates not yet wrapped are measured,
+    and the stop rule of the settings says whether the shape is known or which plane to wrap
+    next (chosen by ``strategy``, the paper's active one by default).
 
     Parameters
     ----------
@@ -324,6 +330,7 @@ def estimate_recorded(observations, candidates, settings):
     candidates : sequence of CandidatePlane
         The robot's wrap set; those already wrapped (by key) are left out.
     settings : SessionSettings
+    strategy : str or Strategy
 
     Returns
     -------
@@ -331,24 +338,15 @@ def estimate_recorded(observations, candidates, settings):
         ``outside`` counts the recorded points outside the query region: they stay in T but
         do not grow the region.
     """
+    from .engine import Explorer
+
     if not observations:
         raise DataError("the recorded data hold no wraps")
-    used = {o.key for o in observations}
-    available = [c for c in candidates if c.key not in used]
-    a = assess(observations, available, settings)
-    stop, why = a.check_stop(settings)
-    if not available:
-        stop, why = "planes exhausted", ""
-    else:
-        stop = "threshold" if stop else None
-    nxt = None if stop else available[a.active_choice(settings)]
-    chosen = None if nxt is None else a.chosen(nxt, available)
-    last = observations[-1]
-    plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
-                           last.plane_normal, last.tilt)
-    record = iteration_record(len(observations), plane, "recorded", last, a, available,
-                              chosen, 0.0)
+    explorer = Explorer.from_recorded(observations, candidates, settings, strategy)
+    a, record, step = explorer.assessment_, explorer.iterations_[-1], explorer.ask()
     region = np.asarray(settings.region)
     X = a.training_set.X[a.training_set.kind != "region"]
     outside = int(np.count_nonzero(np.any((region[:, 0] > X) | (region[:, 1] < X), axis=1)))
-    return RecordedEstimate(a, record, stop, nxt, why, outside)
+    return RecordedEstimate(a, record, explorer.stop_reason_,
+                            None if step.done else step.plane, explorer.continue_reason_,
+                            outside)

@@ -83,6 +83,20 @@ def observation_from_record(record, where="wrap"):
     return obs
 
 
+def observation_record(observation):
+    """The ``wraps`` entry of a :class:`~posecom.gpis.data.WrapObservation` (the estimator's
+    fields only): :func:`observation_from_record` gives it back, every number bit for bit but
+    the plane normal, normalised again (it does not enter T)."""
+    o = observation
+    return {"plane": {"index": int(o.plane_index), "tilt": float(o.tilt),
+                      "normal": [float(v) for v in o.plane_normal],
+                      "point": [float(v) for v in o.plane_point]},
+            "direction": o.direction, "status": "complete" if o.complete else "partial",
+            "contacts": [{"point": p, "normal": n} for p, n in
+                         zip(o.contact_points.tolist(), o.contact_normals.tolist(), strict=True)],
+            "arm_points": o.arm_points.tolist()}
+
+
 def read_wraps(path):
     """Read a ``wraps.json`` (from ``posecom wrap`` or a real robot), checked.
 

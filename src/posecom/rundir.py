@@ -3,7 +3,8 @@
 A folder holds a run if it has one of :data:`RUN_MARKERS`. A command that writes a run
 (``posecom run``, ``estimate``, ``wrap``) refuses such a folder unless ``overwrite``; then the
 files posecom writes there (:data:`OUTPUT_FILES`, :data:`OUTPUT_PATTERNS`, :data:`OUTPUT_DIRS`)
-are removed first and nothing else is touched.
+are removed first and nothing else is touched; or unless ``resume`` (``posecom run --resume``),
+which keeps them to continue the run.
 
 While a command runs, ``OUT/.posecom.lock`` holds its process id and host: a second command
 into the same folder refuses while that process is alive; a lock whose process has died
@@ -24,9 +25,10 @@ from .errors import FolderError
 RUN_MARKERS = ("session.json", "wraps.json")
 #: Files posecom writes into a run folder (removed by ``--overwrite``).
 OUTPUT_FILES = ("session.json", "wraps.json", "points.npz", "estimate.ply", "metrics.json",
-                "report.html")
+                "report.html", "state.json")
 #: File patterns posecom writes (``posecom wrap``'s pictures, temporary files of atomic writes).
-OUTPUT_PATTERNS = ("wrap_*.png", ".session.json.*.tmp", ".wraps.json.*.tmp", "points.npz.tmp")
+OUTPUT_PATTERNS = ("wrap_*.png", ".session.json.*.tmp", ".wraps.json.*.tmp", ".state.json.*.tmp",
+                   "points.npz.tmp")
 #: Folders posecom writes (removed whole by ``--overwrite``).
 OUTPUT_DIRS = ("figures", "iterations")
 LOCK_NAME = ".posecom.lock"
@@ -145,6 +147,9 @@ class RunFolder:
         Remove another run's files (:func:`remove_run`) instead of refusing the folder.
     command : str
         The command, for the lock and the messages.
+    resume : bool
+        Keep the run the folder holds, to continue it (``posecom run --resume``): the folder
+        must hold a run; its lock is taken if stale, refused if its process is alive.
 
     Examples
     --------
@@ -152,17 +157,22 @@ class RunFolder:
     ...     (out / "session.json").write_text("{}")
     """
 
-    def __init__(self, out, overwrite=False, command="run"):
+    def __init__(self, out, overwrite=False, command="run", resume=False):
         self.out, self.overwrite, self.command = Path(out), overwrite, command
-        self.lock = None
+        self.resume, self.lock = resume, None
+        if resume and overwrite:
+            raise FolderError("give either --resume (continue the run in --out) or --overwrite "
+                              "(replace it), not both")
 
     def __enter__(self):
         if self.out.exists() and not self.out.is_dir():
             raise FolderError(f"--out {self.out} is a file, not a folder; choose a folder")
+        if self.resume and not holds_run(self.out):
+            raise FolderError(f"{self.out} holds no run to resume; run without --resume")
         self.out.mkdir(parents=True, exist_ok=True)
         self.lock = acquire_lock(self.out, self.command)
         try:
-            found = holds_run(self.out)
+            found = [] if self.resume else holds_run(self.out)
             if found and not self.overwrite:
                 raise FolderError(f"{self.out} already holds a run ({', '.join(found)}); add "
                                   f"--overwrite to replace it, or choose another --out")

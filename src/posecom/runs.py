@@ -8,13 +8,22 @@ An interrupt (SIGINT, Ctrl-C) ends a run cleanly (:func:`finish_interrupted`): t
 finished stay in ``wraps.json``, and the estimate of those wraps (the cold fit ``posecom
 estimate`` would make on them) is written as ``estimate.ply``, ``points.npz`` and a
 ``session.json`` whose ``stop_reason`` is ``"interrupted"``.
+
+After every iteration the engine's state is written as ``state.json`` (atomically, beside
+``session.json``): ``posecom run --resume`` (:func:`resume_run`) continues an interrupted or
+killed run from it, plane for plane as the uninterrupted run would have gone. A wrap made but
+not yet estimated when the run was killed is made again (the simulated robot is
+deterministic: it is the same wrap); the skin noise's generator continues from its saved state.
 """
 
-from .errors import PosecomError
+from .errors import FolderError, PosecomError
 from .io import observation_from_record, wraps_document, write_json
 
 #: Exit status of a run ended by SIGINT (128 + 2, the shell's convention).
 INTERRUPTED_EXIT = 130
+#: The resume file of a run folder, and its format.
+STATE_FILE = "state.json"
+STATE_FORMAT = "posecom.run-state/1"
 
 
 def check_scene(obj, spec, region, planes):
@@ -47,21 +56,29 @@ class WrapRecorder:
         (position std m, normal std rad); (0, 0) for a noise-free skin.
     seed : int
         The session's seed (seeds the skin noise, :func:`posecom.noise.noise_rng`).
+    records, seen : list, optional
+        The ``wraps.json`` records and observations of the wraps made before (a resumed run).
+    noise_state : dict, optional
+        The skin-noise generator's ``bit_generator.state`` to continue from (a resumed run).
     """
 
-    def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0):
+    def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0, records=(),
+                 seen=(), noise_state=None):
         self.out, self.spec, self.obj, self.figures = out, spec, obj, figures
-        self.results, self.seen = [], []
-        self._noise = None
+        self.records, self.seen = list(records), list(seen)
+        self._noise = self.rng = None
         if any(skin_noise):
             from .noise import noise_rng, perturb_observation
 
-            rng = noise_rng(seed)
+            rng = self.rng = noise_rng(seed)
+            if noise_state is not None:
+                rng.bit_generator.state = noise_state
             self._noise = lambda o: perturb_observation(o, skin_noise[0], skin_noise[1], rng)
 
     def on_wrap(self, result, index):
-        self.results.append(result)
-        write_json(self.out / "wraps.json", wraps_document(self.spec, self.obj, self.results))
+        self.records.append(result.to_dict())
+        write_json(self.out / "wraps.json", {**wraps_document(self.spec, self.obj, []),
+                                             "wraps": self.records})
         if self.figures:
             from .report.figures import plot_wrap
 
@@ -78,9 +95,28 @@ class WrapRecorder:
 
     def observations(self):
         """Every finished wrap as the estimator sees it (noise applied), in order."""
-        for result in self.results[len(self.seen):]:
-            self.observe(observation_from_record(result.to_dict()))
+        for record in self.records[len(self.seen):]:
+            self.observe(observation_from_record(record))
         return list(self.seen)
+
+    def noise_state(self):
+        """The skin-noise generator's state (None for a noise-free skin)."""
+        return None if self.rng is None else self.rng.bit_generator.state
+
+
+def run_header(obj, spec, settings, skin_noise):
+    """The settings block of a simulated run's ``session.json``."""
+    return {"object": {"name": obj.name, "source": obj.source,
+                       "transform": obj.transform.tolist()},
+            "robot": spec.to_dict(), "settings": settings.to_dict(),
+            "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
+
+
+def save_state(out, explorer, recorder, plane_count):
+    """Write ``state.json``: the engine's state, the plane count and the skin noise's state."""
+    write_json(out / STATE_FILE, {"format": STATE_FORMAT, "plane_count": plane_count,
+                                  "skin_noise_rng": recorder.noise_state(),
+                                  "explorer": explorer.state_dict()})
 
 
 def finish(writer, isosurface, stop_reason, out):
@@ -129,3 +165,87 @@ def finish_interrupted(writer, recorder, planes, settings):
         return f"interrupted after {len(observations)} wraps; kept wraps.json, no estimate: {err}"
     return (f"interrupted after {len(observations)} wraps: kept wraps.json, wrote their "
             f"estimate (estimate.ply, session.json with stop_reason interrupted)")
+
+
+class ResumedRun:
+    """What a resumed ``posecom run`` continues with (:func:`resume_run`)."""
+
+    def __init__(self, **fields):
+        self.__dict__.update(fields)
+
+
+def _read_run(out):
+    """(session.json, state.json) of a run folder that can be resumed; FolderError if not."""
+    import json
+
+    paths = [out / "session.json", out / STATE_FILE]
+    missing = [p.name for p in paths if not p.is_file()]
+    if missing:
+        raise FolderError(f"{out} has no {' nor '.join(missing)}: nothing to resume there; run "
+                          f"without --resume (add --overwrite to replace what it holds)")
+    try:
+        session, state = (json.loads(p.read_text()) for p in paths)
+    except (OSError, ValueError) as err:
+        raise FolderError(f"{out}: cannot read the run to resume ({err}); run it again with "
+                          f"--overwrite") from None
+    if not (isinstance(state, dict) and state.get("format") == STATE_FORMAT
+            and isinstance(session, dict)):
+        raise FolderError(f"{out}/{STATE_FILE} is not a posecom run state ({STATE_FORMAT}); "
+                          f"run it again with --overwrite")
+    if session.get("stop_reason") not in (None, "interrupted"):
+        raise FolderError(f"{out} holds a finished run (stop_reason {session['stop_reason']}): "
+                          f"nothing to resume; add --overwrite to run it again")
+    return session, state
+
+
+def resume_run(out, figures=True, save_iterations=False):
+    """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
+
+    The object, robot, settings and skin noise are the run's own (``session.json``,
+    ``state.json``); the engine is :meth:`posecom.engine.Explorer.from_state`; ``session.json``
+    and ``wraps.json`` go on from the iterations the state holds.
+
+    Returns
+    -------
+    ResumedRun
+        ``obj, spec, settings, planes, plane_count, explorer, writer, recorder``.
+
+    Raises
+    ------
+    FolderError
+        If ``out`` holds no run to resume (no ``state.json``, a finished run), or one whose
+        files disagree.
+    """
+    import json
+
+    from .engine import Explorer
+    from .evaluate import object_from_record
+    from .robot.spec import spec_from_dict
+    from .session_io import SessionWriter
+    from .simulate import planes_for
+
+    session, state = _read_run(out)
+    header = {k: v for k, v in session.items()
+              if k not in ("format", "iterations", "stop_reason", "error")}
+    explorer = Explorer.from_state(state["explorer"])
+    settings, done = explorer.settings, len(explorer.observations_)
+    spec = spec_from_dict(header["robot"], source=str(out / "session.json"))
+    planes = planes_for(spec, settings.region, state["plane_count"])
+    if [f"{p.index}{p.direction}" for p in planes] != [c.key for c in explorer.candidates]:
+        raise FolderError(f"{out}: the run's wrap set is not that of its robot and region; "
+                          f"run it again with --overwrite")
+    wraps = json.loads((out / "wraps.json").read_text()).get("wraps", []) \
+        if (out / "wraps.json").is_file() else []
+    if len(wraps) < done:
+        raise FolderError(f"{out}/wraps.json holds {len(wraps)} wraps, the state {done}; run "
+                          f"it again with --overwrite")
+    writer = SessionWriter(out, header, figures=figures, save_iterations=save_iterations)
+    writer.iterations, writer.n_initial = state["explorer"]["iterations"], settings.n_initial
+    noise = header.get("skin_noise") or {}
+    recorder = WrapRecorder(out, spec, object_from_record(header.get("object")), figures,
+                            (noise.get("position_std", 0.0), noise.get("normal_std", 0.0)),
+                            settings.seed, wraps[:done], explorer.observations_,
+                            state.get("skin_noise_rng"))
+    return ResumedRun(obj=recorder.obj, spec=spec, settings=settings, planes=planes,
+                      plane_count=state["plane_count"], explorer=explorer, writer=writer,
+                      recorder=recorder)

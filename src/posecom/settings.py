@@ -14,8 +14,10 @@ from .gpis.model import DEFAULT_BOUNDS
 from .gpis.surface import DEFAULT_GRID_STEP
 from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
 from .stopping import DEFAULT_STOP, STOP_RULES
+from .strategies import BUILTIN_STRATEGIES
 
-STRATEGIES = ("active", "random", "sequential")
+#: The names of the built-in strategies (:mod:`posecom.strategies`).
+STRATEGIES = tuple(BUILTIN_STRATEGIES)
 
 #: Restarts of a session's cold fits (the first and the final one), and the subsample (rows)
 #: they run on: a single start from GPIS's fixed guess can end in a poor local optimum (the
@@ -224,6 +226,17 @@ class SessionSettings:
         d = dataclasses.asdict(self)
         d["region"] = [list(r) for r in self.region]
         return d
+
+    @classmethod
+    def from_dict(cls, d):
+        """The settings of :meth:`to_dict` (read back from JSON: lists become tuples)."""
+        d = dict(d)
+        if d.get("bounds") is not None:
+            d["bounds"] = tuple(tuple(b) for b in d["bounds"])
+        try:
+            return cls(**d)
+        except TypeError as err:
+            raise ConfigError(f"not the settings of a session: {err}") from None
 
 
 #: The paper's method on the paper's box: zero prior mean, the paper's stopping rule, the

@@ -61,7 +61,7 @@ def candidate_planes(planes):
 
 
 def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None,
-                      observe=None):
+                      observe=None, strategy=None, explorer=None, turntable=None):
     """Run a session whose wraps are planned on ``obj`` by the simulated robot.
 
     Parameters
@@ -78,23 +78,39 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
     observe : callable, optional
         ``observe(observation) -> observation`` between the robot and the estimator, e.g. a
         noisy tactile skin (:func:`posecom.noise.perturb_observation`).
+    strategy : str or Strategy, optional
+        The settings' strategy if omitted (:mod:`posecom.strategies`).
+    explorer : Explorer, optional
+        An engine to continue (:meth:`posecom.engine.Explorer.from_state`, ``posecom run
+        --resume``): its wraps count, ``on_wrap``'s index goes on from them.
+    turntable : Turntable, optional
+        The object on a turntable (:mod:`posecom.turntable`): every plane at every table angle
+        is a candidate, and the wraps (``on_wrap``'s results too) are in the object frame.
 
     Returns
     -------
     session : Session
         Run to its stop.
     results : list of WrapResult
-        The wraps in the order made.
+        The wraps made by this call, in order.
     """
     planes = planes_for(spec, settings.region) if planes is None else planes
     by_key = {f"{p.index}{p.direction}": p for p in planes}
-    results, seen = [], []
+    candidates, make = candidate_planes(planes), lambda c: plan_wrap(obj.distance, spec,
+                                                                     by_key[c.key])
+    if turntable is not None:
+        from .turntable import TurntableScene
+
+        scene = TurntableScene(obj, spec, planes, turntable)
+        candidates, make = scene.candidates, scene.wrap
+    seen = [] if explorer is None else list(explorer.observations_)
+    results, before = [], len(seen)
 
     def wrap(candidate):
-        result = plan_wrap(obj.distance, spec, by_key[candidate.key])
+        result = make(candidate)
         results.append(result)
         if on_wrap is not None:
-            on_wrap(result, len(results))
+            on_wrap(result, before + len(results))
         observation = observation_from_record(result.to_dict())
         seen.append(observation if observe is None else observe(observation))
         check_training_points(  # before the fit on them
@@ -103,6 +119,7 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
             f"with --max-wraps {max(len(seen) - 1, settings.n_initial)}")
         return seen[-1], result.time_ms
 
-    session = Session(candidate_planes(planes), wrap, settings,
-                      None if on_iteration is None else lambda r: on_iteration(r, session))
+    session = Session(candidates, wrap, settings,
+                      None if on_iteration is None else lambda r: on_iteration(r, session),
+                      strategy, explorer)
     return session.run(), results

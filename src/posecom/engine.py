@@ -1,0 +1,380 @@
+"""The stepwise engine of a POSE-CoM session (paper Fig. 3): ask for a plane, tell its wrap.
+
+:class:`Explorer` holds every rule of the session, in the manner of the ask/tell interface of
+Bayesian-optimisation libraries: :meth:`Explorer.ask` says which candidate plane to wrap next
+(and why: ``initial`` or the strategy's name) or that the session has stopped (a :class:`Stop`
+with its reason and the final estimate); :meth:`Explorer.tell` adds the wrap made, rebuilds T,
+refits the GPIS (warm-started from the previous fit), measures the uncertainty u of every plane
+left and decides the next step. The rules, in the order they are applied after each wrap:
+
+1. the first ``n_initial`` planes are drawn at random (``numpy.random.default_rng(seed)``);
+2. no plane left: stop, ``planes exhausted``;
+3. ``max_wraps`` made: stop, ``max wraps``;
+4. the stopping rule (:mod:`posecom.stopping`) holds: stop, ``threshold``;
+5. else the strategy (:mod:`posecom.strategies`) picks the next plane.
+
+A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T,
+``final_fit="cold"``): a ``threshold`` stop the final estimate does not pass is withdrawn, and
+the session goes on from the final estimate (docs/estimation.md, "Stopping").
+
+The state serialises to JSON (:meth:`Explorer.state_dict`) and loads back
+(:meth:`Explorer.from_state`): the same seed and wraps continue exactly as an uninterrupted
+session would, which ``posecom run --resume`` builds on.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from .errors import ConfigError, DataError
+from .explore import Assessment, Iteration, assess, hyperparameters, iteration_record, measure
+from .explore import refit as refit_model
+from .settings import CandidatePlane, SessionSettings
+from .strategies import make_strategy
+
+ENGINE_FORMAT = "posecom.explorer/1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """The next plane to wrap and why (``initial`` or the strategy's name)."""
+
+    plane: CandidatePlane
+    why: str
+    done = False
+
+
+@dataclasses.dataclass(frozen=True)
+class Stop:
+    """The end of a session: why, and the final estimate's :class:`Assessment`.
+
+    ``continue_reason`` says why the final estimate is not known to be complete ("" if it is,
+    or was never checked).
+    """
+
+    stop_reason: str
+    assessment: Assessment | None
+    continue_reason: str = ""
+    done = True
+
+
+class Explorer:
+    """A POSE-CoM session, one wrap at a time (ask/tell).
+
+    Parameters
+    ----------
+    candidates : sequence of CandidatePlane
+        The wraps the robot can make (unique keys).
+    settings : SessionSettings, optional
+    strategy : str or Strategy, optional
+        How the next plane is chosen after the initial ones; the settings' strategy if omitted
+        (:mod:`posecom.strategies`: any object with ``name`` and ``choose``).
+
+    Attributes
+    ----------
+    iterations_ : list of Iteration
+        One per :meth:`tell` (:meth:`tell_recorded` adds one for all its wraps).
+    observations_ : list of WrapObservation
+        The wraps told, in order.
+    available_ : list of CandidatePlane
+        The candidates not yet wrapped, in their order.
+    initial_ : list of CandidatePlane
+        The seeded random initial planes.
+    assessment_ : Assessment or None
+        The last assessment (at a stop, the final estimate's).
+    model_ : GPIS or None
+        Its model; the next fit starts from its hyperparameters (``warm_start_``).
+    training_set_ : TrainingSet or None
+    isosurfaces_ : list of Isosurface
+        One per iteration (None for those made before :meth:`from_state`, which are not kept).
+    warm_start_ : tuple of 3 floats or None
+        (sigma_f, length_scale m, sigma_n) of ``model_``: the start of the next fit.
+    rng_ : numpy.random.Generator
+        Seeded with ``settings.seed``: the initial planes, then the strategy's draws.
+    stop_reason_ : str or None
+    continue_reason_ : str
+        Why the last stopping check did not stop ("" if it did, or was never made).
+
+    Raises
+    ------
+    ConfigError
+        If there are fewer candidates than initial planes.
+
+    Examples
+    --------
+    >>> explorer = Explorer(candidates, SessionSettings(seed=0))  # doctest: +SKIP
+    >>> while not (step := explorer.ask()).done:  # doctest: +SKIP
+    ...     explorer.tell(robot.wrap(step.plane))
+    >>> step.stop_reason, step.assessment.isosurface  # doctest: +SKIP
+    """
+
+    def __init__(self, candidates, settings=None, strategy=None, _draw_initial=True):
+        s = self.settings = SessionSettings() if settings is None else settings
+        self.candidates = list(candidates)
+        keys = [c.key for c in self.candidates]
+        if len(set(keys)) != len(keys):
+            raise ConfigError("the candidate planes must have unique keys (index, direction)")
+        self.strategy = make_strategy(s.strategy if strategy is None else strategy)
+        self.rng_ = np.random.default_rng(s.seed)
+        self.initial_ = []
+        if _draw_initial:
+            if len(self.candidates) < s.n_initial:
+                raise ConfigError(f"{s.n_initial} initial planes requested but only "
+                                  f"{len(self.candidates)} planes are available")
+            self.initial_ = [self.candidates[i] for i in
+                             self.rng_.choice(len(self.candidates), s.n_initial, replace=False)]
+        self.available_ = list(self.candidates)
+        self.iterations_, self.observations_, self.isosurfaces_ = [], [], []
+        self.assessment_ = self.model_ = self.training_set_ = self.warm_start_ = None
+        self.stop_reason_, self.continue_reason_ = None, ""
+        self._next = Step(self.initial_[0], "initial") if self.initial_ else None
+
+    @classmethod
+    def from_recorded(cls, observations, candidates, settings=None, strategy=None):
+        """An explorer that has been told recorded wraps (:meth:`tell_recorded`)."""
+        explorer = cls(candidates, settings, strategy, _draw_initial=False)
+        explorer.tell_recorded(observations)
+        return explorer
+
+    def ask(self):
+        """The next step: a :class:`Step` (plane, why) or, once stopped, a :class:`Stop`."""
+        if self.stop_reason_ is not None:
+            return Stop(self.stop_reason_, self.assessment_, self.continue_reason_)
+        if self._next is None:
+            raise ConfigError("nothing to ask yet: tell the engine its recorded wraps first")
+        return self._next
+
+    def tell(self, observation, wrap_time_ms=0.0, plane=None):
+        """Add a wrap, refit, measure every plane left and decide the next step.
+
+        Parameters
+        ----------
+        observation : WrapObservation
+            The wrap made (on the plane :meth:`ask` gave, or any plane still available).
+        wrap_time_ms : float
+            Time the wrap took (ms), for the record.
+        plane : CandidatePlane, optional
+            The candidate wrapped; the one of ``observation.key`` if omitted.
+
+        Returns
+        -------
+        Iteration
+            The record of this wrap (also appended to ``iterations_``).
+
+        Raises
+        ------
+        DataError
+            If the plane is not an available candidate, or the wraps hold no contact yet.
+        ConfigError
+            If the session has stopped.
+        """
+        if self.stop_reason_ is not None:
+            raise ConfigError(f"the session has stopped ({self.stop_reason_}); start a new "
+                              f"Explorer to wrap more")
+        plane = self._take(observation.key if plane is None else plane.key)
+        nxt = self._next
+        why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
+        self.observations_.append(observation)
+        s = self.settings
+        a = assess(self.observations_, self.available_, s, self.warm_start_, vertex_std=False,
+                   step=s.steering_step)
+        nxt, chosen, stop = self._decide(a)
+        if stop is not None:
+            a, stop = self._final(a, stop)
+            if stop is None:  # the final estimate is not known after all: go on from it
+                nxt, chosen, _ = self._decide(a)
+        return self._record(plane, why, observation, a, nxt, chosen, stop, wrap_time_ms)
+
+    def tell_recorded(self, observations):
+        """Add wraps made before (recorded data) and assess them with one cold fit.
+
+        The estimate is the one a session on these wraps ends with (a fit on T alone,
+        :func:`posecom.explore.assess`); the initial phase is over (the recorded wraps were
+        chosen by whoever made them), so the next plane is the strategy's. Wraps of planes that
+        are not available candidates are kept in T; they just remove no candidate.
+
+        Returns
+        -------
+        Iteration
+            One record, of the last wrap, ``why`` ``recorded``.
+        """
+        observations = list(observations)
+        if not observations:
+            raise DataError("the recorded data hold no wraps")
+        keys = {c.key for c in self.available_}
+        for o in observations:
+            if o.key in keys:
+                self._take(o.key)
+                keys.discard(o.key)
+        self.observations_.extend(observations)
+        self.initial_ = []
+        a = assess(self.observations_, self.available_, self.settings)
+        nxt, chosen, stop = self._decide(a)
+        last = observations[-1]
+        plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
+                               last.plane_normal, last.tilt)
+        return self._record(plane, "recorded", last, a, nxt, chosen, stop, 0.0)
+
+    def _take(self, key):
+        """Remove the available candidate of ``key`` and return it."""
+        for i, c in enumerate(self.available_):
+            if c.key == key:
+                return self.available_.pop(i)
+        done = any(o.key == key for o in self.observations_)
+        raise DataError(f"plane {key} is {'wrapped already' if done else 'not a candidate'}; "
+                        f"tell a wrap of one of the {len(self.available_)} planes left")
+
+    def _decide(self, a):
+        """(next step, chosen record, stop reason) after an assessment (the module's rules)."""
+        s, done, available = self.settings, len(self.observations_), self.available_
+        if done < len(self.initial_):
+            keys = {c.key for c in available}
+            pending = [p for p in self.initial_ if p.key in keys]
+            if pending:
+                return Step(pending[0], "initial"), None, None
+        if not available:
+            return None, None, "planes exhausted"
+        if s.max_wraps is not None and done >= s.max_wraps:
+            return None, None, "max wraps"
+        stop, self.continue_reason_ = a.check_stop(s)
+        if stop:
+            return None, None, "threshold"
+        i = self.strategy.choose(a, available, s, self.rng_)
+        if not (isinstance(i, int | np.integer) and 0 <= i < len(available)):
+            raise ConfigError(f"strategy {self.strategy.name!r} chose {i!r}, not an index of "
+                              f"the {len(available)} planes left")
+        plane = available[int(i)]
+        return Step(plane, self.strategy.name), a.chosen(plane, available), None
+
+    def _final(self, a, stop):
+        """The final assessment at a stop, and the stop (None if it does not confirm it).
+
+        The final estimate is a cold fit on the final T (``final_fit="cold"``) or the last
+        steering fit, on the final grid either way. A "threshold" stop made on the steering
+        assessment stands only if the final estimate passes the same check: "threshold" says
+        the estimate the session returns is known, not one it had before.
+        """
+        s, available = self.settings, self.available_
+        if s.final_fit == "cold":  # a function of the final T alone
+            final = assess(self.observations_, available, s)
+        elif s.steering_grid_factor == 1:
+            final = dataclasses.replace(a, isosurface=a.isosurface.with_std(a.model))
+        else:
+            final = measure(a.training_set, a.model, available, s, a.fit_time_s)
+        known, why = final.check_stop(s)
+        if stop == "threshold":
+            return final, ("threshold" if known else None)
+        self.continue_reason_ = why  # why the final estimate is not known
+        return final, stop
+
+    def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):
+        """Keep an assessment as the fitted state and record its iteration."""
+        self.assessment_, self.model_, self.training_set_ = a, a.model, a.training_set
+        self.warm_start_ = tuple(hyperparameters(a.model).values())
+        self.isosurfaces_.append(a.isosurface)
+        record = iteration_record(len(self.observations_), plane, why, observation, a,
+                                  self.available_, chosen, wrap_ms)
+        record.continue_reason = "" if stop == "threshold" else self.continue_reason_
+        self.iterations_.append(record)
+        self.stop_reason_, self._next = stop, nxt
+        return record
+
+    # -- state ---------------------------------------------------------------------------
+
+    def state_dict(self):
+        """The engine's state as a JSON-able dict (:meth:`from_state` loads it back).
+
+        Holds the settings, the candidates, the wraps told (``wraps.json`` records,
+        :func:`posecom.io.observation_record`), the generator's state, the hyperparameters the
+        next fit starts from, the iteration records and the next step or the stop.
+        """
+        from .io import observation_record
+
+        nxt = self._next
+        return {"format": ENGINE_FORMAT, "settings": self.settings.to_dict(),
+                "strategy": self.strategy.name,
+                "candidates": [_candidate_record(c) for c in self.candidates],
+                "initial": [p.key for p in self.initial_],
+                "available": [c.key for c in self.available_],
+                "observations": [observation_record(o) for o in self.observations_],
+                "rng": self.rng_.bit_generator.state,
+                "warm_start": None if self.warm_start_ is None else list(self.warm_start_),
+                "iterations": [it.to_dict() for it in self.iterations_],
+                "next": None if nxt is None else {"plane": nxt.plane.key, "why": nxt.why},
+                "stop_reason": self.stop_reason_, "continue_reason": self.continue_reason_}
+
+    @classmethod
+    def from_state(cls, state, strategy=None):
+        """The engine of :meth:`state_dict`, ready to continue as if never stopped.
+
+        T and the model are rebuilt by a fit at the saved hyperparameters (not optimised), and
+        the next fit starts from those same values, so the continuation is that of the
+        uninterrupted session. At a stop, the final estimate is measured again on its model.
+
+        Parameters
+        ----------
+        state : dict
+        strategy : Strategy, optional
+            Needed when the state's strategy is not a built-in one (a user's object).
+
+        Raises
+        ------
+        DataError
+            If ``state`` is not an engine state.
+        """
+        from .io import observation_from_record
+
+        if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
+            raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")
+        try:
+            candidates = [_candidate(r) for r in state["candidates"]]
+            by_key = {c.key: c for c in candidates}
+            explorer = cls(candidates, SessionSettings.from_dict(state["settings"]),
+                           state["strategy"] if strategy is None else strategy,
+                           _draw_initial=False)
+            explorer.rng_.bit_generator.state = state["rng"]
+            explorer.initial_ = [by_key[k] for k in state["initial"]]
+            explorer.available_ = [by_key[k] for k in state["available"]]
+            explorer.observations_ = [observation_from_record(r, f"state: wraps[{i}]")
+                                      for i, r in enumerate(state["observations"])]
+            explorer.iterations_ = [Iteration.from_dict(d, _plane_of(d["plane"], by_key))
+                                    for d in state["iterations"]]
+            nxt, warm = state["next"], state["warm_start"]
+            explorer._next = None if nxt is None else Step(by_key[nxt["plane"]], nxt["why"])
+            explorer.warm_start_ = None if warm is None else tuple(float(v) for v in warm)
+            explorer.stop_reason_ = state["stop_reason"]
+            explorer.continue_reason_ = state["continue_reason"]
+        except (KeyError, TypeError, ValueError) as err:
+            raise DataError(f"a malformed engine state ({type(err).__name__}: {err})") from None
+        explorer._rebuild()
+        return explorer
+
+    def _rebuild(self):
+        """T and the model of the saved state, refitted at its hyperparameters."""
+        self.isosurfaces_ = [None] * len(self.iterations_)
+        if self.warm_start_ is None:
+            return
+        T, model = refit_model(self.observations_, self.settings, self.warm_start_)
+        self.training_set_, self.model_ = T, model
+        if self.stop_reason_ is not None:  # the final estimate, for the Stop
+            self.assessment_ = measure(T, model, self.available_, self.settings)
+            self.isosurfaces_[-1] = self.assessment_.isosurface
+
+
+def _candidate_record(c):
+    return {"index": int(c.index), "direction": c.direction, "tilt": float(c.tilt),
+            "point": [float(v) for v in c.point], "normal": [float(v) for v in c.normal]}
+
+
+def _candidate(r):
+    return CandidatePlane(int(r["index"]), str(r["direction"]), np.array(r["point"], float),
+                          np.array(r["normal"], float), float(r["tilt"]))
+
+
+def _plane_of(record, by_key):
+    """The candidate of an iteration's plane record, or (a recorded wrap's) the plane itself."""
+    key = f"{record['index']}{record['direction']}"
+    if key in by_key:
+        return by_key[key]
+    return CandidatePlane(int(record["index"]), record["direction"], np.zeros(3),
+                          np.array(record["normal"], float), float(record["tilt"]))
