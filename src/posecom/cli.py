@@ -185,9 +185,17 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
 @click.option("--resume", is_flag=True,
               help="Continue the interrupted or killed run in --out (its own object, robot "
                    "and settings), plane for plane as if it had not stopped.")
+@click.option("--turntable", "turntable_angles", metavar="DEG,DEG,...", default=None,
+              help="The object on a turntable turned between wraps to these angles (deg, "
+                   "counter-clockwise from above): every plane at every angle is a candidate "
+                   "(docs/estimation.md, 'Turntable').")
+@click.option("--turntable-axis", metavar="X,Y", default=None,
+              help="The turntable's vertical axis (m); default the centre of the object's "
+                   "footprint (the object stands in its middle).")
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, resume, no_figures, save_iterations, overwrite, **options):
+        max_wraps, skin_noise, out, resume, turntable_angles, turntable_axis, no_figures,
+        save_iterations, overwrite, **options):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz, state.json and estimate.ply into OUT (after every wrap,
@@ -201,6 +209,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     from .robot.spec import load_spec
     from .rundir import RunFolder
     from .runs import check_scene
+    from .turntable import turntable_for_run
 
     if resume:
         _resume(out, overwrite, not no_figures, save_iterations)
@@ -212,12 +221,15 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     plane_count = options["plane_count"]
     settings, planes = session_setup(spec, options, strategy=strategy, n_initial=n_initial,
                                       max_wraps=max_wraps)
-    check_initial(settings.n_initial, len(planes))
-    check_session(spec, settings, len(planes))
     check_scene(obj, spec, settings.region, planes)
+    turntable = turntable_for_run(turntable_angles, turntable_axis, obj, spec, planes,
+                                  settings.region)
+    wraps = len(planes) * (1 if turntable is None else len(turntable.angles))
+    check_initial(settings.n_initial, wraps)
+    check_session(spec, settings, wraps)
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
-                     save_iterations, plane_count)
+                     save_iterations, plane_count, turntable)
 
 
 def _resume(out, overwrite, figures, save_iterations):
@@ -226,9 +238,9 @@ def _resume(out, overwrite, figures, save_iterations):
     from .runs import resume_run
 
     ctx = click.get_current_context()
-    given = [f"--{name.replace('_', '-')}" for name in ctx.params
-             if name not in ("out", "resume", "no_figures", "save_iterations", "overwrite")
-             and ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+    given = [p.opts[0] for p in ctx.command.params
+             if p.name not in ("out", "resume", "no_figures", "save_iterations", "overwrite")
+             and ctx.get_parameter_source(p.name) is not click.core.ParameterSource.DEFAULT]
     if out is None:
         raise PosecomError("--resume needs --out: the folder of the run to continue")
     if given:
@@ -242,19 +254,21 @@ def _resume(out, overwrite, figures, save_iterations):
 
 
 def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
-                 plane_count):
+                 plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer and recorder."""
     from .runs import WrapRecorder, run_header
     from .session_io import SessionWriter
 
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
                            save_iterations=save_iterations)
-    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed)
-    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
+    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
+                            turntable=turntable)
+    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
+                   turntable=turntable)
 
 
 def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
-                   explorer=None):
+                   explorer=None, turntable=None):
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 
@@ -281,7 +295,8 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
         with bar:
             session, _ = simulated_session(obj, spec, settings, planes=planes,
                                            on_iteration=progress, on_wrap=recorder.on_wrap,
-                                           observe=recorder.observe, explorer=explorer)
+                                           observe=recorder.observe, explorer=explorer,
+                                           turntable=turntable)
     except KeyboardInterrupt:
         click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
         sys.exit(INTERRUPTED_EXIT)
@@ -325,6 +340,11 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
     settings, planes = session_setup(spec, pop_session_options(options))
     candidates = candidate_planes(planes)
+    if document.get("turntable") is not None:  # the wraps are in the object frame
+        from .turntable import Turntable, turntable_candidates
+
+        table = Turntable.from_dict(document["turntable"], f"{data}: turntable")
+        candidates = turntable_candidates(planes, table)
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data))
     m = check_recorded(observations, settings)

@@ -30,7 +30,7 @@ from .errors import ConfigError, DataError
 from .explore import Assessment, Iteration, assess, hyperparameters, iteration_record, measure
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
-from .strategies import make_strategy
+from .strategies import BUILTIN_STRATEGIES, make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
 
@@ -326,12 +326,15 @@ class Explorer:
 
         if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
             raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")
+        name = state.get("strategy")
+        if strategy is None and name not in BUILTIN_STRATEGIES:
+            raise ConfigError(f"the state's strategy {name!r} is not built in: pass it again, "
+                              f"Explorer.from_state(state, strategy)")
         try:
             candidates = [_candidate(r) for r in state["candidates"]]
             by_key = {c.key: c for c in candidates}
             explorer = cls(candidates, SessionSettings.from_dict(state["settings"]),
-                           state["strategy"] if strategy is None else strategy,
-                           _draw_initial=False)
+                           name if strategy is None else strategy, _draw_initial=False)
             explorer.rng_.bit_generator.state = state["rng"]
             explorer.initial_ = [by_key[k] for k in state["initial"]]
             explorer.available_ = [by_key[k] for k in state["available"]]

@@ -1,0 +1,158 @@
+"""The stepwise engine (posecom.engine.Explorer): ask/tell, strategies, state to JSON and back."""
+
+import json
+
+import numpy as np
+import pytest
+
+from posecom.engine import Explorer, Step, Stop
+from posecom.errors import ConfigError, DataError
+from posecom.explore import Session, SessionSettings, estimate_recorded
+from posecom.io import observation_from_record
+from posecom.simulate import candidate_planes
+from posecom.strategies import Strategy, make_strategy
+from posecom.wrapping.planes import wrapping_planes
+from posecom.wrapping.planner import plan_wrap
+
+
+@pytest.fixture(scope="module")
+def sphere(scene_objects, default_spec):
+    """Every wrap of the paper's 12 on the sphere, planned once: key -> wraps.json record."""
+    obj = scene_objects("sphere")
+    planes = wrapping_planes(default_spec)
+    records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
+               for p in planes}
+    return records, candidate_planes(planes)
+
+
+SETTINGS = {"region": "paper", "grid_step": 0.006}
+
+
+def drive(explorer, records, stop_after=None):
+    """Ask and tell until the engine stops (or ``stop_after`` tells); the planes told."""
+    told = []
+    while not (step := explorer.ask()).done and len(told) != stop_after:
+        told.append(step.plane.key)
+        explorer.tell(observation_from_record(records[step.plane.key]))
+    return told
+
+
+def summary(explorer):
+    return ([(it.plane.key, it.why, it.hyperparameters, it.log_marginal_likelihood,
+              it.chosen) for it in explorer.iterations_], explorer.stop_reason_)
+
+
+def test_ask_tell_is_the_session(sphere):
+    records, candidates = sphere
+    settings = SessionSettings(seed=2, max_wraps=7, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    first = explorer.ask()
+    assert isinstance(first, Step) and first.why == "initial" and not first.done
+    told = drive(explorer, records)
+    stop = explorer.ask()
+    assert isinstance(stop, Stop) and stop.done and stop.stop_reason == explorer.stop_reason_
+    assert stop.assessment.model is explorer.model_ and not stop.assessment.isosurface.empty
+    assert [it.why for it in explorer.iterations_][:4] == ["initial"] * 4
+    assert len(told) == len(explorer.iterations_) == len(explorer.isosurfaces_) <= 7
+    assert {c.key for c in explorer.available_} == {c.key for c in candidates} - set(told)
+    # Session.run is this loop: the same planes, stop and hyperparameters, bit for bit.
+    session = Session(candidates, lambda c: (observation_from_record(records[c.key]), 0.0),
+                      settings).run()
+    assert summary(session.explorer_) == summary(explorer)
+    with pytest.raises(ConfigError, match="has stopped"):
+        explorer.tell(observation_from_record(records[told[0]]))
+
+
+def test_a_plane_wrapped_twice_or_unknown_is_refused(sphere):
+    records, candidates = sphere
+    explorer = Explorer(candidates, SessionSettings(**SETTINGS))
+    key = explorer.ask().plane.key
+    explorer.tell(observation_from_record(records[key]))
+    with pytest.raises(DataError, match=f"plane {key} is wrapped already"):
+        explorer.tell(observation_from_record(records[key]))
+    with pytest.raises(ConfigError, match="12 planes are available"):
+        Explorer(candidates[:12], SessionSettings(n_initial=13, **SETTINGS))
+
+
+class Highest:
+    """A user's strategy: the plane of highest index left, cw before ccw."""
+
+    name = "highest"
+
+    def __init__(self):
+        self.calls = 0
+
+    def choose(self, assessment, available, settings, rng):
+        self.calls += 1
+        assert len(assessment.uncertainties) == len(available)
+        return max(range(len(available)),
+                   key=lambda i: (available[i].index, available[i].direction == "cw"))
+
+
+def test_a_custom_strategy(sphere):
+    records, candidates = sphere
+    strategy = Highest()
+    assert isinstance(strategy, Strategy) and make_strategy(strategy) is strategy
+    explorer = Explorer(candidates, SessionSettings(seed=1, max_wraps=7, **SETTINGS), strategy)
+    told = drive(explorer, records)
+    chosen = [it.plane.key for it in explorer.iterations_ if it.why == "highest"]
+    assert strategy.calls >= len(chosen) >= 1 and chosen == told[4:]
+    assert chosen[0] == max((c for c in candidates if c.key not in told[:4]),
+                            key=lambda c: (c.index, c.direction == "cw")).key
+    state = json.loads(json.dumps(explorer.state_dict()))
+    assert state["strategy"] == "highest"
+    with pytest.raises(ConfigError, match="'highest' is not built in: pass it again"):
+        Explorer.from_state(state)
+    assert Explorer.from_state(state, Highest()).stop_reason_ == explorer.stop_reason_
+    with pytest.raises(ConfigError, match="a strategy needs"):
+        make_strategy(object())
+
+
+@pytest.mark.parametrize("strategy, n", [("active", 3), ("random", 5), ("active", 6)])
+def test_state_continues_as_the_uninterrupted_session(sphere, strategy, n):
+    records, candidates = sphere
+    settings = SessionSettings(seed=4, strategy=strategy, **SETTINGS)
+    whole = Explorer(candidates, settings)
+    drive(whole, records)
+    part = Explorer(candidates, settings)
+    assert len(drive(part, records, stop_after=n)) == n
+    state = json.loads(json.dumps(part.state_dict()))  # through JSON, as in state.json
+    loaded = Explorer.from_state(state)
+    assert loaded.warm_start_ == part.warm_start_
+    np.testing.assert_array_equal(loaded.training_set_.X, part.training_set_.X)
+    assert loaded.model_.log_marginal_likelihood_value_ == pytest.approx(
+        part.model_.log_marginal_likelihood_value_, rel=1e-12)
+    assert (loaded.ask().plane.key, loaded.ask().why) == (part.ask().plane.key, part.ask().why)
+    assert loaded.rng_.bit_generator.state == part.rng_.bit_generator.state
+    drive(loaded, records)
+    assert summary(loaded) == summary(whole)
+    assert loaded.stop_reason_ in ("threshold", "planes exhausted")
+
+
+def test_state_of_a_stopped_session_has_its_final_estimate(sphere):
+    records, candidates = sphere
+    explorer = Explorer(candidates, SessionSettings(max_wraps=5, **SETTINGS))
+    drive(explorer, records)
+    loaded = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())))
+    stop = loaded.ask()
+    assert stop.done and stop.stop_reason == "max wraps"
+    a, b = stop.assessment.isosurface, explorer.isosurfaces_[-1]
+    assert len(a.vertices) == len(b.vertices)
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-9)
+    with pytest.raises(DataError, match="not a posecom engine state"):
+        Explorer.from_state({"format": "other"})
+
+
+def test_recorded_wraps_then_the_robot(sphere):
+    records, candidates = sphere
+    settings = SessionSettings(**SETTINGS)
+    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "4ccw", "5cw")]
+    explorer = Explorer.from_recorded(wraps, candidates, settings)
+    assert [it.why for it in explorer.iterations_] == ["recorded"]
+    r = estimate_recorded(wraps, candidates, settings)
+    assert r.record.hyperparameters == explorer.iterations_[0].hyperparameters
+    step = explorer.ask()
+    if not step.done:  # the recommendation is the next plane to wrap, by the strategy
+        assert step.why == "active" and step.plane.key == r.next_plane.key
+        explorer.tell(observation_from_record(records[step.plane.key]))
+        assert explorer.iterations_[-1].why == "active" and len(explorer.observations_) == 5

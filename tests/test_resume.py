@@ -1,0 +1,123 @@
+"""``posecom run --resume`` (issue 10, part 4): a killed or interrupted run continued from its
+folder gives the uninterrupted run's planes, stop reason and hyperparameters."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from posecom.rundir import LOCK_NAME
+
+RUN = ("run", "--object", "sphere", "--max-wraps", "7", "--no-figures")
+POSECOM = (sys.executable, "-c", "from posecom.cli import main; main()")
+
+
+def _posecom(*args):
+    return subprocess.run([*POSECOM, *map(str, args)], capture_output=True, text=True,
+                          timeout=300)
+
+
+def _kill_after(k, out, *args):
+    """Start a run and SIGKILL it once its k-th wrap line is printed; the lines seen."""
+    proc = subprocess.Popen([*POSECOM, *RUN, *map(str, args), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    seen = 0
+    for line in proc.stdout:
+        if line.lstrip().startswith(f"{seen + 1}/"):
+            seen += 1
+            if seen == k:
+                proc.send_signal(signal.SIGKILL)
+                break
+    proc.wait(timeout=60)
+    proc.stdout.close()
+    return seen, proc.returncode
+
+
+def _session(out):
+    """(plane, why, hyperparameters, LML, u of every plane) per iteration, and the stop."""
+    doc = json.loads((out / "session.json").read_text())
+    return ([(it["plane"]["index"], it["plane"]["direction"], it["why"],
+              it["hyperparameters"], it["log_marginal_likelihood"], it["uncertainties"])
+             for it in doc["iterations"]], doc["stop_reason"])
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The uninterrupted runs, noise-free and with a noisy skin."""
+    runs = {}
+    for noise in ((), ("--skin-noise", "0.001", "0.05")):
+        out = tmp_path_factory.mktemp("whole") / "r"
+        result = _posecom(*RUN, *noise, "--out", out)
+        assert result.returncode == 0, result.stderr
+        runs[noise] = _session(out)
+    return runs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("k", "noise"), [(2, ()), (5, ()),
+                                          (3, ("--skin-noise", "0.001", "0.05"))])
+def test_kill_9_then_resume_gives_the_uninterrupted_run(uninterrupted, tmp_path, k, noise):
+    out = tmp_path / "r"
+    seen, code = _kill_after(k, out, *noise)
+    assert (seen, code) == (k, -signal.SIGKILL)
+    assert (out / LOCK_NAME).exists()  # the killed process's lock, stale now
+    done = len(json.loads((out / "state.json").read_text())["explorer"]["iterations"])
+    assert done in (k - 1, k)  # the state of the last iteration written before the kill
+    result = _posecom("run", "--resume", "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert f"resuming the run in {out}/ after {done} wraps" in result.stdout
+    planes, stop = _session(out)
+    assert (planes, stop) == uninterrupted[noise]
+    assert len(json.loads((out / "wraps.json").read_text())["wraps"]) == len(planes)
+    assert (out / "estimate.ply").exists() and not (out / LOCK_NAME).exists()
+    again = _posecom("run", "--resume", "--out", out)
+    assert again.returncode == 2 and "holds a finished run (stop_reason max wraps)" in again.stderr
+
+
+def test_resume_refuses_a_live_lock_and_bad_requests(run, tmp_path):
+    out = tmp_path / "r"
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 2 and "holds no run to resume" in result.output
+    assert "--resume needs --out" in run("run", "--resume").output
+    assert "drop --object, --max-wraps" in run("run", "--resume", "--object", "apple",
+                                                "--max-wraps", 5, "--out", out).output
+    assert "not both" in run("run", "--resume", "--overwrite", "--out", out).output
+    out.mkdir()
+    (out / "session.json").write_text(json.dumps({"iterations": [], "stop_reason": None}))
+    assert "has no state.json" in run("run", "--resume", "--out", out).output
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / LOCK_NAME).write_text(json.dumps({"pid": sleeper.pid, "host": os.uname()[1],
+                                                 "command": "run", "started": 0}))
+        result = run("run", "--resume", "--out", out)
+        assert result.exit_code == 2 and f"in use by posecom run (pid {sleeper.pid}" in \
+            result.output
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+
+
+def test_an_interrupted_run_resumes(run, tmp_path, monkeypatch):
+    import posecom.simulate as simulate
+
+    whole = tmp_path / "whole"
+    assert run(*RUN, "--max-wraps", 6, "--out", whole).exit_code == 0
+    real, calls = simulate.plan_wrap, []
+
+    def interrupt_on_the_fifth(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    out = tmp_path / "r"
+    monkeypatch.setattr(simulate, "plan_wrap", interrupt_on_the_fifth)
+    assert run(*RUN, "--max-wraps", 6, "--out", out).exit_code == 130
+    assert json.loads((out / "session.json").read_text())["stop_reason"] == "interrupted"
+    monkeypatch.setattr(simulate, "plan_wrap", real)
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 0 and "after 4 wraps" in result.output
+    assert _session(out) == _session(whole)
