@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ConfigError
-from ..explore import SESSION_BOUNDS
+from ..explore import SESSION_BOUNDS, hyperparameters
 from ..gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, region_points, training_set
 from ..gpis.model import GPIS
 from ..gpis.surface import DEFAULT_GRID_STEP, extract_isosurface
@@ -278,8 +278,7 @@ class _Estimate:
             self.std = self.model.predict(self.iso.vertices, return_std=True)[1]
 
     def hyperparameters(self):
-        m = self.model
-        return {"sigma_f": m.sigma_f_, "length_scale": m.length_scale_, "sigma_n": m.sigma_n_}
+        return hyperparameters(self.model)
 
 
 def _choose(est, s, avoid):
