@@ -302,3 +302,23 @@ def test_mean_config_distance(spec):
     expected = np.mean([0.1 / 3, 0.5 / 3, 0.0])
     assert mean_config_distance(pairs, spec) == pytest.approx(expected)
     assert math.isnan(mean_config_distance([], spec))
+
+
+def test_outer_surface_samples_drop_the_faces_inside_an_overlapping_part():
+    """Two 2 cm cubes overlapping by 1 cm: the face of each inside the other (8 of 48 cm^2)."""
+    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02)).apply_translation((0.01, 0.01, 0.01))
+    b = a.copy().apply_translation((0.01, 0, 0))
+    union = trimesh.util.concatenate([a, b])
+    P = metrics.outer_surface_samples(union.vertices, union.faces, 6000, 0)
+    assert P.shape == (6000, 3)
+    on_internal = (np.abs(P[:, 0] - 0.01) < 1e-9) | (np.abs(P[:, 0] - 0.02) < 1e-9)
+    inner = (P[:, 1] > 1e-9) & (P[:, 1] < 0.02 - 1e-9) & (P[:, 2] > 1e-9) & (P[:, 2] < 0.02 - 1e-9)
+    assert not np.any(on_internal & inner)  # no sample on x = 1 or 2 cm inside the solid
+    # Every outer face keeps its share of the 40 cm^2 left: the end faces x = 0 and x = 3 cm
+    # 4 cm^2 each, i.e. a tenth of the samples each.
+    end = (np.abs(P[:, 0]) < 1e-9) | (np.abs(P[:, 0] - 0.03) < 1e-9)
+    assert np.mean(end) == pytest.approx(0.2, abs=0.02)
+    # A single closed part keeps everything: exactly sample_surface's samples.
+    P1 = metrics.outer_surface_samples(a.vertices, a.faces, 500, 3)
+    P2 = metrics.sample_surface(a.vertices, a.faces, 500, 3)
+    np.testing.assert_array_equal(P1, P2)

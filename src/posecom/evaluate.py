@@ -53,8 +53,8 @@ class GroundTruth:
         planes = planes_for(spec, resolve_region(region))
         wraps = [plan_wrap(obj.distance, spec, p) for p in planes]
         contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
-        points = metrics.sample_surface(obj.vertices, obj.faces, samples,
-                                        np.random.default_rng(seed))
+        points = metrics.outer_surface_samples(obj.vertices, obj.faces, samples,
+                                               np.random.default_rng(seed))
         return cls(obj, spec, planes, wraps, contacts, points,
                    metrics.reachable_mask(points, contacts), resolve_region(region))
 

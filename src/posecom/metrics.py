@@ -210,7 +210,7 @@ def surface_distances(est_vertices, est_faces, gt_vertices, gt_faces, count=2000
     est_vertices, est_faces : array-like, shapes (V, 3), (F, 3)
         The estimate; F = 0 (an empty estimate) is allowed.
     gt_vertices, gt_faces : array-like, shapes (V', 3), (F', 3)
-        The true mesh.
+        The true mesh; sampled on its outer surface (:func:`outer_surface_samples`).
     count : int
         Samples per mesh.
     rng : numpy.random.Generator or int
@@ -230,7 +230,7 @@ def surface_distances(est_vertices, est_faces, gt_vertices, gt_faces, count=2000
     ev, ef = _mesh(est_vertices, est_faces, "estimate")
     gv, gf = _mesh(gt_vertices, gt_faces, "ground-truth")
     rng = np.random.default_rng(rng)
-    gt_samples = sample_surface(gv, gf, count, rng)
+    gt_samples = outer_surface_samples(gv, gf, count, rng)
     if len(ef) == 0:
         d_est, closest = np.zeros(0), np.zeros((0, 3))
         d_gt = np.full(len(gt_samples), np.inf)
@@ -267,6 +267,50 @@ def _inside(vertices, faces, points):
     box = np.all((points >= used.min(0)) & (points <= used.max(0)), axis=1)
     inside[box] = SurfaceDistance(vertices, faces).contains(points[box])
     return inside
+
+
+#: Distance (m) on either side of a sample of a true mesh at which :func:`outer_surface_samples`
+#: tests for inside: 1 mm, far above the winding number's rounding and below any wall a wrap
+#: resolves.
+OUTER_FACE_OFFSET = 1e-3
+
+
+def outer_surface_samples(vertices, faces, count, rng):
+    """Uniform samples of a mesh's outer surface: its faces that bound the solid.
+
+    Meshes made of several overlapping closed parts (common in object sets: a teddy's head,
+    body and limbs) have faces inside the solid, 46 % of the teddy's area; no touch reaches
+    them and no estimate should have them, so a sample is dropped where both sides of it, at
+    :data:`OUTER_FACE_OFFSET` along its face's normal, are inside the mesh (winding number
+    > 1/2, :func:`inside`). Samples are drawn as :func:`sample_surface` does, ``count`` and
+    then rounds of ``2 count`` until ``count`` remain, so a mesh without internal faces gets
+    exactly :func:`sample_surface`'s samples.
+
+    Returns
+    -------
+    points : ndarray, shape (count, 3)
+
+    Raises
+    ------
+    ValueError
+        If no sample lies on the outer surface (a mesh that is all inside itself).
+    """
+    v, f = _mesh(vertices, faces, "mesh")
+    rng = np.random.default_rng(rng)
+    kept, total = [], 0
+    for round_ in range(8):
+        P, face = sample_surface(v, f, int(count) * (1 if round_ == 0 else 2), rng,
+                                 return_faces=True)
+        n = np.cross(v[f[face, 1]] - v[f[face, 0]], v[f[face, 2]] - v[f[face, 0]])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        internal = (_inside(v, f, P + OUTER_FACE_OFFSET * n)
+                    & _inside(v, f, P - OUTER_FACE_OFFSET * n))
+        kept.append(P[~internal])
+        total += int(np.count_nonzero(~internal))
+        if total >= count:
+            return np.concatenate(kept)[:int(count)]
+    raise ValueError("Expected a mesh with an outer surface, but every sample of it lies "
+                     "inside the mesh itself")
 
 
 def volumetric_iou(est_vertices, est_faces, gt_vertices, gt_faces, region=DEFAULT_REGION,
