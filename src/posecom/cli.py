@@ -14,6 +14,7 @@ from .cli_options import (
     pop_session_options,
     session_options,
     session_setup,
+    turntable_options,
 )
 from .errors import MissingDependencyError, PosecomError, PosecomWarning
 
@@ -185,17 +186,10 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
 @click.option("--resume", is_flag=True,
               help="Continue the interrupted or killed run in --out (its own object, robot "
                    "and settings), plane for plane as if it had not stopped.")
-@click.option("--turntable", "turntable_angles", metavar="DEG,DEG,...", default=None,
-              help="The object on a turntable turned between wraps to these angles (deg, "
-                   "counter-clockwise from above): every plane at every angle is a candidate "
-                   "(docs/estimation.md, 'Turntable').")
-@click.option("--turntable-axis", metavar="X,Y", default=None,
-              help="The turntable's vertical axis (m); default the centre of the object's "
-                   "footprint (the object stands in its middle).")
+@turntable_options
 @session_options
 def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, n_initial,
-        max_wraps, skin_noise, out, resume, turntable_angles, turntable_axis, no_figures,
-        save_iterations, overwrite, **options):
+        max_wraps, skin_noise, out, resume, no_figures, save_iterations, overwrite, **options):
     """The POSE-CoM session on a simulated robot: wrap, estimate, choose the next plane.
 
     Writes session.json, points.npz, state.json and estimate.ply into OUT (after every wrap,
@@ -204,29 +198,21 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     with the estimate of the wraps finished (stop_reason "interrupted", exit status 130);
     `posecom run --resume --out OUT` continues it, or a killed run, from state.json.
     """
-    from .budget import check_session
-    from .limits import check_initial, check_skin_noise
     from .robot.spec import load_spec
     from .rundir import RunFolder
-    from .runs import check_scene
-    from .turntable import turntable_for_run
+    from .runs import check_run
 
     if resume:
         _resume(out, overwrite, not no_figures, save_iterations)
         return
     spec = load_spec(config)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
-    check_skin_noise(*skin_noise)
+    table_options = options.pop("turntable_angles"), options.pop("turntable_axis")
     options = pop_session_options(options)
     plane_count = options["plane_count"]
     settings, planes = session_setup(spec, options, strategy=strategy, n_initial=n_initial,
                                       max_wraps=max_wraps)
-    check_scene(obj, spec, settings.region, planes)
-    turntable = turntable_for_run(turntable_angles, turntable_axis, obj, spec, planes,
-                                  settings.region)
-    wraps = len(planes) * (1 if turntable is None else len(turntable.angles))
-    check_initial(settings.n_initial, wraps)
-    check_session(spec, settings, wraps)
+    turntable = check_run(obj, spec, settings, planes, skin_noise, *table_options)
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
                      save_iterations, plane_count, turntable)
@@ -263,12 +249,11 @@ def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_ite
                            save_iterations=save_iterations)
     recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
                             turntable=turntable)
-    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
-                   turntable=turntable)
+    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
 
 
 def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
-                   explorer=None, turntable=None):
+                   explorer=None):
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 
@@ -296,7 +281,7 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
             session, _ = simulated_session(obj, spec, settings, planes=planes,
                                            on_iteration=progress, on_wrap=recorder.on_wrap,
                                            observe=recorder.observe, explorer=explorer,
-                                           turntable=turntable)
+                                           turntable=recorder.turntable)
     except KeyboardInterrupt:
         click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
         sys.exit(INTERRUPTED_EXIT)
@@ -329,22 +314,16 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     from .budget import check_recorded, fit_seconds, human_seconds
     from .explore import estimate_recorded
     from .io import read_wraps
-    from .recorded import check_in_region, check_planes
+    from .recorded import check_in_region, check_planes, wrap_set_candidates
     from .robot.spec import get_preset, spec_from_dict
     from .rundir import RunFolder, check_data_outside
     from .session_io import SessionWriter
-    from .simulate import candidate_planes
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
     settings, planes = session_setup(spec, pop_session_options(options))
-    candidates = candidate_planes(planes)
-    if document.get("turntable") is not None:  # the wraps are in the object frame
-        from .turntable import Turntable, turntable_candidates
-
-        table = Turntable.from_dict(document["turntable"], f"{data}: turntable")
-        candidates = turntable_candidates(planes, table)
+    candidates = wrap_set_candidates(document, planes, str(data))
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data))
     m = check_recorded(observations, settings)

@@ -33,6 +33,18 @@ def object_options(f):
     return f
 
 
+def turntable_options(f):
+    """``posecom run``'s turntable: the angles (deg) and the axis (m), docs/estimation.md."""
+    f = click.option("--turntable-axis", "turntable_axis", metavar="X,Y", default=None,
+                     help="The turntable's vertical axis (m); default the centre of the "
+                          "object's footprint (the object stands in its middle).")(f)
+    return click.option("--turntable", "turntable_angles", metavar="DEG,DEG,...",
+                        default=None,
+                        help="The object on a turntable, turned between wraps to these angles "
+                             "(deg, counter-clockwise from above): every plane at every angle "
+                             "is a candidate (docs/estimation.md, 'Turntable').")(f)
+
+
 def session_options(f):
     """Options of the estimation side, shared by ``run`` and ``estimate``."""
     f = click.option("--no-arm-points", is_flag=True,

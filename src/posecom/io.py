@@ -24,15 +24,22 @@ from pathlib import Path
 WRAPS_FORMAT = "posecom.wraps/1"
 
 
-def wraps_document(spec, obj, results):
-    """The ``wraps.json`` document for a robot, a placed object and a list of WrapResult."""
-    return {
+def wraps_document(spec, obj, results, turntable=None):
+    """The ``wraps.json`` document for a robot, a placed object and a list of WrapResult.
+
+    With a :class:`~posecom.turntable.Turntable`, its axis and angles are recorded as
+    ``turntable`` (the wraps are then in the object frame, docs/wraps-json.md).
+    """
+    document = {
         "format": WRAPS_FORMAT,
         "robot": spec.to_dict(),
         "object": {"name": obj.name, "source": obj.source,
                    "transform": obj.transform.tolist()},
         "wraps": [r.to_dict() for r in results],
     }
+    if turntable is not None:
+        document["turntable"] = turntable.to_dict()
+    return document
 
 
 def write_json(path, document):

@@ -37,6 +37,29 @@ def check_scene(obj, spec, region, planes):
     check_object_in_region(obj, region)
 
 
+def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angles=None,
+              turntable_axis=None):
+    """The checks before a run: the skin noise, the scene at every table angle, the initial
+    planes, the budget.
+
+    ``skin_noise`` is (position std m, normal std rad); ``turntable_angles`` (deg) and
+    ``turntable_axis`` (m) are the command line's strings
+    (:func:`posecom.turntable.turntable_for_run`). Returns the Turntable, or None.
+    """
+    from .budget import check_session
+    from .limits import check_initial, check_skin_noise
+    from .turntable import turntable_for_run
+
+    check_skin_noise(*skin_noise)
+    check_scene(obj, spec, settings.region, planes)
+    table = turntable_for_run(turntable_angles, turntable_axis, obj, spec, planes,
+                              settings.region)
+    wraps = len(planes) * (1 if table is None else len(table.angles))
+    check_initial(settings.n_initial, wraps)
+    check_session(spec, settings, wraps)
+    return table
+
+
 class WrapRecorder:
     """The hooks of a simulated session that keep what was done.
 
@@ -60,11 +83,14 @@ class WrapRecorder:
         The ``wraps.json`` records and observations of the wraps made before (a resumed run).
     noise_state : dict, optional
         The skin-noise generator's ``bit_generator.state`` to continue from (a resumed run).
+    turntable : Turntable, optional
+        Recorded in ``wraps.json`` (:mod:`posecom.turntable`).
     """
 
     def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0, records=(),
-                 seen=(), noise_state=None):
+                 seen=(), noise_state=None, turntable=None):
         self.out, self.spec, self.obj, self.figures = out, spec, obj, figures
+        self.turntable = turntable
         self.records, self.seen = list(records), list(seen)
         self._noise = self.rng = None
         if any(skin_noise):
@@ -77,8 +103,8 @@ class WrapRecorder:
 
     def on_wrap(self, result, index):
         self.records.append(result.to_dict())
-        write_json(self.out / "wraps.json", {**wraps_document(self.spec, self.obj, []),
-                                             "wraps": self.records})
+        document = wraps_document(self.spec, self.obj, [], self.turntable)
+        write_json(self.out / "wraps.json", {**document, "wraps": self.records})
         if self.figures:
             from .report.figures import plot_wrap
 

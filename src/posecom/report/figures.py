@@ -41,14 +41,14 @@ def plot_wrap(result, mesh, spec, path, snapshots=6):
     for rank, i in enumerate(picks):
         config = traj[i]
         sigma = np.linspace(0, config[:, 0].sum(), 300)
-        pts, _, _ = backbone(config, sigma, spec.base)
+        pts, _, _ = backbone(config, sigma, plane.base)
         uw = plane.to_plane(pts)
         final = i == picks[-1]
         ax.plot(uw[:, 0], uw[:, 1], color=cmap(rank / max(len(picks) - 1, 1)),
                 lw=2.5 if final else 1.0, alpha=1.0 if final else 0.7, zorder=2,
                 label="final" if final else ("initial" if rank == 0 else None))
     ends = plane.to_plane(backbone(result.final_config, np.cumsum(result.final_config[:, 0]),
-                                   spec.base)[0])
+                                   plane.base)[0])
     ax.plot(ends[:, 0], ends[:, 1], "o", color="k", ms=3, zorder=3, label="section ends (final)")
     if len(result.contacts):
         c = plane.to_plane(result.contacts.point)

@@ -120,15 +120,24 @@ def plane_polygon(point, normal, region):
     return hits[order]
 
 
-def arm_polylines(trajectory, spec, frames=ARM_FRAMES, samples=ARM_SAMPLES):
-    """Backbone polylines of a wrap's trajectory (configs of [s, kappa, phi] rows)."""
+def arm_polylines(trajectory, spec, frames=ARM_FRAMES, samples=ARM_SAMPLES, turn=None):
+    """Backbone polylines of a wrap's trajectory (configs of [s, kappa, phi] rows).
+
+    ``turn`` is a turntable wrap's ``plane.turn`` (docs/wraps-json.md): the robot made the wrap
+    with the table at that angle, so its arm is drawn turned back into the object frame.
+    """
     from ..robot.kinematics import backbone
 
+    base = spec.base
+    if turn:
+        from ..turntable import turn_matrix
+
+        base = turn_matrix(-float(turn["angle"]), turn["axis"]) @ base
     out = []
     for i in evenly(len(trajectory), frames):
         config = np.asarray(trajectory[i], dtype=np.float64)
         sigma = np.linspace(0.0, config[:, 0].sum(), samples)
-        out.append(backbone(config, sigma, spec.base)[0])
+        out.append(backbone(config, sigma, base)[0])
     return out
 
 
@@ -221,7 +230,8 @@ def _arms(session, wraps):
     for it in session.get("iterations", []):
         i = it["iteration"] - 1
         trajectory = wraps[i].get("trajectory") if i < len(wraps) else None
-        arms.append(arm_polylines(trajectory, spec) if trajectory else [])
+        turn = wraps[i].get("plane", {}).get("turn") if trajectory else None
+        arms.append(arm_polylines(trajectory, spec, turn=turn) if trajectory else [])
     return arms
 
 

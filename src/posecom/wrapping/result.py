@@ -32,6 +32,9 @@ class WrapResult:
         Taxel distance queries made (collision detection work).
     time_ms : float
         Wall time of planning and collision detection.
+    turn : dict, optional
+        The turntable's angle (rad), axis (m) and the robot's plane index of a wrap mapped
+        into the object frame (:mod:`posecom.turntable`); written as ``plane.turn``.
     """
 
     plane: WrapPlane
@@ -46,15 +49,19 @@ class WrapResult:
     advancing_steps: int
     queries: int
     time_ms: float
+    turn: dict | None = None
 
     @property
     def complete(self):
         return self.status == "complete"
 
     def to_dict(self):
+        plane = {"index": self.plane.index, "tilt": self.plane.tilt,
+                 "normal": self.plane.normal.tolist(), "point": self.plane.origin.tolist()}
+        if self.turn is not None:
+            plane["turn"] = dict(self.turn)
         return {
-            "plane": {"index": self.plane.index, "tilt": self.plane.tilt,
-                      "normal": self.plane.normal.tolist(), "point": self.plane.origin.tolist()},
+            "plane": plane,
             "direction": self.plane.direction,
             "status": self.status,
             "reason": self.reason,
