@@ -561,7 +561,7 @@ def test_a_flat_mesh_is_refused_in_python(tmp_path):
 
 def test_the_readme_examples_keep_their_results_apart():
     """Every `posecom run`/`wrap` line of the README writes its own folder (the quick start's
-    runs/apple included), unless it says --overwrite."""
+    runs/apple included), unless it says --overwrite or --resume (which continues one)."""
     import re
     import shlex
     from pathlib import Path
@@ -570,7 +570,7 @@ def test_the_readme_examples_keep_their_results_apart():
     folders = ["runs/apple"]  # the quick start
     for line in re.findall(r"^posecom (?:run|wrap) .*$", text, flags=re.M):
         words = shlex.split(line.split("#")[0])
-        if "--overwrite" in words:
+        if "--overwrite" in words or "--resume" in words:
             continue
         option = {w: words[i + 1] for i, w in enumerate(words[:-1]) if w.startswith("--")}
         name = option.get("--object") or Path(option.get("--mesh", "apple")).stem
