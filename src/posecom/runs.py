@@ -44,19 +44,24 @@ def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angl
 
     ``skin_noise`` is (position std m, normal std rad); ``turntable_angles`` (deg) and
     ``turntable_axis`` (m) are the command line's strings
-    (:func:`posecom.turntable.turntable_for_run`). Returns the Turntable, or None.
+    (:func:`posecom.turntable.parse_turntable`); the axis defaults to the centre of the
+    object's footprint: the object stands in the middle of the table, as one puts it on a
+    real one (docs/estimation.md, "Turntable"). Every turned copy must pass the scene's checks
+    (:meth:`posecom.turntable.TurntableScene.check`). Returns the Turntable, or None.
     """
     from .budget import check_session
     from .limits import check_initial, check_skin_noise
-    from .turntable import turntable_for_run
+    from .turntable import TurntableScene, footprint_centre, parse_turntable
 
     check_skin_noise(*skin_noise)
-    check_scene(obj, spec, settings.region, planes)
-    table = turntable_for_run(turntable_angles, turntable_axis, obj, spec, planes,
-                              settings.region)
+    table = parse_turntable(turntable_angles, turntable_axis, footprint_centre(obj),
+                            settings.region)
     wraps = len(planes) * (1 if table is None else len(table.angles))
     check_initial(settings.n_initial, wraps)
-    check_session(spec, settings, wraps)
+    check_session(spec, settings, wraps)  # before the scene's checks: they cost per plane
+    check_scene(obj, spec, settings.region, planes)
+    if table is not None:
+        TurntableScene(obj, spec, planes, table).check(settings.region)
     return table
 
 

@@ -317,21 +317,3 @@ class TurntableScene:
                 raise type(err)(f"with the turntable at {math.degrees(phi):g} deg: {err}") \
                     from None
 
-
-def turntable_for_run(angles_deg, axis, obj, spec, planes, region):
-    """The turntable of ``posecom run --turntable ... [--turntable-axis X,Y]``, checked.
-
-    The axis defaults to the centre of the object's footprint: the object stands in the
-    middle of the table, as one puts it on a real one (the axis is part of the setup the user
-    states; the estimator never sees the object). Every turned copy must pass the scene's
-    checks (:meth:`TurntableScene.check`).
-
-    Returns
-    -------
-    Turntable or None
-        None without ``--turntable``.
-    """
-    table = parse_turntable(angles_deg, axis, footprint_centre(obj), region)
-    if table is not None:
-        TurntableScene(obj, spec, planes, table).check(region)
-    return table
