@@ -40,3 +40,19 @@ def test_paper_rule_ignores_planes_without_a_cut_and_uses_absolute_u():
     assert not check_stop(np.array([np.nan]), 1.0, _grid(), 0.15, "paper")[0]
     with pytest.raises(ValueError, match="stop rule"):
         check_stop(u, 1.0, _grid(), 0.15, "soon")
+
+
+def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
+    from posecom.stopping import why_not_known
+
+    closed = np.ones((4, 4, 4))
+    closed[1:3, 1:3, 0:3] = -1.0  # inside, off the walls and the ceiling
+    u = np.array([0.01, np.nan, 0.02])
+    assert why_not_known(u, [True, True, True], 1.0, closed, 0.15) == ""
+    assert why_not_known(u, [True, False, True], 1.0, closed, 0.15) == \
+        "1 planes do not cut the estimate"
+    assert why_not_known(np.array([0.01, 0.2]), [True, True], 1.0, closed, 0.15) == \
+        "u / sigma_f above the threshold"
+    open_ = closed.copy()
+    open_[0, 0, 0] = -1.0
+    assert "walls" in why_not_known(u, [True, True, True], 1.0, open_, 0.15)

@@ -29,7 +29,9 @@ import numpy as np
 from .errors import ConfigError, DataError
 from .explore import Assessment, Iteration, assess, hyperparameters, iteration_record, measure
 from .explore import refit as refit_model
+from .gpis.surface import plane_uncertainties
 from .settings import CandidatePlane, SessionSettings
+from .stopping import why_not_known
 from .strategies import BUILTIN_STRATEGIES, make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
@@ -261,10 +263,15 @@ class Explorer:
             final = dataclasses.replace(a, isosurface=a.isosurface.with_std(a.model))
         else:
             final = measure(a.training_set, a.model, available, s, a.fit_time_s)
-        known, why = final.check_stop(s)
         if stop == "threshold":
-            return final, ("threshold" if known else None)
-        self.continue_reason_ = why  # why the final estimate is not known
+            return final, ("threshold" if final.check_stop(s)[0] else None)
+        # Why the final estimate is not known, over every candidate plane.
+        u, _ = plane_uncertainties(final.model, final.isosurface,
+                                   [(p.point, p.normal) for p in self.candidates])
+        left = {p.key for p in available}
+        wrapped = np.array([p.key not in left for p in self.candidates])
+        self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
+                                              final.isosurface.grid_mean, s.threshold, s.stop)
         return final, stop
 
     def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):

@@ -83,3 +83,29 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
     if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
         return False, "u / sigma_f above the threshold"
     return True, ""
+
+
+def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
+    """Why a session's final estimate is not known, over every candidate plane ("" if it is).
+
+    At a stop other than the threshold (planes exhausted, ``--max-wraps``) the rule is checked
+    on every candidate, wrapped or not, with the final estimate's u: a wrapped plane that does
+    not cut the estimate was swept by the arm without a contact there, so it counts as known
+    (u = 0), an unwrapped one as unknown.
+
+    Parameters
+    ----------
+    final_u : ndarray, shape (p,)
+        u of every candidate on the final estimate; NaN where a plane does not cut it.
+    wrapped : ndarray of bool, shape (p,)
+        Which candidates the session wrapped.
+    sigma_f, grid_mean, threshold, rule
+        As :func:`check_stop`.
+
+    Returns
+    -------
+    str
+    """
+    u = np.asarray(final_u, float).copy()
+    u[np.asarray(wrapped, bool) & ~np.isfinite(u)] = 0.0
+    return check_stop(u, sigma_f, grid_mean, threshold, rule)[1]
