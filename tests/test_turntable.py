@@ -193,3 +193,21 @@ def test_run_with_a_turntable_then_estimate_on_its_wraps(run, tmp_path):
     ran = session["iterations"][-1]
     redone = json.loads((est / "session.json").read_text())["iterations"][-1]
     assert ran["hyperparameters"] == pytest.approx(redone["hyperparameters"], rel=1e-6)
+
+
+def test_placed_for_the_turntable_the_bar_is_clear_at_every_angle(default_spec, planes):
+    from posecom.turntable import footprint_centre, place_for_turntable
+    from posecom.wrapping.planes import AXIS_CLEARANCE
+
+    bar = _box((0.07, 0.05), (0.096, 0.02, 0.03))  # refused at 90 deg where it stands
+    placed = place_for_turntable(bar)
+    centre = np.array(footprint_centre(placed))
+    radius = np.max(np.hypot(*(placed.vertices[:, :2] - centre).T))
+    assert radius == pytest.approx(np.hypot(0.048, 0.01))
+    # Moved out only where needed: y from 5 cm to just clear, x (7 cm) already was.
+    np.testing.assert_allclose(centre, [0.07, radius + AXIS_CLEARANCE])
+    np.testing.assert_allclose(placed.vertices[:, 2], bar.vertices[:, 2])  # not lifted
+    table = Turntable(tuple(centre), (0.0, math.pi / 2, math.pi, 1.5 * math.pi))
+    TurntableScene(placed, default_spec, planes, table).check([[0, 0.2], [0, 0.2], [0, 0.1]])
+    small = _box((0.05, 0.05), (0.02, 0.02, 0.03))
+    assert place_for_turntable(small) is small  # already clear: as it is

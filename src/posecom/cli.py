@@ -200,14 +200,15 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     """
     from .robot.spec import load_spec
     from .rundir import RunFolder
-    from .runs import check_run
+    from .runs import check_run, turntable_placement
 
     if resume:
         _resume(out, overwrite, not no_figures, save_iterations)
         return
     spec = load_spec(config)
-    obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     table_options = options.pop("turntable_angles"), options.pop("turntable_axis")
+    obj = turntable_placement(load_scene_object(object_name, mesh, scale, fit_region, recentre,
+                                                y_up), recentre, *table_options)
     options = pop_session_options(options)
     plane_count = options["plane_count"]
     settings, planes = session_setup(spec, options, strategy=strategy, n_initial=n_initial,

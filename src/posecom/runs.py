@@ -37,6 +37,17 @@ def check_scene(obj, spec, region, planes):
     check_object_in_region(obj, region)
 
 
+def turntable_placement(obj, recentre, turntable_angles, turntable_axis):
+    """The object of a run: moved clear of the axes at every table angle when it stands on a
+    turntable at its default axis and is placed by posecom (``recentre``), else as it is
+    (:func:`posecom.turntable.place_for_turntable`)."""
+    if not turntable_angles or turntable_axis is not None or not recentre:
+        return obj
+    from .turntable import place_for_turntable
+
+    return place_for_turntable(obj)
+
+
 def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angles=None,
               turntable_axis=None):
     """The checks before a run: the skin noise, the scene at every table angle, the initial

@@ -156,6 +156,30 @@ def footprint_centre(obj):
     return (0.5 * float(lo[0] + hi[0]), 0.5 * float(lo[1] + hi[1]))
 
 
+def place_for_turntable(obj):
+    """The object moved out, if needed, so that it stays clear of the axes at every angle.
+
+    Turned about its footprint's centre, the object sweeps the circle of its footprint's
+    circumscribed radius r; the centre moves to at least ``r + AXIS_CLEARANCE`` from the base
+    axis (x) and from the y axis, as :func:`posecom.scene.objects.place_on_table` keeps the
+    footprint's half-extents for a fixed object. An object already clear is returned as is.
+    """
+    from .scene.objects import SceneObject
+    from .wrapping.planes import AXIS_CLEARANCE
+
+    centre = np.array(footprint_centre(obj))
+    r = float(np.max(np.hypot(*(obj.vertices[:, :2] - centre).T)))
+    shift = np.maximum(centre, r + AXIS_CLEARANCE) - centre
+    if not np.any(shift > 0):
+        return obj
+    import trimesh
+
+    T = np.eye(4)
+    T[:2, 3] = shift
+    mesh = trimesh.Trimesh(_affine(T, obj.vertices), obj.faces.copy(), process=False)
+    return SceneObject(obj.name, obj.source, mesh, T @ obj.transform, obj.description)
+
+
 @dataclasses.dataclass(frozen=True)
 class TurnedCandidate(CandidatePlane):
     """A candidate wrap in the object frame: a robot plane with the table at an angle.
