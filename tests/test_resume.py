@@ -46,9 +46,9 @@ def _session(out):
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    """The uninterrupted runs, noise-free and with a noisy skin."""
+    """The uninterrupted runs: noise-free, with a noisy skin, on a turntable."""
     runs = {}
-    for noise in ((), ("--skin-noise", "0.001", "0.05")):
+    for noise in ((), ("--skin-noise", "0.001", "0.05"), ("--turntable", "0,180")):
         out = tmp_path_factory.mktemp("whole") / "r"
         result = _posecom(*RUN, *noise, "--out", out)
         assert result.returncode == 0, result.stderr
@@ -58,7 +58,8 @@ def uninterrupted(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("k", "noise"), [(2, ()), (5, ()),
-                                          (3, ("--skin-noise", "0.001", "0.05"))])
+                                          (3, ("--skin-noise", "0.001", "0.05")),
+                                          (3, ("--turntable", "0,180"))])
 def test_kill_9_then_resume_gives_the_uninterrupted_run(uninterrupted, tmp_path, k, noise):
     out = tmp_path / "r"
     seen, code = _kill_after(k, out, *noise)
@@ -70,7 +71,15 @@ def test_kill_9_then_resume_gives_the_uninterrupted_run(uninterrupted, tmp_path,
     assert result.returncode == 0, result.stderr
     assert f"resuming the run in {out}/ after {done} wraps" in result.stdout
     planes, stop = _session(out)
-    assert (planes, stop) == uninterrupted[noise]
+    if "--turntable" not in noise:
+        assert (planes, stop) == uninterrupted[noise]
+    else:  # the same wraps and choices; the numbers to rounding (1e-15 relative, not bit for bit)
+        whole, whole_stop = uninterrupted[noise]
+        assert stop == whole_stop and [p[:3] for p in planes] == [p[:3] for p in whole]
+        for (*_, h, lml, u), (*_, h0, lml0, u0) in zip(planes, whole, strict=True):
+            assert h == pytest.approx(h0, rel=1e-9) and lml == pytest.approx(lml0, rel=1e-9)
+            assert {k: v for k, v in u.items() if v is not None} == pytest.approx(
+                {k: v for k, v in u0.items() if v is not None}, rel=1e-9)
     assert len(json.loads((out / "wraps.json").read_text())["wraps"]) == len(planes)
     assert (out / "estimate.ply").exists() and not (out / LOCK_NAME).exists()
     again = _posecom("run", "--resume", "--out", out)

@@ -311,7 +311,7 @@ class Explorer:
                 "stop_reason": self.stop_reason_, "continue_reason": self.continue_reason_}
 
     @classmethod
-    def from_state(cls, state, strategy=None):
+    def from_state(cls, state, strategy=None, candidates=None):
         """The engine of :meth:`state_dict`, ready to continue as if never stopped.
 
         T and the model are rebuilt by a fit at the saved hyperparameters (not optimised), and
@@ -323,6 +323,9 @@ class Explorer:
         state : dict
         strategy : Strategy, optional
             Needed when the state's strategy is not a built-in one (a user's object).
+        candidates : sequence of CandidatePlane, optional
+            The wrap set's own candidates (e.g. a turntable's, with their table angles), in
+            the state's order and with its keys; the state's records of them if omitted.
 
         Raises
         ------
@@ -338,7 +341,11 @@ class Explorer:
             raise ConfigError(f"the state's strategy {name!r} is not built in: pass it again, "
                               f"Explorer.from_state(state, strategy)")
         try:
-            candidates = [_candidate(r) for r in state["candidates"]]
+            saved = [_candidate(r) for r in state["candidates"]]
+            if candidates is not None and [c.key for c in candidates] != \
+                    [c.key for c in saved]:
+                raise DataError("the candidates given are not the state's wrap set")
+            candidates = saved if candidates is None else list(candidates)
             by_key = {c.key: c for c in candidates}
             explorer = cls(candidates, SessionSettings.from_dict(state["settings"]),
                            name if strategy is None else strategy, _draw_initial=False)

@@ -240,6 +240,15 @@ def _read_run(out):
     return session, state
 
 
+def _resumed_turntable(document, out):
+    """The Turntable a run's ``wraps.json`` records, or None."""
+    if document.get("turntable") is None:
+        return None
+    from .turntable import Turntable
+
+    return Turntable.from_dict(document["turntable"], f"{out}/wraps.json: turntable")
+
+
 def resume_run(out, figures=True, save_iterations=False):
     """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
 
@@ -264,20 +273,30 @@ def resume_run(out, figures=True, save_iterations=False):
     from .evaluate import object_from_record
     from .robot.spec import spec_from_dict
     from .session_io import SessionWriter
-    from .simulate import planes_for
+    from .settings import SessionSettings
+    from .simulate import candidate_planes, planes_for
+    from .turntable import turntable_candidates
+
+    def r_key(record):
+        return f"{record['index']}{record['direction']}"
 
     session, state = _read_run(out)
     header = {k: v for k, v in session.items()
               if k not in ("format", "iterations", "stop_reason", "error")}
-    explorer = Explorer.from_state(state["explorer"])
-    settings, done = explorer.settings, len(explorer.observations_)
+    settings = SessionSettings.from_dict(state["explorer"]["settings"])
     spec = spec_from_dict(header["robot"], source=str(out / "session.json"))
     planes = planes_for(spec, settings.region, state["plane_count"])
-    if [f"{p.index}{p.direction}" for p in planes] != [c.key for c in explorer.candidates]:
-        raise FolderError(f"{out}: the run's wrap set is not that of its robot and region; "
-                          f"run it again with --overwrite")
-    wraps = json.loads((out / "wraps.json").read_text()).get("wraps", []) \
-        if (out / "wraps.json").is_file() else []
+    document = json.loads((out / "wraps.json").read_text()) \
+        if (out / "wraps.json").is_file() else {}
+    table = _resumed_turntable(document, out)
+    candidates = candidate_planes(planes) if table is None else \
+        turntable_candidates(planes, table)
+    if [c.key for c in candidates] != [r_key(c) for c in state["explorer"]["candidates"]]:
+        raise FolderError(f"{out}: the run's wrap set is not that of its robot, region and "
+                          f"turntable; run it again with --overwrite")
+    explorer = Explorer.from_state(state["explorer"], candidates=candidates)
+    done = len(explorer.observations_)
+    wraps = document.get("wraps", [])
     if len(wraps) < done:
         raise FolderError(f"{out}/wraps.json holds {len(wraps)} wraps, the state {done}; run "
                           f"it again with --overwrite")
@@ -287,7 +306,7 @@ def resume_run(out, figures=True, save_iterations=False):
     recorder = WrapRecorder(out, spec, object_from_record(header.get("object")), figures,
                             (noise.get("position_std", 0.0), noise.get("normal_std", 0.0)),
                             settings.seed, wraps[:done], explorer.observations_,
-                            state.get("skin_noise_rng"))
+                            state.get("skin_noise_rng"), turntable=table)
     return ResumedRun(obj=recorder.obj, spec=spec, settings=settings, planes=planes,
                       plane_count=state["plane_count"], explorer=explorer, writer=writer,
                       recorder=recorder)
