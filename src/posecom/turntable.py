@@ -164,7 +164,6 @@ def place_for_turntable(obj):
     axis (x) and from the y axis, as :func:`posecom.scene.objects.place_on_table` keeps the
     footprint's half-extents for a fixed object. An object already clear is returned as is.
     """
-    from .scene.objects import SceneObject
     from .wrapping.planes import AXIS_CLEARANCE
 
     centre = np.array(footprint_centre(obj))
@@ -172,12 +171,9 @@ def place_for_turntable(obj):
     shift = np.maximum(centre, r + AXIS_CLEARANCE) - centre
     if not np.any(shift > 0):
         return obj
-    import trimesh
-
     T = np.eye(4)
     T[:2, 3] = shift
-    mesh = trimesh.Trimesh(_affine(T, obj.vertices), obj.faces.copy(), process=False)
-    return SceneObject(obj.name, obj.source, mesh, T @ obj.transform, obj.description)
+    return _moved(obj, T)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -252,11 +248,16 @@ def turned_object(obj, angle, axis):
     """
     if angle == 0.0:
         return obj
+    return _moved(obj, turn_matrix(angle, axis))
+
+
+def _moved(obj, T):
+    """A copy of a SceneObject moved by the rigid transform ``T`` (4, 4): its vertices, and
+    ``T`` times its transform; its own ``distance`` engine is built on first use."""
     import trimesh
 
     from .scene.objects import SceneObject
 
-    T = turn_matrix(angle, axis)
     mesh = trimesh.Trimesh(_affine(T, obj.vertices), obj.faces.copy(), process=False)
     return SceneObject(obj.name, obj.source, mesh, T @ obj.transform, obj.description)
 
