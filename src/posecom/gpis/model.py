@@ -107,8 +107,8 @@ class GPIS:
     restart_subsample : int, optional
         Cold fits with restarts on more points than this run every start on a subsample of
         this many rows (evenly spaced in lexicographic order of X, so it does not depend on the
-        order of the rows), then one local optimisation on all rows from the best of them.
-        ``None``: every start on all rows.
+        order of the rows), then one local optimisation from the best of them on all rows (or
+        on ``fit_subsample`` rows). ``None``: every start on all rows.
     fit_subsample : int, optional
         Fits on more rows than this optimise the hyperparameters (from the warm start, or the
         best restart) on a subsample of this many rows (chosen as above), then factorise all
@@ -240,9 +240,10 @@ class GPIS:
         X = X.copy()
         y = y.copy()
         prior = make_prior(self.prior).fit(X, y)
+        r = y - prior(X)  # the GP models the residual (the prior evaluated once)
         self.n_iter_ = self.n_fev_ = self.n_hev_ = 0
         with _one_blas_thread():
-            lik = LogMarginalLikelihood(X, y - prior(X))
+            lik = LogMarginalLikelihood(X, r)
             if self.optimize:
                 log_bounds = self._log_bounds()
                 starts = [np.clip(theta0, log_bounds[:, 0], log_bounds[:, 1])]
@@ -250,10 +251,10 @@ class GPIS:
                     rng = np.random.default_rng(self.random_state)
                     starts += list(rng.uniform(log_bounds[:, 0], log_bounds[:, 1],
                                                size=(self.n_restarts, 3)))
-                    starts = self._subsample_starts(X, y - prior(X), starts, log_bounds)
+                    starts = self._subsample_starts(X, r, starts, log_bounds)
                 if _over(len(X), self.fit_subsample):
                     rows = subsample_rows(X, self.fit_subsample)
-                    sub = LogMarginalLikelihood(X[rows], (y - prior(X))[rows])
+                    sub = LogMarginalLikelihood(X[rows], r[rows])
                     theta = self._best_of(sub, starts, log_bounds)
                 else:
                     theta = self._best_of(lik, starts, log_bounds)
