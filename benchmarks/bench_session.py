@@ -24,7 +24,7 @@ from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
 from posecom.settings import session_bounds, settings_from_options
-from posecom.simulate import simulated_session
+from posecom.simulate import planes_for, simulated_session
 
 
 def main():
@@ -46,6 +46,10 @@ def main():
     parser.add_argument("--stop", default=None)
     parser.add_argument("--final-fit", default=None)
     parser.add_argument("--objects", default=",".join(BUILTIN_OBJECTS))
+    parser.add_argument("--config", default="default",
+                        help="robot preset (posecom.robot.spec.PRESETS), e.g. dense")
+    parser.add_argument("--planes", type=int, default=None,
+                        help="wrapping planes (tilts); default from the region")
     parser.add_argument("--threshold", type=float, default=0.15,
                         help="stop rule; a tiny value such as 1e-9 makes every session use "
                              "all 12 planes")
@@ -58,8 +62,10 @@ def main():
         f, (_, l_hi), n = session_bounds(settings.prior, args.offset)
         settings = dataclasses.replace(settings, bounds=(f, (args.length_scale_min, l_hi), n))
     args.prior, args.stop, args.final_fit = settings.prior, settings.stop, settings.final_fit
-    spec = get_preset("default")
-    print(f"strategy {args.strategy}, seed {args.seed}, length scale >= "
+    spec = get_preset(args.config)
+    planes = None if args.planes is None else planes_for(spec, settings.region, args.planes)
+    print(f"robot {args.config}, planes {args.planes or 'default'}, strategy {args.strategy}, "
+          f"seed {args.seed}, length scale >= "
           f"{settings.bounds[1][0]} m, offset {args.offset} m, region {args.region}, prior "
           f"{args.prior}, stop {args.stop}, final fit {args.final_fit}, region points "
           f"{'on' if settings.region_points else 'off'}, threshold {args.threshold}, "
@@ -75,7 +81,7 @@ def main():
         times, s = [], None
         for _ in range(args.repeats):
             start = time.perf_counter()
-            s, _ = simulated_session(obj, spec, settings)
+            s, _ = simulated_session(obj, spec, settings, planes)
             times.append(time.perf_counter() - start)
         iso, m = s.isosurfaces_[-1], s.model_
         err = obj.distance.distance(iso.vertices) * 1e3 if len(iso.vertices) else [np.nan]

@@ -65,7 +65,8 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--grid-step", 0), ("grid step",)),
     (("--grid-step", "nan"), ("grid step",)),
     (("--region", HUGE), ("grid points", "min", "smaller --region")),
-    (("--region", HUGE, "--prior", "zero"), ("7,601 region points", "--no-region-points")),
+    # 7,601 region points: within the local GPIS's budget, but not the grid
+    (("--region", HUGE, "--prior", "zero"), ("grid points", "smaller --region")),
     (("--region", "0,0.1"), ("six numbers",)),
     (("--region", "0,0.1,0,0.1,0.05,0"), ("min < max",)),
     (("--region", "nan,0.1,0,0.1,0,0.1"), ("finite",)),
@@ -398,8 +399,6 @@ C3 = ("wraps", 0, "contacts", 3)
     (_set(("wraps",), {}), ("wraps: expected a list",)),
     (_set(("wraps",), []), ("wraps: no wraps",)),
     (_set(("wraps", 0, "contacts", 0), "x"), ("contacts[0]: expected an object",)),
-    (_many_contacts(30_000), ("30,069 contacts", "GB", "thin the recorded contacts")),
-    (_many_contacts(3_200), ("training points", "thin the recorded contacts")),
 ])
 def test_estimate_refuses_recorded_data(run, tmp_path, wraps_doc, mutate, fragments):
     doc = copy.deepcopy(wraps_doc)
@@ -411,6 +410,27 @@ def test_estimate_refuses_recorded_data(run, tmp_path, wraps_doc, mutate, fragme
     assert time.perf_counter() - start < 10
     assert line.startswith(f"error: {path}: ") and "; " in line  # where, then what to do
     assert not (tmp_path / "e").exists()  # refused before any work
+
+
+@pytest.mark.parametrize(("count", "fragments"), [
+    (30_000, ("30,069 contacts", "GB", "local-expert GPIS", "thin the recorded contacts")),
+    (3_200, ("training points", "thin the recorded contacts")),
+])
+def test_estimate_refuses_contacts_beyond_the_budget(run, tmp_path, wraps_doc, monkeypatch,
+                                                     count, fragments):
+    # The local GPIS takes 600 k rows in 12 GB; a machine with 100 x less memory per row
+    # refuses 3,200 contacts (9,800 rows) before reading them further.
+    monkeypatch.setattr(budget, "LOCAL_BYTES_PER_ROW", 100 * budget.LOCAL_BYTES_PER_ROW)
+    monkeypatch.setattr(budget, "machine_memory", lambda: 2 * 2**30)
+    doc = copy.deepcopy(wraps_doc)
+    _many_contacts(count)(doc)
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    start = time.perf_counter()
+    line = refused(run("estimate", "--data", path, "--out", tmp_path / "e"), *fragments)
+    assert time.perf_counter() - start < 10
+    assert line.startswith(f"error: {path}: ") and "; " in line
+    assert not (tmp_path / "e").exists()
 
 
 @pytest.mark.parametrize(("content", "fragments"), [
@@ -454,6 +474,43 @@ def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):
     assert any(line.startswith("warning:") and warning in line
                for line in result.output.splitlines()), result.output
     assert (tmp_path / "e" / "estimate.ply").exists()
+
+
+def test_wraps_off_their_plane_give_one_warning(run, tmp_path, wraps_doc):
+    doc = copy.deepcopy(wraps_doc)
+    for w in doc["wraps"]:
+        w["plane"]["normal"] = [0.0, 0.0, 1.0]
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.output.splitlines() if "of the wrap set" in line]
+    assert len(lines) == 1 and "(and 2 more wraps off their plane)" in lines[0], lines
+
+
+def test_high_rate_contacts_give_the_estimate_of_the_skin_they_repeat(tmp_path, wraps_doc):
+    """Each contact recorded 150 times (12,750 contacts, 38,000+ rows before thinning):
+    thinned, T is the original's row for row, so the estimate is the same."""
+    from posecom.explore import estimate_recorded, settings_from_options
+    from posecom.robot.spec import get_preset
+    from posecom.simulate import candidate_planes, planes_for
+
+    dense = copy.deepcopy(wraps_doc)
+    for w in dense["wraps"]:
+        w["contacts"] = [c for c in w["contacts"] for _ in range(150)]
+    estimates = []
+    for doc in (wraps_doc, dense):
+        path = _write(tmp_path / f"{len(estimates)}.json", doc)
+        _, observations = read_wraps(path)
+        s = settings_from_options()
+        candidates = candidate_planes(planes_for(get_preset("default"), s.region))
+        estimates.append(estimate_recorded(observations, candidates, s).assessment)
+    assert sum(len(w["contacts"]) for w in dense["wraps"]) > 10_000
+    a, b = estimates
+    assert len(a.training_set) == len(b.training_set)
+    np.testing.assert_allclose(b.training_set.X, a.training_set.X, atol=1e-15)
+    np.testing.assert_allclose(b.model.theta_, a.model.theta_, rtol=1e-9)  # centroids: 1 ulp
+    np.testing.assert_allclose(b.isosurface.vertices, a.isosurface.vertices, atol=1e-9)
 
 
 def test_estimate_says_what_it_is_doing_before_the_fit(run, tmp_path, wraps_doc):
@@ -506,8 +563,12 @@ def test_session_settings_refuse(kwargs, fragment):
 
 def test_resource_guards_are_quick_and_name_memory_and_time(default_spec):
     start = time.perf_counter()
-    with pytest.raises(ResourceError, match=r"90,000 training points: .* GB and about .* per fit"):
-        budget.check_training_points(90_000, "fix")
+    with pytest.raises(ResourceError, match=r"90,000 training points: the exact GPIS needs .* GB "
+                                            r"and about .* per fit"):
+        budget.check_training_points(90_000, "fix", model="exact")
+    budget.check_training_points(90_000, "fix")  # the local GPIS takes it
+    with pytest.raises(ResourceError, match=r"local-expert GPIS needs .* GB"):
+        budget.check_training_points(10 ** 8, "fix")
     with pytest.raises(ResourceError, match="taxel_spacing >="):
         budget.check_taxels(default_spec.replace(taxel_spacing=1e-6))
     assert time.perf_counter() - start < 1
@@ -528,7 +589,7 @@ def test_a_session_stops_before_a_fit_beyond_the_budget(scene_objects, default_s
                                                         monkeypatch):
     from posecom.simulate import simulated_session
 
-    monkeypatch.setattr(budget, "max_training_points", lambda: 100)
+    monkeypatch.setattr(budget, "max_training_points", lambda model="auto": 100)
     with pytest.raises(ResourceError, match="stopped after 2 wraps"):
         simulated_session(scene_objects("sphere"), default_spec,
                           SessionSettings(region="paper", max_wraps=4))

@@ -6,7 +6,9 @@ time budget, with the estimated memory and time and a fix in a one-line
 
 - training points m (points in T): the exact GPIS holds about :data:`FIT_MATRICES` m x m
   float64 matrices (kernel, Cholesky factor, derivatives) and one fit costs about
-  :data:`FIT_SECONDS_PER_M3` m^3 seconds;
+  :data:`FIT_SECONDS_PER_M3` m^3 seconds; above :data:`posecom.settings.EXACT_MAX_ROWS` (the
+  ``auto`` model) the local experts cost about :data:`LOCAL_BYTES_PER_ROW` bytes and
+  :data:`LOCAL_SECONDS_PER_ROW` seconds a row (docs/scale.md);
 - grid points of the isosurface (region volume / grid step^3): the mean is predicted on every
   grid point, about :data:`GRID_SECONDS_PER_POINT_POINT` seconds per grid point per training
   point, and :data:`GRID_BYTES_PER_POINT` bytes each;
@@ -37,6 +39,10 @@ FIT_MATRICES = 8
 #: Seconds per (grid point x training point) of one isosurface: 14.6 s for 187,500 grid points
 #: (the default workspace at 4 mm) with m = 3000, 5.0 s with m = 1500.
 GRID_SECONDS_PER_POINT_POINT = 2.6e-8
+#: Bytes and seconds per row of T of the local-expert GPIS (``benchmarks/bench_scale.py``:
+#: peak 0.84 GB and a 3.7 s cold fit at m = 54 600, 0.38 GB and 1.5 s at 11 000), with margin.
+LOCAL_BYTES_PER_ROW = 20e3
+LOCAL_SECONDS_PER_ROW = 1e-4
 #: Bytes per grid point: coordinates, mean, marching-cubes work arrays.
 GRID_BYTES_PER_POINT = 100
 #: Training points a wrap adds, for the forecast of a session (the apple on the default
@@ -79,18 +85,36 @@ def time_budget():
     return value if math.isfinite(value) and value > 0 else TIME_BUDGET_S
 
 
-def fit_bytes(m):
-    """Peak bytes of one exact GPIS fit on m training points."""
-    return FIT_MATRICES * 8.0 * float(m) ** 2
+def _exact(m, model):
+    """Whether a fit on m rows is the exact GPIS under ``model`` (``SessionSettings.gpis``)."""
+    from .settings import EXACT_MAX_ROWS
+
+    return model == "exact" or (model == "auto" and m <= EXACT_MAX_ROWS)
 
 
-def fit_seconds(m):
+def fit_bytes(m, model="auto"):
+    """Peak bytes of one GPIS fit on m training points (the exact or the local model)."""
+    if _exact(m, model):
+        return FIT_MATRICES * 8.0 * float(m) ** 2
+    return LOCAL_BYTES_PER_ROW * float(m)
+
+
+def fit_seconds(m, model="auto"):
     """Seconds of one cold GPIS fit on m training points (this machine class)."""
-    return FIT_SECONDS_PER_M3 * float(m) ** 3
+    if _exact(m, model):
+        return FIT_SECONDS_PER_M3 * float(m) ** 3
+    return LOCAL_SECONDS_PER_ROW * float(m)
 
 
-def max_training_points():
+def max_training_points(model="auto"):
     """The largest m whose fit fits :func:`memory_limit` and :func:`time_budget`."""
+    if model != "exact":
+        from .settings import EXACT_MAX_ROWS
+
+        local = int(min(memory_limit() / LOCAL_BYTES_PER_ROW,
+                        time_budget() / LOCAL_SECONDS_PER_ROW))
+        if model == "local" or local > EXACT_MAX_ROWS:
+            return local
     by_memory = math.sqrt(memory_limit() / (FIT_MATRICES * 8.0))
     by_time = (time_budget() / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
     return int(min(by_memory, by_time))
@@ -119,7 +143,7 @@ def _limits_text(per="fit"):
             f" per {per}")
 
 
-def check_training_points(m, fix, what="training points"):
+def check_training_points(m, fix, what="training points", model="auto"):
     """Refuse a training set of m points whose fit exceeds the memory or the time budget.
 
     Parameters
@@ -130,13 +154,17 @@ def check_training_points(m, fix, what="training points"):
         What the user can do (said after the estimate).
     what : str
         What the m points are (said after the number).
+    model : str
+        The session's GPIS model (``SessionSettings.gpis``).
     """
-    if m <= max_training_points():
+    limit = max_training_points(model)
+    if m <= limit:
         return
-    raise ResourceError(f"{m:,} {what}: the exact GPIS needs "
-                        f"{human_bytes(fit_bytes(m))} and about {human_seconds(fit_seconds(m))} "
-                        f"per fit ({_limits_text()}: {max_training_points():,} points at most); "
-                        f"{fix}")
+    name = "exact GPIS" if _exact(m, model) else "local-expert GPIS"
+    raise ResourceError(f"{m:,} {what}: the {name} needs "
+                        f"{human_bytes(fit_bytes(m, model))} and about "
+                        f"{human_seconds(fit_seconds(m, model))} per fit ({_limits_text()}: "
+                        f"{limit:,} points at most); {fix}")
 
 
 def grid_count(region, step):
@@ -146,9 +174,12 @@ def grid_count(region, step):
     return int(np.prod(np.ceil(extent / float(step) - 1e-9) + 1))
 
 
-def check_grid(region, step, m):
+def check_grid(region, step, m, model="auto"):
     """Refuse an isosurface grid that exceeds the memory, or the time budget with m points."""
+    from .gpis.local import MAX_EXPERT_ROWS
+
     n = grid_count(region, step)
+    m = m if _exact(m, model) else min(m, 2 * MAX_EXPERT_ROWS)  # a grid point meets one expert
     need, seconds = GRID_BYTES_PER_POINT * float(n), GRID_SECONDS_PER_POINT_POINT * n * max(m, 1)
     if need <= memory_limit() and seconds <= time_budget():
         return
@@ -234,8 +265,8 @@ def check_session(spec, settings, n_candidates):
     k = max((max_training_points() - region) // POINTS_PER_WRAP, settings.n_initial)
     check_training_points(m, f"bound the session with --max-wraps {k}, or use fewer --planes",
                           what=f"training points forecast ({wraps} wraps x {POINTS_PER_WRAP} "
-                               f"points + {region} region points)")
-    check_grid(settings.region, settings.grid_step, m)
+                               f"points + {region} region points)", model=settings.gpis)
+    check_grid(settings.region, settings.grid_step, m, settings.gpis)
 
 
 def check_recorded(observations, settings):
@@ -243,8 +274,8 @@ def check_recorded(observations, settings):
     m = training_points(observations, settings.use_arm_points,
                         settings_region_points(settings))
     check_training_points(m, "thin the recorded contacts (e.g. keep every 2nd) or estimate "
-                             "from fewer wraps")
-    check_grid(settings.region, settings.grid_step, m)
+                             "from fewer wraps", model=settings.gpis)
+    check_grid(settings.region, settings.grid_step, m, settings.gpis)
     return m
 
 

@@ -45,6 +45,20 @@ def turntable_options(f):
                              "is a candidate (docs/estimation.md, 'Turntable').")(f)
 
 
+def _training_set_options(f):
+    """Options of T and of the GPIS model (part of :func:`session_options`)."""
+    f = click.option("--region-points/--no-region-points", default=None,
+                     help="y = +1 points on the region's walls (docs/estimation.md); default "
+                          "on with the zero prior only.")(f)
+    f = click.option("--gpis", type=click.Choice(["auto", "exact", "local"]), default="auto",
+                     show_default=True,
+                     help="GPIS model: 'auto' fits T exactly up to 4,000 rows and with local "
+                          "experts above (docs/scale.md).")(f)
+    return click.option("--offset", type=float, default=None,
+                        help="d of the generated points along the contact normal (m); "
+                             "default 0.005.")(f)
+
+
 def session_options(f):
     """Options of the estimation side, shared by ``run`` and ``estimate``."""
     f = click.option("--no-arm-points", is_flag=True,
@@ -76,12 +90,7 @@ def session_options(f):
                      help="The final estimate: a fit on the final data alone ('cold', the "
                           "default, what `posecom estimate` reproduces) or the last "
                           "warm-started fit.")(f)
-    f = click.option("--region-points/--no-region-points", default=None,
-                     help="y = +1 points on the region's walls (docs/estimation.md); default "
-                          "on with the zero prior only.")(f)
-    f = click.option("--offset", type=float, default=None,
-                     help="d of the generated points along the contact normal (m); "
-                          "default 0.005.")(f)
+    f = _training_set_options(f)
     f = click.option("--grid-step", type=float, default=None,
                      help="Grid step of the isosurface (m); default 0.004.")(f)
     f = click.option("--threshold", type=float, default=0.15, show_default=True,
@@ -119,7 +128,7 @@ def session_setup(spec, options, **extra):
 
 
 _SESSION_KEYS = ("no_arm_points", "region", "plane_count", "method", "prior", "stop_rule",
-                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit")
+                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit", "gpis")
 
 
 def pop_session_options(kwargs):

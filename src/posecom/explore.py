@@ -155,10 +155,16 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     # The local optimisation runs on at most FIT_ROWS (cold) or STEERING_FIT_ROWS (warm) rows,
     # then all of T is factorised once (GPIS.fit_subsample).
     rows = (FIT_ROWS if previous is None else STEERING_FIT_ROWS) if s.subsample_fits else None
-    model = GPIS(bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
-                 prior=make_prior(s.prior, table=s.table_height),
-                 restart_subsample=COLD_SUBSAMPLE, fit_subsample=rows,
-                 ).fit(T.X, T.y, warm_start=previous)
+    # Above EXACT_MAX_ROWS, local experts (posecom.gpis.local), which never optimise on all of
+    # T; a previous local model lends its experts (an incremental update) and its schedule.
+    model_class = s.gpis_model(len(T))
+    if rows is None and model_class is not GPIS:
+        rows = FIT_ROWS
+    model = model_class(
+        bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
+        prior=make_prior(s.prior, table=s.table_height), restart_subsample=COLD_SUBSAMPLE,
+        fit_subsample=rows,
+    ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
 
 
@@ -173,7 +179,8 @@ def session_training_set(observations, settings):
     s = settings
     T = training_set(observations, s.offset, s.use_arm_points,
                      region=s.region if s.region_points else None,
-                     consistent=s.consistent_offsets, table=s.table_height)
+                     consistent=s.consistent_offsets, table=s.table_height,
+                     thin_spacing=s.thin)
     if T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
@@ -189,8 +196,9 @@ def refit(observations, settings, hyperparameters):
     """
     s = settings
     T = session_training_set(observations, s)
-    model = GPIS(bounds=s.bounds, optimize=False, prior=make_prior(s.prior, table=s.table_height),
-                 ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
+    model = s.gpis_model(len(T))(
+        bounds=s.bounds, optimize=False, prior=make_prior(s.prior, table=s.table_height),
+    ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
     return T, model
 
 

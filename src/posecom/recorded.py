@@ -288,6 +288,7 @@ def check_planes(observations, candidates, source="wraps.json"):
         by_index.setdefault(c.index, c)
     if not by_index:
         return
+    off = []  # (wrap, angle deg, plane index) of the wraps off their set plane
     for i, obs in enumerate(observations):
         plane = by_index.get(obs.plane_index)
         if plane is None:
@@ -298,10 +299,14 @@ def check_planes(observations, candidates, source="wraps.json"):
         cos = abs(float(np.dot(plane.normal, obs.plane_normal)))
         angle = math.degrees(math.acos(min(1.0, cos)))
         if angle > PLANE_ANGLE_TOLERANCE:
-            warnings.warn(f"{source}: wraps[{i}].plane.normal is {angle:.1f} deg from plane "
-                          f"{obs.plane_index} of the wrap set: the recommendation assumes the "
-                          f"set's planes; give --planes/--region of the robot's wrap set",
-                          DataWarning, stacklevel=2)
+            off.append((i, angle, obs.plane_index))
+    if off:  # one warning for all of them: a wrong --planes puts most wraps off their plane
+        i, angle, index = max(off, key=lambda w: w[1])
+        more = f" (and {len(off) - 1} more wraps off their plane)" if len(off) > 1 else ""
+        warnings.warn(f"{source}: wraps[{i}].plane.normal is {angle:.1f} deg from plane "
+                      f"{index} of the wrap set{more}: the recommendation assumes the set's "
+                      f"planes; give --planes/--region of the robot's wrap set",
+                      DataWarning, stacklevel=2)
 
 
 def wrap_set_candidates(document, planes, source="wraps.json"):

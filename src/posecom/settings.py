@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 
 from .errors import ConfigError
-from .gpis.data import DEFAULT_OFFSET
+from .gpis.data import DEFAULT_OFFSET, THIN_SPACING
 from .gpis.model import DEFAULT_BOUNDS
 from .gpis.surface import DEFAULT_GRID_STEP
 from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
@@ -36,6 +36,15 @@ FIT_ROWS = 1200
 STEERING_FIT_ROWS = 400
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
+
+#: The GPIS models of a session (``SessionSettings.gpis``): ``exact``
+#: (:class:`posecom.gpis.model.GPIS`), ``local`` (:class:`posecom.gpis.local.LocalGPIS`) or
+#: ``auto``, the exact one up to :data:`EXACT_MAX_ROWS` rows of T and the local one above.
+GPIS_MODELS = ("auto", "exact", "local")
+#: Largest T the ``auto`` model fits exactly: at m = 4000 the exact fit is one 4000^2
+#: Cholesky (0.5 s, 128 MB a matrix) and a std query costs m^2; above, the local experts are
+#: faster, and as accurate by F-score@5 mm (docs/scale.md).
+EXACT_MAX_ROWS = 4000
 
 #: GPIS bounds of a session with the zero prior mean: the estimator's defaults (l from 3 mm).
 #: With the paper's T alone a lower bound of 2 cm was needed (the likelihood chose a few
@@ -154,6 +163,14 @@ class SessionSettings:
     consistent_offsets : bool
         Drop the generated +-d points that lie closer to another contact than to their own
         (:func:`posecom.gpis.data.consistent_offsets`); False keeps the paper's T.
+    thin : float or None
+        Rows of T of one kind within one voxel of this side (m) are merged at their centroid
+        (:data:`posecom.gpis.data.THIN_SPACING`, 1 mm): dense or high-rate skins count once
+        per voxel, not once per taxel (docs/scale.md). None keeps every row (the paper's T).
+    gpis : str
+        The GPIS model (:data:`GPIS_MODELS`): ``auto`` (the exact GPIS up to
+        :data:`EXACT_MAX_ROWS` rows of T, local experts above; docs/scale.md), ``exact`` or
+        ``local``.
     """
 
     strategy: str = "active"
@@ -174,6 +191,8 @@ class SessionSettings:
     subsample_fits: bool = True
     table: bool = True
     consistent_offsets: bool = True
+    thin: float | None = THIN_SPACING
+    gpis: str = "auto"
 
     def __post_init__(self):
         if self.bounds is None:
@@ -194,6 +213,9 @@ class SessionSettings:
                               f"{self.steering_grid_factor!r}")
         if self.final_fit not in ("cold", "warm"):
             raise ConfigError(f"final fit must be 'cold' or 'warm', got {self.final_fit!r}")
+        if self.gpis not in GPIS_MODELS:
+            raise ConfigError(f"gpis must be one of {', '.join(GPIS_MODELS)}, "
+                              f"got {self.gpis!r}")
         if self.stop not in STOP_RULES:
             raise ConfigError(f"stop rule must be one of {', '.join(STOP_RULES)}, "
                               f"got {self.stop!r}")
@@ -211,6 +233,9 @@ class SessionSettings:
         from .limits import check_settings
 
         check_settings(self)  # seed, max_wraps >= n_initial, offset within the region
+        if self.thin is not None and not (np.isfinite(self.thin) and 0 < self.thin < self.offset):
+            raise ConfigError(f"thin must be None or a spacing (m) between 0 and the offset "
+                              f"{self.offset}, got {self.thin!r}")
 
     @property
     def steering_step(self):
@@ -221,6 +246,16 @@ class SessionSettings:
     def table_height(self):
         """Height (m) of the table the object rests on (the region's floor), or None."""
         return float(self.region[2][0]) if self.table else None
+
+    def gpis_model(self, m):
+        """The GPIS class a fit on ``m`` rows of T uses (:attr:`gpis`)."""
+        if self.gpis == "local" or (self.gpis == "auto" and m > EXACT_MAX_ROWS):
+            from .gpis.local import LocalGPIS
+
+            return LocalGPIS
+        from .gpis.model import GPIS
+
+        return GPIS
 
     def to_dict(self):
         d = dataclasses.asdict(self)
@@ -246,7 +281,8 @@ class SessionSettings:
 #: **PAPER_METHOD)`` reproduces the paper's tables; the defaults are this project's.
 PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
                 "stop": "paper", "final_fit": "warm", "steering_grid_factor": 1,
-                "subsample_fits": False, "table": False, "consistent_offsets": False}
+                "subsample_fits": False, "table": False, "consistent_offsets": False,
+                "thin": None}
 
 
 #: The estimators by name (``posecom run --method``): this project's defaults, or the paper's

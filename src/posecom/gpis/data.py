@@ -167,8 +167,61 @@ def consistent_offsets(X, kind, offset, table=None):
     return keep
 
 
+#: Spacing (m) at which a session thins T (``SessionSettings.thin``): rows of one kind within
+#: one voxel of this side become one row at their centroid. High-rate or dense skins (0.2 mm
+#: taxels) otherwise count tens of neighbouring taxels as independent observations, whose
+#: errors are not independent (the GP's misfit of the -1/0/+1 step is smooth along a wrap): the
+#: likelihood then picks sigma_n 5x smaller and sigma_f at its cap, and the estimate bulges
+#: between the wraps (the bottle with 0.2 mm taxels: F-score@5 mm 0.33; thinned, 1.00; see
+#: docs/scale.md). 1 mm is half the default skin's taxel spacing, which it leaves almost whole.
+THIN_SPACING = 0.001
+
+
+def voxel_groups(X, labels, voxel):
+    """Rows of equal label in one voxel of side ``voxel`` (m): their centroids.
+
+    Parameters
+    ----------
+    X : ndarray (m, 3)
+    labels : ndarray of int (m,)
+        Rows of different labels are never grouped.
+    voxel : float
+        Voxel side (m) on a lattice anchored at the origin; <= 0 leaves every row alone.
+
+    Returns
+    -------
+    centroids : ndarray (k, 3)
+    first : ndarray of int (k,)
+        The first row of each group; the groups are in the order of their first rows, so rows
+        appended to ``X`` leave the earlier groups' order unchanged.
+    count : ndarray of int (k,)
+        Rows in each group.
+    """
+    if voxel <= 0 or len(X) == 0:
+        return X, np.arange(len(X)), np.ones(len(X), dtype=np.int64)
+    keys = np.column_stack([np.floor(X / voxel).astype(np.int64), labels.astype(np.int64)])
+    _, first, inverse, count = np.unique(keys, axis=0, return_index=True, return_inverse=True,
+                                         return_counts=True)
+    order = np.argsort(first, kind="stable")  # groups in order of their first row
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    group = rank[inverse.reshape(-1)]
+    sums = np.zeros((len(order), 3))
+    np.add.at(sums, group, X)
+    count = count[order]
+    return sums / count[:, None], first[order], count
+
+
+def thin(T, voxel):
+    """T with the rows of one kind in one voxel of side ``voxel`` (m) merged at their centroid
+    (:data:`THIN_SPACING`); each merged row keeps the wrap of its first row."""
+    codes = np.searchsorted(np.array(sorted(KINDS)), T.kind)
+    X, first, _ = voxel_groups(T.X, codes, voxel)
+    return TrainingSet(X, T.y[first], T.kind[first], T.wrap[first])
+
+
 def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None,
-                 consistent=False, table=None):
+                 consistent=False, table=None, thin_spacing=None):
     """Build T from wraps in the order they were conducted.
 
     Parameters
@@ -186,6 +239,9 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         False keeps them all (the paper's T).
     table : float, optional
         Height (m) of the table the object rests on: generated points below it are dropped.
+    thin_spacing : float, optional
+        Merge the rows of one kind within one voxel of this side (m) (:func:`thin`); None
+        keeps every row (the paper's T).
 
     Returns
     -------
@@ -218,4 +274,5 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         keep = consistent_offsets(X, kind, offset if consistent else 0.0, table)
         X, kind, wrap = X[keep], kind[keep], wrap[keep]
     y = np.array([KIND_VALUE[k] for k in kind], dtype=float)
-    return TrainingSet(X, y, kind, wrap)
+    T = TrainingSet(X, y, kind, wrap)
+    return T if thin_spacing is None else thin(T, thin_spacing)

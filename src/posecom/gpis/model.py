@@ -216,6 +216,22 @@ class GPIS:
         gradient 33 ms (one ``potri`` more), with its Hessian 75 ms (one matrix product more);
         the fit holds five (m, m) float64 buffers (40 MB at m = 1000).
         """
+        X, y, theta0 = self._check_fit(X, y, warm_start)
+        X = X.copy()
+        y = y.copy()
+        prior = make_prior(self.prior).fit(X, y)
+        r = y - prior(X)  # the GP models the residual (the prior evaluated once)
+        with _one_blas_thread():
+            lik = LogMarginalLikelihood(X, r)
+            theta = self._optimised_theta(X, r, theta0, warm_start is not None, lik)
+            self.L_, self.alpha_, self.log_marginal_likelihood_value_ = lik.fitted_state(theta)
+        self.X_train_, self.y_train_, self.prior_ = X, y, prior
+        self.theta_ = np.asarray(theta, dtype=np.float64).copy()
+        self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))
+        return self
+
+    def _check_fit(self, X, y, warm_start):
+        """(X, y, theta0) of ``fit``'s arguments, checked; ``theta0`` the start in log space."""
         X = check_points(X, "X")
         y = check_array(y, (None,), "y")
         if X.shape[0] < 2:
@@ -223,7 +239,7 @@ class GPIS:
         if y.shape[0] != X.shape[0]:
             raise ValueError(f"Expected y of length {X.shape[0]} (one value per row of X), "
                              f"got {y.shape[0]}")
-        if isinstance(warm_start, GPIS):
+        if hasattr(warm_start, "sigma_f_") or isinstance(warm_start, GPIS):
             warm_start._check_fitted()
             warm_start = (warm_start.sigma_f_, warm_start.length_scale_, warm_start.sigma_n_)
         if warm_start is None:
@@ -236,35 +252,30 @@ class GPIS:
         if self.optimize and self.optimizer not in OPTIMIZERS:
             raise ValueError(f"Expected optimizer among {sorted(OPTIMIZERS)}, "
                              f"got {self.optimizer!r}")
+        return X, y, theta0
 
-        X = X.copy()
-        y = y.copy()
-        prior = make_prior(self.prior).fit(X, y)
-        r = y - prior(X)  # the GP models the residual (the prior evaluated once)
+    def _optimised_theta(self, X, r, theta0, warm, lik=None):
+        """The log-hyperparameters of a fit on residuals ``r`` from ``theta0``: the best
+        optimum over the starts (one if ``warm``), on the ``fit_subsample`` rows or on all of
+        them (``lik``, built if None); ``theta0`` itself if not ``optimize``.
+
+        Sets ``n_iter_``, ``n_fev_`` and ``n_hev_``.
+        """
         self.n_iter_ = self.n_fev_ = self.n_hev_ = 0
-        with _one_blas_thread():
-            lik = LogMarginalLikelihood(X, r)
-            if self.optimize:
-                log_bounds = self._log_bounds()
-                starts = [np.clip(theta0, log_bounds[:, 0], log_bounds[:, 1])]
-                if warm_start is None and self.n_restarts > 0:
-                    rng = np.random.default_rng(self.random_state)
-                    starts += list(rng.uniform(log_bounds[:, 0], log_bounds[:, 1],
-                                               size=(self.n_restarts, 3)))
-                    starts = self._subsample_starts(X, r, starts, log_bounds)
-                if _over(len(X), self.fit_subsample):
-                    rows = subsample_rows(X, self.fit_subsample)
-                    sub = LogMarginalLikelihood(X[rows], r[rows])
-                    theta = self._best_of(sub, starts, log_bounds)
-                else:
-                    theta = self._best_of(lik, starts, log_bounds)
-            else:
-                theta = theta0
-            self.L_, self.alpha_, self.log_marginal_likelihood_value_ = lik.fitted_state(theta)
-        self.X_train_, self.y_train_, self.prior_ = X, y, prior
-        self.theta_ = np.asarray(theta, dtype=np.float64).copy()
-        self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))
-        return self
+        if not self.optimize:
+            return theta0
+        log_bounds = self._log_bounds()
+        starts = [np.clip(theta0, log_bounds[:, 0], log_bounds[:, 1])]
+        if not warm and self.n_restarts > 0:
+            rng = np.random.default_rng(self.random_state)
+            starts += list(rng.uniform(log_bounds[:, 0], log_bounds[:, 1],
+                                       size=(self.n_restarts, 3)))
+            starts = self._subsample_starts(X, r, starts, log_bounds)
+        if _over(len(X), self.fit_subsample):
+            rows = subsample_rows(X, self.fit_subsample)
+            return self._best_of(LogMarginalLikelihood(X[rows], r[rows]), starts, log_bounds)
+        return self._best_of(LogMarginalLikelihood(X, r) if lik is None else lik, starts,
+                             log_bounds)
 
     def _subsample_starts(self, X, r, starts, log_bounds):
         """The starts of the full fit: all of them, or the best of them on a subsample

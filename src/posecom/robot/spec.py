@@ -146,11 +146,14 @@ PRESETS = {
     # fourth section (a cw wrap spends its first section curling up beside the base).
     "default": RobotSpec(n_sections=4, radius=0.0025, s_min=0.02, s_max=0.15, kappa_max=100.0,
                          name="default"),
+    # The default arm with a dense skin: taxels every 1 mm (docs/scale.md, "Dense sessions").
+    "dense": RobotSpec(n_sections=4, radius=0.0025, s_min=0.02, s_max=0.15, kappa_max=100.0,
+                       taxel_spacing=0.001, name="dense"),
 }
 
 
 def get_preset(name):
-    """The preset ``name`` (``paper`` or ``default``)."""
+    """The preset ``name`` (``paper``, ``default`` or ``dense``)."""
     try:
         return PRESETS[name]
     except KeyError:

@@ -1,0 +1,183 @@
+"""Dense sessions end to end: the ``dense`` robot (1 mm taxels) and 20 k recorded contacts.
+
+Run ``python benchmarks/bench_dense.py`` (``--objects bottle`` for one object, ``--skip-session``
+or ``--skip-recorded`` for one half). Two tables (docs/scale.md):
+
+1. **Dense session** per object: ``posecom run --object NAME --config dense --planes 12`` (24
+   candidate wraps) beside the same with ``--config default``: wraps, T rows, session seconds,
+   F-score@5 mm and Chamfer of ``posecom evaluate``. Goal: the dense session within 2 minutes
+   and at least as accurate as the default one.
+2. **Recorded high-rate data**: the bottle wrapped on the 24 wraps of 12 planes by a skin of
+   ``--taxel`` spacing (0.03 mm: about 20 k contacts), written as ``wraps.json``, then
+   ``posecom estimate --data wraps.json --planes 12``: contacts, seconds, peak memory of the
+   process (``ru_maxrss`` of the child) and the estimate's F-score@5 mm and Chamfer against
+   the whole true mesh. Goal: within 3 minutes and 4 GB.
+
+Every command runs as a user would run it (a fresh ``posecom`` process).
+"""
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+POSECOM = [sys.executable, "-c", "from posecom.cli import main; main()"]
+SESSION_GOAL_S = 120.0
+RECORDED_GOAL_S, RECORDED_GOAL_GB = 180.0, 4.0
+
+
+def posecom(*args):
+    """Run ``posecom ARGS`` in a fresh process: (seconds, peak bytes of that process)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    start = time.perf_counter()
+    subprocess.run([*POSECOM, *map(str, args)], check=True, stdout=subprocess.DEVNULL)
+    seconds = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return seconds, max(peak, before) * 1024  # ru_maxrss of the largest child so far
+
+
+def scores(out):
+    """F5 and Chamfer (mm) of ``posecom evaluate OUT``."""
+    subprocess.run([*POSECOM, "evaluate", str(out)], check=True, stdout=subprocess.DEVNULL)
+    final = json.loads((Path(out) / "metrics.json").read_text())
+    final = final.get("final", final)
+    return final["f5"], final["chamfer_mm"]
+
+
+def mesh_scores(ply, mesh):
+    """F5 and Chamfer (mm) of an estimate's mesh against the true one (``posecom evaluate``
+    would replan every wrap with the recorded 0.03 mm skin to find the reachable part)."""
+    import numpy as np
+    import trimesh
+
+    from posecom import metrics
+
+    est = trimesh.load(ply, process=False)
+    args = (np.asarray(est.vertices), np.asarray(est.faces), np.asarray(mesh.vertices),
+            np.asarray(mesh.faces))
+    return (float(metrics.mesh_f_score(*args, thresholds=0.005).f[0]),
+            1e3 * float(metrics.mesh_chamfer(*args)))
+
+
+def session_rows(objects, work):
+    print("| object | robot | wraps | T rows | session s | F5 | Chamfer mm |")
+    print("|---|---|---|---|---|---|---|")
+    for name in objects:
+        for config in ("default", "dense"):
+            out = work / f"{name}-{config}"
+            seconds, _ = posecom("run", "--object", name, "--config", config, "--planes", 12,
+                                 "--no-figures", "--out", out)
+            session = json.loads((out / "session.json").read_text())
+            last = session["iterations"][-1]
+            f5, chamfer = scores(out)
+            print(f"| {name} | {config} | {len(session['iterations'])} | "
+                  f"{sum(last['points'].values()):,} | {seconds:.1f} | {f5:.3f} | "
+                  f"{chamfer:.2f} |", flush=True)
+
+
+def recorded_row(taxel, work):
+    from posecom.io import wraps_document, write_json
+    from posecom.robot.spec import get_preset
+    from posecom.scene.objects import builtin_object
+    from posecom.settings import SessionSettings
+    from posecom.simulate import plan_wrap, planes_for
+
+    obj = builtin_object("bottle")
+    spec = get_preset("default").replace(taxel_spacing=taxel, name="custom")
+    start = time.perf_counter()
+    results = [plan_wrap(obj.distance, spec, p)
+               for p in planes_for(spec, SessionSettings().region, 12)]
+    contacts = sum(len(r.contacts) for r in results)
+    path = work / "wraps.json"
+    write_json(path, wraps_document(spec, obj, results))
+    made = time.perf_counter() - start
+    out = work / "recorded"
+    seconds, peak = posecom("estimate", "--data", path, "--planes", 12, "--out", out)
+    f5, chamfer = mesh_scores(out / "estimate.ply", obj.mesh)
+    print("| contacts | taxel mm | wraps.json MB | made in s | estimate s | peak GB | F5 | "
+          "Chamfer mm |")
+    print("|---|---|---|---|---|---|---|---|")
+    print(f"| {contacts:,} | {taxel * 1e3:g} | {path.stat().st_size / 1e6:.0f} | {made:.0f} | "
+          f"{seconds:.1f} | {peak / 1e9:.2f} | {f5:.3f} | {chamfer:.2f} |")
+    print(f"goal: within {RECORDED_GOAL_S:.0f} s and {RECORDED_GOAL_GB:g} GB")
+
+
+def thinning_rows():
+    """The bottle's 24 wraps by a 2 mm and a 0.2 mm skin: one cold fit, with and without
+    thinning (docs/scale.md, "Thinning")."""
+    import dataclasses
+
+    import numpy as np
+
+    from posecom import metrics
+    from posecom.evaluate import surface_scores
+    from posecom.explore import assess, session_training_set
+    from posecom.io import observation_from_record
+    from posecom.robot.spec import get_preset
+    from posecom.scene.objects import builtin_object
+    from posecom.settings import SessionSettings
+    from posecom.simulate import plan_wrap, planes_for
+
+    obj = builtin_object("bottle")
+    print("| taxel mm | thin | rows of T | sigma_f | l mm | sigma_n | F5 |")
+    print("|---|---|---|---|---|---|---|")
+    for taxel in (0.002, 0.0002):
+        spec = get_preset("default").replace(taxel_spacing=taxel, name="custom")
+        base = SessionSettings()
+        wraps = [observation_from_record(plan_wrap(obj.distance, spec, p).to_dict())
+                 for p in planes_for(spec, base.region, 12)]
+        truth = _Truth(obj, np.concatenate([w.contact_points for w in wraps]), metrics)
+        for thin in (None, base.thin):
+            s = dataclasses.replace(base, thin=thin, gpis="exact")
+            a = assess(wraps, [], s, vertex_std=False)
+            m = a.model
+            print(f"| {taxel * 1e3:g} | {'none' if thin is None else f'{thin * 1e3:g} mm'} | "
+                  f"{len(session_training_set(wraps, s)):,} | {m.sigma_f_:.3f} | "
+                  f"{m.length_scale_ * 1e3:.1f} | {m.sigma_n_:.4f} | "
+                  f"{surface_scores(a.isosurface, truth)['f5']:.3f} |", flush=True)
+
+
+class _Truth:
+    """What :func:`posecom.evaluate.surface_scores` needs of a truth: the outer surface."""
+
+    def __init__(self, obj, contacts, metrics):
+        import numpy as np
+
+        self.obj, self.contacts = obj, contacts
+        self.samples = metrics.outer_surface_samples(obj.vertices, obj.faces, 5000,
+                                                     np.random.default_rng(0))
+        self.samples_reachable = metrics.reachable_mask(self.samples, contacts)
+        self._metrics = metrics
+
+    def reachable(self, points):
+        return self._metrics.reachable_mask(points, self.contacts)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", default="bottle,apple,sphere,bunny,pentagon,vase")
+    parser.add_argument("--taxel", type=float, default=3e-5,
+                        help="taxel spacing (m) of the recorded skin")
+    parser.add_argument("--skip-session", action="store_true")
+    parser.add_argument("--skip-recorded", action="store_true")
+    parser.add_argument("--thinning", action="store_true",
+                        help="only the thinning table (docs/scale.md)")
+    args = parser.parse_args(argv)
+    if args.thinning:
+        thinning_rows()
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        if not args.skip_session:
+            session_rows([o for o in args.objects.split(",") if o], work)
+            print(f"goal: the dense session within {SESSION_GOAL_S:.0f} s, F5 >= the default's")
+        if not args.skip_recorded:
+            recorded_row(args.taxel, work)
+
+
+if __name__ == "__main__":
+    main()

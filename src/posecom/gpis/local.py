@@ -1,0 +1,464 @@
+"""A GPIS of local experts, for training sets too large for the exact one (GPisMap-style).
+
+The exact GPIS (:class:`posecom.gpis.model.GPIS`) factorises one m x m kernel matrix: O(m^3)
+time and O(m^2) memory, 8 GB at m = 20 000. This model gives the same posterior up to a
+documented error at a cost linear in m, from three observations:
+
+1. **Locality.** Under the squared-exponential kernel the data farther than a few length
+   scales from a query barely move its posterior: at h = :data:`OVERLAP` l = 3 l a single
+   point's covariance is exp(-4.5) = 1.1 % of sigma_f^2, and the points between screen it
+   further. Space is cut into cubic cells on a lattice anchored at the origin; each cell with
+   data within h of it gets an *expert*, an exact GP on those rows only (the cell grown by h on
+   every side). A query is answered by the expert of its cell; a cell without an expert has no
+   data within h and answers with the prior (mean m(x), std sigma_f). The cell side is the one
+   of h, 2 h, 4 h, ... of least factorisation cost sum(n_e^3) (:func:`plan_experts`): on an
+   object a few length scales across that is one expert for all of it, on a large one many.
+2. **Redundancy.** Dense skins (1 mm taxels) put tens of points within one length scale. Rows
+   of the same target y in one voxel of side v are merged into one at their centroid with noise
+   variance sigma_n^2 / n (exact for n repeated observations at one place, second order in v / l
+   otherwise). v starts at :data:`MERGE_START` l (finer than any structure the GP resolves) and
+   doubles, up to :data:`MERGE_MAX` l, while the largest expert exceeds ``max_expert_rows``.
+3. **Shared hyperparameters.** sigma_f, l and sigma_n are those of the exact GPIS fitted on the
+   ``fit_subsample`` rows of its own subsample rule (:func:`posecom.gpis.model.subsample_rows`),
+   so below that size this model and the exact one share their hyperparameters exactly.
+
+Incremental updates (:meth:`LocalGPIS.fit` with ``warm_start`` a fitted LocalGPIS): the
+hyperparameters are kept unless T has grown by :data:`REOPTIMISE_GROWTH` since they were last
+optimised (then one warm optimisation); with them kept, an expert whose rows are unchanged
+keeps its Cholesky factor, one whose old rows are the first rows of its new ones extends it by
+a block (O(n_old^2 k) for k new rows, not O(n^3)), and only the others are factorised afresh.
+Every expert's alpha is recomputed, since the prior (the hull of the contacts) moves with T.
+
+The errors against the exact GPIS are measured by ``benchmarks/bench_scale.py`` (docs/scale.md)
+and bounded in ``tests/gpis/test_local.py``.
+"""
+
+import dataclasses
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.spatial.distance import cdist
+
+from posecom.gpis.data import voxel_groups
+from posecom.gpis.model import GPIS, NotFittedError, _one_blas_thread
+from posecom.gpis.prior import make_prior
+
+#: An expert holds the rows within this many length scales of its cell.
+OVERLAP = 3.0
+#: Rows an expert should hold at most: merging coarsens until the largest fits (if it can).
+MAX_EXPERT_ROWS = 1500
+#: First and largest merge voxel, in length scales (0 rows merged below the first).
+MERGE_START = 0.125
+MERGE_MAX = 0.25
+#: A warm fit re-optimises the hyperparameters once T has grown by this factor since they
+#: were last optimised (a doubling schedule would leave them stale for too long on a session
+#: whose T grows by a few percent a wrap).
+REOPTIMISE_GROWTH = 1.25
+
+_PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
+                "random_state", "optimizer", "prior", "restart_subsample", "fit_subsample",
+                "overlap", "cell", "max_expert_rows", "merge")
+
+
+@dataclasses.dataclass
+class Expert:
+    """One local exact GP: its rows, their noise variances, Cholesky factor and K^-1 r."""
+
+    X: np.ndarray
+    noise: np.ndarray
+    L: np.ndarray
+    alpha: np.ndarray = None
+
+
+def merge_rows(X, y, voxel):
+    """Rows of equal y in one voxel of side ``voxel`` (m) merged at their centroid.
+
+    Returns
+    -------
+    X : ndarray (k, 3)
+    y : ndarray (k,)
+    count : ndarray of int (k,)
+        Rows merged into each, in the order of :func:`posecom.gpis.data.voxel_groups`.
+    """
+    Xm, first, count = voxel_groups(X, np.unique(y, return_inverse=True)[1], voxel)
+    return Xm, y[first], count
+
+
+def _cell_keys(index):
+    """One int64 per integer cell index (k, 3), order-free and collision-free for |i| < 2^20."""
+    i = index.astype(np.int64) + (1 << 20)
+    return (i[:, 0] << 42) | (i[:, 1] << 21) | i[:, 2]
+
+
+def expert_rows(X, cell, margin):
+    """The rows of each expert: {cell key: row indices of X within ``margin`` of the cell}.
+
+    A row at x belongs to the cells i with i c - h <= x < (i + 1) c + h on every axis.
+    """
+    lo = np.floor((X - margin) / cell).astype(np.int64)
+    hi = np.floor((X + margin) / cell).astype(np.int64)
+    span = hi - lo + 1
+    rows, keys = [], []
+    for dx in range(int(span[:, 0].max())):
+        for dy in range(int(span[:, 1].max())):
+            for dz in range(int(span[:, 2].max())):
+                d = np.array([dx, dy, dz])
+                ok = np.all(d < span, axis=1)
+                rows.append(np.flatnonzero(ok))
+                keys.append(_cell_keys(lo[ok] + d))
+    rows, keys = np.concatenate(rows), np.concatenate(keys)
+    order = np.lexsort((rows, keys))  # by cell, then by row: an expert's rows keep T's order
+    rows, keys = rows[order], keys[order]
+    cut = np.flatnonzero(np.diff(keys)) + 1
+    return dict(zip(keys[np.r_[0, cut]].tolist(), np.split(rows, cut), strict=True))
+
+
+def plan_experts(X, y, length_scale, margin, max_rows, merge=True, cells=None):
+    """The merge voxel and cell side of the cheapest experts that hold at most ``max_rows``.
+
+    Voxels 0 (no merging), then :data:`MERGE_START` l doubling up to :data:`MERGE_MAX` l (only
+    0 if not ``merge``); for each, cell sides h, 2 h, 4 h, ... (or ``cells``) until one cell
+    holds all rows. The first voxel with a cell whose largest expert fits ``max_rows`` is
+    taken, with its cell of least factorisation cost sum(n_e^3); if none fits, the coarsest
+    voxel and its cheapest cell.
+
+    Returns
+    -------
+    voxel, cell : float
+        Metres (voxel 0: nothing merged).
+    merged : tuple
+        ``merge_rows(X, y, voxel)``.
+    groups : dict
+        ``expert_rows`` of the merged rows.
+    """
+    voxels = [0.0]
+    if merge:
+        v = MERGE_START * length_scale
+        while v <= MERGE_MAX * length_scale * (1 + 1e-9):
+            voxels.append(v)
+            v *= 2.0
+    best = None
+    for voxel in voxels:
+        merged = merge_rows(X, y, voxel)
+        for cell in (cells or _cell_sides(merged[0], margin)):
+            groups = expert_rows(merged[0], cell, margin)
+            sizes = np.array([len(g) for g in groups.values()], dtype=np.float64)
+            cost, fits = float(np.sum(sizes ** 3)), sizes.max() <= max_rows
+            if best is None or (fits, -cost) > (best[0], -best[1]):
+                best = (fits, cost, voxel, cell, merged, groups)
+        if best[0]:
+            break
+    return best[2], best[3], best[4], best[5]
+
+
+def _cell_sides(X, margin):
+    """h, 2 h, 4 h, ... up to the first side whose cells number one (at most 2^10 h)."""
+    sides = []
+    for k in range(11):
+        cell = margin * 2.0 ** k
+        sides.append(cell)
+        index = np.floor(X / cell)
+        if np.all(index == index[0]):
+            break
+    return sides
+
+
+class LocalGPIS:
+    """GPIS of local exact experts on a lattice of cells, with merged dense rows.
+
+    Same estimator API as :class:`posecom.gpis.model.GPIS` (``fit`` returns self, ``predict``
+    with ``return_std``, ``predict_mean``, fitted state ending in ``_``); the module docstring
+    gives the method.
+
+    Parameters
+    ----------
+    sigma_f, length_scale, sigma_n, optimize, bounds, n_restarts, random_state, optimizer, prior,
+    restart_subsample, fit_subsample
+        As :class:`posecom.gpis.model.GPIS`; ``fit_subsample`` (rows of the hyperparameter
+        fit) defaults to 1200 here, since the exact likelihood of all rows is what this model
+        avoids.
+    overlap : float, default=OVERLAP
+        Margin h of an expert's rows around its cell, in length scales.
+    cell : float, optional
+        Cell side (m); h if None.
+    max_expert_rows : int, default=MAX_EXPERT_ROWS
+        Merging coarsens (up to ``MERGE_MAX`` l) until the largest expert holds at most this.
+    merge : bool, default=True
+        Merge rows of equal y voxel by voxel; False keeps every row (the experts are then
+        exact GPs on subsets of T).
+
+    Attributes
+    ----------
+    X_train_, y_train_, prior_, sigma_f_, length_scale_, sigma_n_, theta_
+        As :class:`posecom.gpis.model.GPIS`.
+    log_marginal_likelihood_value_ : float
+        LML of the hyperparameter fit's rows (the subsample), not of all of T.
+    experts_ : dict
+        Cell key -> :class:`Expert`.
+    cell_, margin_, voxel_ : float
+        Cell side, expert margin and merge voxel (m; voxel 0 if nothing merged).
+    n_merged_ : int
+        Rows the experts are built on after merging.
+    n_factorised_, n_extended_, n_reused_ : int
+        Experts factorised afresh, extended by a block, and reused as they were in this fit.
+    optimised_at_ : int
+        Rows of T when the hyperparameters were last optimised.
+    """
+
+    def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
+                 n_restarts=3, random_state=0, optimizer="newton", prior="zero",
+                 restart_subsample=None, fit_subsample=1200, overlap=OVERLAP, cell=None,
+                 max_expert_rows=MAX_EXPERT_ROWS, merge=True):
+        self.sigma_f = sigma_f
+        self.length_scale = length_scale
+        self.sigma_n = sigma_n
+        self.optimize = optimize
+        self.bounds = bounds
+        self.n_restarts = n_restarts
+        self.random_state = random_state
+        self.optimizer = optimizer
+        self.prior = prior
+        self.restart_subsample = restart_subsample
+        self.fit_subsample = fit_subsample
+        self.overlap = overlap
+        self.cell = cell
+        self.max_expert_rows = max_expert_rows
+        self.merge = merge
+
+    def get_params(self, deep=True):
+        """Return the constructor parameters as a dict (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in _PARAM_NAMES}
+
+    def set_params(self, **params):
+        """Set constructor parameters; return self."""
+        for name, value in params.items():
+            if name not in _PARAM_NAMES:
+                raise ValueError(f"Expected a parameter among {_PARAM_NAMES}, got {name!r}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self):
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"LocalGPIS({args})"
+
+    def _check_fitted(self):
+        if not hasattr(self, "experts_"):
+            raise NotFittedError("Expected a fitted LocalGPIS; call fit(X, y) before using it")
+
+    def _hyper_estimator(self):
+        """The exact GPIS whose hyperparameter fit this model shares."""
+        return GPIS(sigma_f=self.sigma_f, length_scale=self.length_scale, sigma_n=self.sigma_n,
+                    optimize=self.optimize, bounds=self.bounds, n_restarts=self.n_restarts,
+                    random_state=self.random_state, optimizer=self.optimizer, prior="zero",
+                    restart_subsample=self.restart_subsample, fit_subsample=self.fit_subsample)
+
+    def _check_own(self):
+        if not (np.isfinite(self.overlap) and self.overlap > 0):
+            raise ValueError(f"Expected overlap > 0 (length scales), got {self.overlap!r}")
+        if self.cell is not None and not (np.isfinite(self.cell) and self.cell > 0):
+            raise ValueError(f"Expected cell as a positive side (m) or None, got {self.cell!r}")
+        if not (isinstance(self.max_expert_rows, int | np.integer) and self.max_expert_rows > 1):
+            raise ValueError(f"Expected max_expert_rows as an integer > 1, got "
+                             f"{self.max_expert_rows!r}")
+
+    # -- fitting ----------------------------------------------------------------------------
+
+    def fit(self, X, y, warm_start=None):
+        """Fit the hyperparameters on a subsample, then every expert (see the module notes).
+
+        Parameters
+        ----------
+        X : array-like of shape (m, 3)
+        y : array-like of shape (m,)
+        warm_start : LocalGPIS, GPIS or tuple of 3 floats, optional
+            As :meth:`posecom.gpis.model.GPIS.fit`; a fitted LocalGPIS also lends its experts
+            (incremental update) and its optimisation schedule.
+
+        Returns
+        -------
+        self : LocalGPIS
+        """
+        self._check_own()
+        hyper = self._hyper_estimator()
+        previous = warm_start if isinstance(warm_start, LocalGPIS) else None
+        X, y, theta0 = hyper._check_fit(X, y, warm_start)
+        X, y = X.copy(), y.copy()
+        prior = make_prior(self.prior).fit(X, y)
+        r = y - prior(X)  # for the hyperparameters; the experts' residuals are on merged rows
+        with _one_blas_thread():
+            keep = previous is not None and len(X) < REOPTIMISE_GROWTH * previous.optimised_at_
+            if keep:
+                theta, lml = previous.theta_, previous.log_marginal_likelihood_value_
+                self.optimised_at_ = previous.optimised_at_
+                hyper.n_iter_ = hyper.n_fev_ = hyper.n_hev_ = 0
+            else:
+                theta = hyper._optimised_theta(X, r, theta0, warm_start is not None)
+                lml = self._subsample_lml(hyper, X, r, theta)
+                self.optimised_at_ = len(X)
+            self.X_train_, self.y_train_, self.prior_ = X, y, prior
+            self.theta_ = np.asarray(theta, dtype=np.float64).copy()
+            self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))
+            self.log_marginal_likelihood_value_ = float(lml)
+            self.n_iter_, self.n_fev_, self.n_hev_ = hyper.n_iter_, hyper.n_fev_, hyper.n_hev_
+            same = previous is not None and np.array_equal(previous.theta_, self.theta_)
+            self._build_experts(previous if same else None)
+        return self
+
+    def _subsample_lml(self, hyper, X, r, theta):
+        """LML at ``theta`` of the rows the hyperparameters were fitted on."""
+        from posecom.gpis.likelihood import LogMarginalLikelihood
+        from posecom.gpis.model import _over, subsample_rows
+
+        rows = (subsample_rows(X, hyper.fit_subsample) if _over(len(X), hyper.fit_subsample)
+                else np.arange(len(X)))
+        return LogMarginalLikelihood(X[rows], r[rows]).value(theta)
+
+    def _merged(self, previous=None):
+        """(X, r, noise variance, expert rows) of the experts: T merged and cut (see
+        :func:`plan_experts`), or on ``previous``'s voxel and cell where it lends them."""
+        self.margin_ = self.overlap * self.length_scale_
+        X, y = self.X_train_, self.y_train_
+        if previous is not None:
+            voxel, cell = previous.voxel_, previous.cell_
+            Xm, ym, count = merge_rows(X, y, voxel)
+            groups = expert_rows(Xm, cell, self.margin_)
+        else:
+            cells = None if self.cell is None else (float(self.cell),)
+            voxel, cell, (Xm, ym, count), groups = plan_experts(
+                X, y, self.length_scale_, self.margin_, self.max_expert_rows, self.merge, cells)
+        # each merged row's residual: its y (all rows of a voxel share it) less the prior there
+        rm = ym - self.prior_(Xm)
+        self.voxel_, self.cell_, self.n_merged_ = voxel, cell, len(Xm)
+        return Xm, rm, self.sigma_n_ ** 2 / count, groups
+
+    def _build_experts(self, previous):
+        """Factorise (or reuse, or extend) each expert's K; alpha of every expert."""
+        Xm, rm, noise, groups = self._merged(previous)
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        reuse = previous is not None
+        self.experts_ = {}
+        self.n_factorised_ = self.n_extended_ = self.n_reused_ = 0
+        for key, rows in groups.items():
+            Xe, ne = Xm[rows], noise[rows]
+            old = previous.experts_.get(key) if reuse else None
+            L = self._factor(Xe, ne, old, sf2, scale)
+            self.experts_[key] = Expert(Xe, ne, L, cho_solve((L, True), rm[rows],
+                                                             check_finite=False))
+
+    def _factor(self, Xe, ne, old, sf2, scale):
+        """Lower Cholesky factor of an expert's K, reusing ``old``'s where its rows lead."""
+        k = len(old.X) if old is not None else 0
+        if old is None or k > len(Xe) or not (np.array_equal(old.X, Xe[:k])
+                                              and np.array_equal(old.noise, ne[:k])):
+            self.n_factorised_ += 1
+            return cholesky(_kernel(Xe, Xe, sf2, scale) + np.diag(ne), lower=True,
+                            check_finite=False)
+        if k == len(Xe):
+            self.n_reused_ += 1
+            return old.L
+        # block Cholesky: [[L11, 0], [L21, L22]] with L21 = K21 L11^-T, L22 L22^T = K22 - L21 L21^T
+        self.n_extended_ += 1
+        new = Xe[k:]
+        L21 = solve_triangular(old.L, _kernel(Xe[:k], new, sf2, scale), lower=True,
+                               check_finite=False).T
+        S = _kernel(new, new, sf2, scale) + np.diag(ne[k:]) - L21 @ L21.T
+        L = np.zeros((len(Xe), len(Xe)))
+        L[:k, :k], L[k:, :k] = old.L, L21
+        L[k:, k:] = cholesky(S, lower=True, check_finite=False)
+        return L
+
+    # -- prediction -------------------------------------------------------------------------
+
+    def _groups(self, X):
+        """{expert key: query rows} for the queries in cells with an expert, and the rest."""
+        keys = _cell_keys(np.floor(X / self.cell_))
+        order = np.argsort(keys, kind="stable")
+        sk = keys[order]
+        cut = np.flatnonzero(np.diff(sk)) + 1
+        found, rest = {}, []
+        for key, rows in zip(sk[np.r_[0, cut]].tolist(), np.split(order, cut), strict=True):
+            if key in self.experts_:
+                found[key] = rows
+            else:
+                rest.append(rows)
+        return found, (np.concatenate(rest) if rest else np.zeros(0, dtype=np.int64))
+
+    def predict(self, X, return_std=False):
+        """Posterior mean and, optionally, std of the latent f (as GPIS.predict), expert by
+        expert.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, 3)
+        return_std : bool, default=False
+
+        Returns
+        -------
+        mean : ndarray of shape (n,)
+        std : ndarray of shape (n,)
+            Only if ``return_std``.
+        """
+        from posecom.validation import check_points
+
+        self._check_fitted()
+        X = check_points(X, "X")
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        mean = self.prior_(X) if len(X) else np.zeros(0)
+        std = np.full(len(X), self.sigma_f_) if return_std else None
+        if not len(X):
+            return (mean, std) if return_std else mean
+        found, _ = self._groups(X)
+        with _one_blas_thread():
+            for key, rows in found.items():
+                e = self.experts_[key]
+                Ks = _kernel(X[rows], e.X, sf2, scale)
+                mean[rows] += Ks @ e.alpha
+                if return_std:
+                    V = solve_triangular(e.L, Ks.T, lower=True, check_finite=False,
+                                         overwrite_b=True)
+                    std[rows] = np.sqrt(np.maximum(sf2 - np.einsum("ij,ij->j", V, V), 0.0))
+        return (mean, std) if return_std else mean
+
+    def predict_mean(self, X, atol=1e-4):
+        """Posterior mean, exact to ``atol`` of :meth:`predict`'s, skipping rows far from the
+        data (as :meth:`posecom.gpis.model.GPIS.predict_mean`).
+
+        A query's mean is its expert's k*^T alpha_e + m(x); each term is at most sigma_f^2
+        exp(-r^2 / 2 l^2) |alpha_e,i| at distance >= r from every merged row, so beyond
+        r = l sqrt(2 ln(sigma_f^2 max_e sum|alpha_e| / atol)) the mean is the prior's to atol.
+        """
+        from scipy.spatial import cKDTree
+
+        from posecom.validation import check_points
+
+        self._check_fitted()
+        X = check_points(X, "X")
+        if not (np.isfinite(atol) and atol > 0):
+            raise ValueError(f"Expected atol > 0, got {atol}")
+        total = self.sigma_f_ ** 2 * max(float(np.abs(e.alpha).sum())
+                                         for e in self.experts_.values())
+        if not total > atol:
+            return self.prior_(X)
+        cutoff = self.length_scale_ * float(np.sqrt(2.0 * np.log(total / atol)))
+        if not hasattr(self, "_tree"):
+            self._tree = cKDTree(np.concatenate([e.X for e in self.experts_.values()]))
+        near = np.isfinite(self._tree.query(X, distance_upper_bound=cutoff)[0])
+        mean = self.prior_(X)
+        if np.any(near):
+            mean[near] = self.predict(X[near])
+        return mean
+
+    @property
+    def n_experts_(self):
+        """Number of experts."""
+        self._check_fitted()
+        return len(self.experts_)
+
+
+def _kernel(A, B, sf2, scale):
+    """sigma_f^2 exp(-|a - b|^2 / 2 l^2), (len(A), len(B)); ``scale`` = -1 / (2 l^2)."""
+    K = cdist(A, B, "sqeuclidean")
+    K *= scale
+    np.exp(K, out=K)
+    K *= sf2
+    return K
