@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from posecom.errors import ConfigError
-from posecom.generality import COLUMNS, run_set, score_object, summary, write_table
+from posecom.generality import COLUMNS, format_table, run_set, score_object, summary, write_table
 from posecom.scene import testset
 
 SMALL = {"region": ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3)), "max_wraps": 4, "grid_step": 0.01}
@@ -54,3 +54,32 @@ def test_write_table(tmp_path):
     assert f"median F-score@5 mm {np.median(f5):.3f}" in last
     assert f"minimum {np.min(f5):.3f}" in last
     assert "; 1 stopped on \"threshold\" with F-score@5 mm < 0.80" in last
+
+
+def test_table_has_a_seed_column_when_rows_hold_more_than_one_seed():
+    row = {"object": "can", "extents_cm": (10.0, 10.0, 12.0), "wraps": 4,
+           "stop_reason": "max wraps", "f5": 0.5, "chamfer_mm": 3.0, "time_s": 2.0}
+    one = format_table([dict(row, seed=0), dict(row, object="cone", seed=0)]).splitlines()
+    assert one[0].startswith("| object | extents (cm) |")
+    two = format_table([dict(row, seed=0), dict(row, seed=1, f5=0.25)]).splitlines()
+    assert two[0].startswith("| object | seed | extents (cm) | wraps |")
+    assert two[2:4] == ["| can | 0 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.500 | 3.00 | 2.0 |",
+                        "| can | 1 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.250 | 3.00 | 2.0 |"]
+    assert two[-1].startswith("2 sessions: median F-score@5 mm 0.375")
+
+
+def test_run_set_runs_every_member_once_per_seed(monkeypatch):
+    from posecom import generality
+
+    calls = []
+
+    def fake(name, settings_kwargs, seed, spec, planes_factory):
+        calls.append((name, seed))
+        return dict(generality._blank_row(name, (1.0, 1.0, 1.0), "fake"), seed=seed)
+
+    monkeypatch.setattr(generality, "_score_named", fake)
+    rows = run_set(["can", "cone"], jobs=1, echo=None, seed=range(3))
+    assert [(r["object"], r["seed"]) for r in rows] == [(n, s) for n in ("can", "cone")
+                                                        for s in range(3)]
+    assert sorted(calls) == sorted((n, s) for n in ("can", "cone") for s in range(3))
+    assert [r["seed"] for r in run_set(["can"], jobs=1, echo=None, seed=5)] == [5]

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .engines import map_jobs
 from .evaluate import GroundTruth, evaluate_probe, evaluate_run
 from .explore import PAPER_METHOD
 
@@ -76,8 +77,9 @@ def _one(item, spec, grid_step, samples, quick):
 
 
 def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo=print,
-             arm_ablation=True, jobs=1):
-    """Every run of the grid, in plan order (RunScore each); ``jobs`` worker processes."""
+             arm_ablation=True, jobs=1, engine="local", address=None):
+    """Every run of the grid, in plan order (RunScore each); ``jobs`` worker processes, or
+    Ray tasks with ``engine="ray"`` (:func:`posecom.engines.map_jobs`: same scores)."""
     grid_step = 0.006 if quick else None
     samples = 2000 if quick else 5000
     plan = [(o, m, s, True, (0.0, 0.0)) for o in objects for m in methods for s in seeds]
@@ -99,23 +101,17 @@ def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo
              f"{last.get('f5', float('nan')):.3f}, {score.time_s:5.1f} s "
              f"(total {time.perf_counter() - start:6.1f} s)")
 
-    map_jobs(_one, [(p, spec, grid_step, samples, quick) for p in plan], jobs, report)
+    map_jobs(_one, [(p, spec, grid_step, samples, quick) for p in plan], jobs, report,
+             engine=engine, address=address, names=[_run_name(*p) for p in plan])
     return scores
 
 
-def map_jobs(fn, args, jobs, report):
-    """Call ``fn(*a)`` for each ``a`` of ``args`` in ``jobs`` worker processes (in this one if
-    ``jobs`` <= 1), and ``report(i, result)`` as each finishes."""
-    if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(jobs) as pool:
-            futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
-            for future in as_completed(futures):
-                report(futures[future], future.result())
-    else:
-        for i, a in enumerate(args):
-            report(i, fn(*a))
+def _run_name(name, method, seed, arm, noise):
+    """A grid run in words, for the error of one that fails: ``sphere/active/seed 0``."""
+    extra = "" if arm else "/no arm points"
+    if any(noise):
+        extra += f"/noise {noise[0] * 1e3:g} mm {noise[1]:g} rad"
+    return f"{name}/{method}/seed {seed}{extra}"
 
 
 def write_reports(scores, out, spec):

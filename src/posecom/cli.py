@@ -1,4 +1,4 @@
-"""Command-line interface: ``posecom objects`` and ``posecom wrap``."""
+"""Command-line interface: ``posecom`` and its commands (``bench`` in ``cli_bench``)."""
 
 import math
 import sys
@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from .cli_bench import bench
 from .cli_options import (
     load_scene_object,
     object_options,
@@ -418,83 +419,4 @@ def _write_report(run_dir, path=None):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-@main.command()
-@click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase", show_default=True,
-              help="Comma-separated built-in objects.")
-@click.option("--seeds", type=int, default=5, show_default=True, help="Seeds 0..N-1 per run.")
-@click.option("--strategies", default="active,random,sequential,probe", show_default=True,
-              help="Comma-separated: active, random, sequential, probe.")
-@click.option("--noise-object", default="sphere", show_default=True,
-              help="Object of the skin-noise robustness curve ('' to skip).")
-@click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
-@click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes.")
-@click.option("--from-runs", type=click.Path(dir_okay=False), default=None,
-              help="Only rewrite the tables and plots from an earlier runs.json.")
-@click.option("--set", "test_set", type=click.Choice(["paper", "generality"]), default="paper",
-              show_default=True,
-              help="'paper': the six objects on the paper's box (Tables 1-2, ablations); "
-                   "'generality': 24 objects nobody tuned on, in the default workspace "
-                   "(docs/results.md).")
-@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
-def bench(objects, seeds, strategies, noise_object, quick, jobs, from_runs, test_set, out):
-    """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
-    import time
-
-    from .bench import load_scores, run_grid, write_reports
-    from .progress import Progress
-    from .robot.spec import get_preset
-    from .scene.objects import BUILTIN_OBJECTS
-
-    if test_set == "generality":
-        _bench_generality(out, jobs)
-        return
-
-    if from_runs:
-        write_reports(load_scores(from_runs), out, get_preset("default"))
-        _write_bench_report(out)
-        click.echo(f"wrote {out}/ from {from_runs}")
-        return
-    names = [o for o in objects.split(",") if o]
-    bad = [o for o in names if o not in BUILTIN_OBJECTS]
-    methods = [m for m in strategies.split(",") if m]
-    wrong = [m for m in methods if m not in ("active", "random", "sequential", "probe")]
-    if bad or wrong or not names or not methods:
-        raise PosecomError(f"unknown object(s) {bad} or strategy(ies) {wrong}; objects: "
-                           f"{', '.join(BUILTIN_OBJECTS)}; strategies: active, random, "
-                           f"sequential, probe")
-    seeds = 1 if quick else seeds
-    start = time.perf_counter()
-    with Progress("bench runs", echo=click.echo) as bar:
-        scores = run_grid(names, methods, list(range(seeds)), get_preset("default"),
-                          quick=quick, noise_object=noise_object or None, echo=bar.step,
-                          jobs=max(jobs, 1))
-    write_reports(scores, out, get_preset("default"))
-    _write_bench_report(out)
-    click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s; wrote {out}/")
-
-
-def _write_bench_report(out):
-    """The bench folder's report.html (posecom.report.bench_page)."""
-    from .report.bench_page import write_bench_report
-
-    path, size = write_bench_report(out)
-    click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
-
-
-def _bench_generality(out, jobs):
-    """``posecom bench --set generality``: the test set's table (docs/results.md)."""
-    import time
-
-    from .generality import run_set, write_table
-    from .scene.testset import generality_set
-
-    names = generality_set()
-    click.echo(f"{len(names)} objects of the generality set, default settings, {jobs} jobs")
-    start = time.perf_counter()
-    rows = run_set(names, jobs=max(jobs, 1), echo=click.echo)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    text = write_table(rows, out / "generality.md")
-    click.echo(text.strip().splitlines()[-1])
-    click.echo(f"{len(rows)} sessions in {time.perf_counter() - start:.0f} s; wrote "
-               f"{out / 'generality.md'}")
+main.add_command(bench)

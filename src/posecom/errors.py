@@ -33,6 +33,11 @@ class FolderError(PosecomError):
     """An output folder that holds another run or is in use (:mod:`posecom.rundir`)."""
 
 
+class RunError(PosecomError):
+    """A run of a sweep (``posecom bench``) raised; the message names the run and the error
+    (:mod:`posecom.engines`), the original error is its ``__cause__``."""
+
+
 class PosecomWarning(UserWarning):
     """Something posecom accepted but the user should know; the CLI prints one line."""
 

@@ -2,9 +2,10 @@
 
 :func:`score_object` runs one session on the simulated robot and scores its final estimate
 against the true mesh (:func:`posecom.evaluate.surface_scores`); :func:`run_set` does it for a
-list of members in worker processes, and :func:`write_table` writes the Markdown table with a
-summary line. Session settings are passed straight through to
-:class:`~posecom.explore.SessionSettings`, so this module needs to know none of them.
+list of members (and seeds) in worker processes or Ray tasks (:mod:`posecom.engines`), and
+:func:`write_table` writes the Markdown table with a summary line. Session settings are passed
+straight through to :class:`~posecom.explore.SessionSettings`, so this module needs to know
+none of them.
 """
 
 import math
@@ -93,12 +94,12 @@ def _score_named(name, settings_kwargs, seed, spec, planes_factory):
     try:
         obj = testset_object(name)
     except PosecomError as err:
-        return _blank_row(name, (math.nan,) * 3, f"error: {err}")
-    return score_object(obj, settings_kwargs, seed, spec, planes_factory)
+        return dict(_blank_row(name, (math.nan,) * 3, f"error: {err}"), seed=seed)
+    return dict(score_object(obj, settings_kwargs, seed, spec, planes_factory), seed=seed)
 
 
-def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None,
-            **settings_kwargs):
+def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, engine="local",
+            address=None, **settings_kwargs):
     """Score a session on each member of the test set, in ``jobs`` worker processes.
 
     Parameters
@@ -108,23 +109,30 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None,
     jobs : int
         Worker processes (1 runs in this process).
     echo : callable or None
-        Called with one line per finished member.
-    seed, spec, planes_factory
-        As in :func:`score_object`; with ``jobs > 1``, ``planes_factory`` must be picklable
-        (a module-level function).
+        Called with one line per finished session.
+    seed : int or sequence of int
+        The sessions' seed; with a sequence, every member is run once per seed.
+    spec, planes_factory
+        As in :func:`score_object`; with ``jobs > 1`` or Ray, ``planes_factory`` must be
+        picklable (a module-level function).
+    engine, address
+        Where the sessions run: ``"local"`` processes or ``"ray"`` tasks
+        (:func:`posecom.engines.map_jobs`); the rows are the same, ``time_s`` aside.
     **settings_kwargs
         Passed to :class:`~posecom.explore.SessionSettings` unchanged.
 
     Returns
     -------
     list of dict
-        One row per name, in the order of ``names`` (:func:`score_object`'s keys).
+        One row per name, or per name and seed (member by member, seed by seed), in the order
+        of ``names``: :func:`score_object`'s keys and the row's ``seed``.
 
     Raises
     ------
     ConfigError
         For a name that is not a member, before any session runs.
     """
+    from .engines import map_jobs
     from .scene.testset import GENERATED, generality_set
 
     names = list(names)
@@ -135,21 +143,23 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None,
         if bad:
             raise ConfigError(f"unknown test-set member(s) {', '.join(bad)}; choose among "
                               f"{', '.join(valid)}")
-    rows = [None] * len(names)
+    seeds = [seed] if isinstance(seed, int | np.integer) else list(seed)
+    plan = [(n, s) for n in names for s in seeds]
+    rows = [None] * len(plan)
     start = time.perf_counter()
 
     def report(i, row):
         rows[i] = row
         if echo is not None:
             done = sum(r is not None for r in rows)
-            echo(f"[{done:>2}/{len(names)}] {row['object']:<14} {row['wraps']:>2} wraps, "
+            which = row["object"] + (f" seed {row['seed']}" if len(seeds) > 1 else "")
+            echo(f"[{done:>2}/{len(plan)}] {which:<14} {row['wraps']:>2} wraps, "
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 
-    from .bench import map_jobs
-
-    map_jobs(_score_named, [(n, settings_kwargs, seed, spec, planes_factory) for n in names],
-             jobs, report)
+    map_jobs(_score_named, [(n, settings_kwargs, s, spec, planes_factory) for n, s in plan],
+             jobs, report, engine=engine, address=address,
+             names=[f"{n}/seed {s}" for n, s in plan])
     return rows
 
 
@@ -168,12 +178,16 @@ def summary(rows):
 
 
 def format_table(rows):
-    """Markdown of the rows (:data:`COLUMNS`) and the :func:`summary` line below them."""
-    lines = ["| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
+    """Markdown of the rows (:data:`COLUMNS`) and the :func:`summary` line below them; a
+    ``seed`` column after the object's when the rows hold more than one seed."""
+    seeded = len({r.get("seed") for r in rows}) > 1
+    header = _HEADER[:1] + ("seed",) * seeded + _HEADER[1:]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         ext = " x ".join(_cell(e, 1) for e in r["extents_cm"])
-        cells = (r["object"], ext, str(r["wraps"]), r["stop_reason"].replace("|", "/"),
-                 _cell(r["f5"], 3), _cell(r["chamfer_mm"], 2), _cell(r["time_s"], 1))
+        cells = (r["object"], *((str(r.get("seed")),) * seeded), ext, str(r["wraps"]),
+                 r["stop_reason"].replace("|", "/"), _cell(r["f5"], 3),
+                 _cell(r["chamfer_mm"], 2), _cell(r["time_s"], 1))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n\n" + summary(rows) + "\n"
 

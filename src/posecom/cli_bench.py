@@ -1,0 +1,123 @@
+"""``posecom bench``: the evaluation grid on the local process pool or on Ray (``posecom.cli``).
+
+The command parses, calls :mod:`posecom.bench` or :mod:`posecom.generality` and prints; where
+the runs execute is :mod:`posecom.engines`' (``docs/cluster.md``).
+"""
+
+import time
+from pathlib import Path
+
+import click
+
+from .engines import ENGINES
+from .errors import PosecomError
+
+_STRATEGIES = ("active", "random", "sequential", "probe")
+
+
+@click.command()
+@click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase", show_default=True,
+              help="Comma-separated built-in objects (--set paper).")
+@click.option("--seeds", type=int, default=None,
+              help="Seeds 0..N-1 per run; default 5 with --set paper (1 with --quick), 1 with "
+                   "--set generality.")
+@click.option("--strategies", default="active,random,sequential,probe", show_default=True,
+              help="Comma-separated: active, random, sequential, probe.")
+@click.option("--noise-object", default="sphere", show_default=True,
+              help="Object of the skin-noise robustness curve ('' to skip).")
+@click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
+@click.option("--jobs", type=int, default=2, show_default=True,
+              help="Worker processes; with --engine ray and no --address, the CPUs of the "
+                   "local Ray instance.")
+@click.option("--engine", type=click.Choice(ENGINES), default="local", show_default=True,
+              help="Where the runs execute: 'local' worker processes, or 'ray' tasks (pip "
+                   "install \"posecom[ray]\"; docs/cluster.md). Same tables, timing aside.")
+@click.option("--address", metavar="ADDR", default=None,
+              help="The Ray cluster to run on (HEAD:6379, or 'auto'); --engine ray only. "
+                   "Default: a local Ray instance.")
+@click.option("--from-runs", type=click.Path(dir_okay=False), default=None,
+              help="Only rewrite the tables and plots from an earlier runs.json.")
+@click.option("--set", "test_set", type=click.Choice(["paper", "generality"]), default="paper",
+              show_default=True,
+              help="'paper': the six objects on the paper's box (Tables 1-2, ablations); "
+                   "'generality': 24 objects nobody tuned on, in the default workspace "
+                   "(docs/results.md).")
+@click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
+def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
+          test_set, out):
+    """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
+    from .bench import load_scores, run_grid, write_reports
+    from .engines import check_engine
+    from .progress import Progress
+    from .robot.spec import get_preset
+
+    check_engine(engine, address)
+    if seeds is not None and seeds < 1:
+        raise PosecomError(f"--seeds {seeds}: give 1 or more")
+    if test_set == "generality":
+        _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address)
+        return
+    if from_runs:
+        write_reports(load_scores(from_runs), out, get_preset("default"))
+        _write_bench_report(out)
+        click.echo(f"wrote {out}/ from {from_runs}")
+        return
+    names, methods = _grid_choice(objects, strategies)
+    seeds = 1 if quick else 5 if seeds is None else seeds
+    start = time.perf_counter()
+    with Progress("bench runs", echo=click.echo) as bar:
+        scores = run_grid(names, methods, list(range(seeds)), get_preset("default"),
+                          quick=quick, noise_object=noise_object or None, echo=bar.step,
+                          jobs=max(jobs, 1), engine=engine, address=address)
+    write_reports(scores, out, get_preset("default"))
+    _write_bench_report(out)
+    click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s "
+               f"({_where(engine, address, jobs)}); wrote {out}/")
+
+
+def _grid_choice(objects, strategies):
+    """The objects and methods of ``--objects`` and ``--strategies``, checked."""
+    from .scene.objects import BUILTIN_OBJECTS
+
+    names = [o for o in objects.split(",") if o]
+    bad = [o for o in names if o not in BUILTIN_OBJECTS]
+    methods = [m for m in strategies.split(",") if m]
+    wrong = [m for m in methods if m not in _STRATEGIES]
+    if bad or wrong or not names or not methods:
+        raise PosecomError(f"unknown object(s) {bad} or strategy(ies) {wrong}; objects: "
+                           f"{', '.join(BUILTIN_OBJECTS)}; strategies: {', '.join(_STRATEGIES)}")
+    return names, methods
+
+
+def _where(engine, address, jobs):
+    """Where the runs went, in words."""
+    if engine == "local":
+        return f"{max(jobs, 1)} local jobs"
+    return f"Ray at {address}" if address else f"local Ray instance, {max(jobs, 1)} CPUs"
+
+
+def _write_bench_report(out):
+    """The bench folder's report.html (posecom.report.bench_page)."""
+    from .report.bench_page import write_bench_report
+
+    path, size = write_bench_report(out)
+    click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
+
+
+def _bench_generality(out, jobs, seeds, engine, address):
+    """``posecom bench --set generality``: the test set's table (docs/results.md)."""
+    from .generality import run_set, write_table
+    from .scene.testset import generality_set
+
+    names = generality_set()
+    click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "
+               f"settings, {_where(engine, address, jobs)}")
+    start = time.perf_counter()
+    rows = run_set(names, jobs=max(jobs, 1), echo=click.echo,
+                   seed=0 if seeds == 1 else range(seeds), engine=engine, address=address)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = write_table(rows, out / "generality.md")
+    click.echo(text.strip().splitlines()[-1])
+    click.echo(f"{len(rows)} sessions in {time.perf_counter() - start:.0f} s; wrote "
+               f"{out / 'generality.md'}")

@@ -1,0 +1,191 @@
+"""Where the runs of a sweep execute: ``local`` worker processes, or ``ray`` tasks on a cluster.
+
+``posecom bench`` (both ``--set paper`` and ``--set generality``) hands its runs to
+:func:`map_jobs`, which calls a module-level function once per run and reports each result as
+it finishes. The engine decides only where the calls happen, never what they compute: a run
+is the same function on the same arguments (its seed among them) on either engine, so the
+tables are the same, timing aside (``docs/cluster.md``).
+
+- ``local`` (the default, nothing to install): a process pool of ``jobs`` workers on this
+  machine, or this process for ``jobs`` <= 1.
+- ``ray`` (``pip install "posecom[ray]"``): each run a Ray task. With an ``address`` the runs
+  go to that running cluster; without one, to a Ray instance already started in this process
+  (``ray.init``), else to a local instance of ``jobs`` CPUs started for the sweep. Only what
+  :func:`map_jobs` started is shut down.
+
+A run that raises stops the sweep with a :class:`~posecom.errors.RunError` naming the run
+(object, method, seed) and the error's one line, not a worker's traceback.
+"""
+
+from .errors import ConfigError, MissingDependencyError, RunError
+
+__all__ = ["ENGINES", "check_engine", "map_jobs"]
+
+#: The engines :func:`map_jobs` knows.
+ENGINES = ("local", "ray")
+
+_RAY_FIX = 'pip install "posecom[ray]"'
+_START_HINT = "start its head with `ray start --head` (docs/cluster.md), or check the address"
+
+
+def check_engine(engine, address=None):
+    """Refuse an unknown engine, an ``address`` without ``ray``, or ``ray`` not installed.
+
+    Raises
+    ------
+    ConfigError
+        For an engine not in :data:`ENGINES`, or an address given to the local engine.
+    MissingDependencyError
+        For ``engine="ray"`` where Ray is not installed; the message names the extra.
+    """
+    if engine not in ENGINES:
+        raise ConfigError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if address is not None and engine != "ray":
+        raise ConfigError("--address is the address of a Ray cluster: give it with "
+                          "--engine ray, or drop it")
+    if engine == "ray":
+        _import_ray()
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        ray = None
+    if not hasattr(ray, "remote"):  # not installed; or a folder named ray (Ray's /tmp/ray seen
+        # as a namespace package from /tmp) where Ray is not
+        raise MissingDependencyError(f"the ray engine needs Ray: {_RAY_FIX}")
+    return ray
+
+
+def map_jobs(fn, args, jobs, report, engine="local", address=None, names=None):
+    """Call ``fn(*a)`` for each ``a`` of ``args`` and ``report(i, result)`` as each finishes.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (worker processes and Ray workers import it by name).
+    args : sequence of tuple
+        The arguments of each call; picklable.
+    jobs : int
+        Local worker processes (this process if <= 1); with ``engine="ray"`` and no running
+        instance nor ``address``, the CPUs of the local Ray instance started for the sweep.
+    report : callable
+        ``report(i, result)`` with ``i`` the index into ``args``, in the order calls finish.
+    engine : {"local", "ray"}
+        Where the calls run (the module docstring).
+    address : str, optional
+        A running Ray cluster's address (``HEAD:6379``, or ``"auto"``); ``engine="ray"`` only.
+    names : sequence of str, optional
+        What each call is (``"sphere/active/seed 0"``), for the error of one that raises.
+
+    Raises
+    ------
+    RunError
+        When a call raises: the first that does, named, with its error's type and message
+        (the original is chained as ``__cause__``); the calls not started are cancelled.
+    MissingDependencyError
+        When a call raises one (a worker without an optional extra), named the same way.
+    """
+    check_engine(engine, address)
+    names = list(names) if names is not None else [f"job {i}" for i in range(len(args))]
+    if engine == "ray":
+        _map_ray(fn, args, max(jobs, 1), report, address, names)
+    elif jobs > 1:
+        _map_pool(fn, args, jobs, report, names)
+    else:
+        for i, a in enumerate(args):
+            try:
+                result = fn(*a)
+            except Exception as err:
+                raise _run_error(names[i], err) from err
+            report(i, result)
+
+
+def _run_error(name, err):
+    """The one-line error of a run that raised ``err``."""
+    kind = MissingDependencyError if isinstance(err, MissingDependencyError) else RunError
+    message = str(err).strip().splitlines()
+    return kind(f"run {name} failed: {type(err).__name__}: {message[0] if message else ''}"
+                .rstrip(": "))
+
+
+def _map_pool(fn, args, jobs, report, names):
+    import multiprocessing
+    import sys
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # A process that has run Ray holds its threads and sockets, which a forked worker inherits
+    # broken (it dies): after Ray, the workers are started fresh.
+    context = multiprocessing.get_context("spawn") if "ray" in sys.modules else None
+    pool = ProcessPoolExecutor(jobs, mp_context=context)
+    try:
+        futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                result = future.result()
+            except Exception as err:
+                raise _run_error(names[i], err) from err
+            report(i, result)
+    finally:  # on an error (or Ctrl-C) the calls not started are dropped, not run
+        pool.shutdown(cancel_futures=True)
+
+
+def _map_ray(fn, args, jobs, report, address, names):
+    """The ray engine: one task per call, results as they complete (``ray.wait``)."""
+    import logging
+
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started and address is None:
+        ray.init(address="local", num_cpus=jobs, include_dashboard=False,
+                 logging_level=logging.WARNING)  # "local": new, not a `ray start` one
+    elif started:
+        _check_reachable(address)
+        try:
+            ray.init(address=address, logging_level=logging.WARNING)
+        except ConnectionError as err:
+            first = str(err).splitlines()[0].rstrip(".")
+            raise ConfigError(f"no Ray cluster at {address}: {first}; {_START_HINT}") from None
+    try:
+        task = ray.remote(fn)
+        refs = {task.remote(*a): i for i, a in enumerate(args)}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    report(refs[ref], _ray_result(ray, ref, names[refs[ref]]))
+        finally:
+            for ref in pending:  # an error or Ctrl-C: the sweep's other tasks are not wanted
+                ray.cancel(ref)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _check_reachable(address, timeout=10.0):
+    """Refuse a ``HOST:PORT`` nothing answers at (Ray itself would retry it for minutes)."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if "://" in address or not sep or not port.isdigit():
+        return  # "auto", a ray:// client address: Ray's own checks
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as err:
+        raise ConfigError(f"no Ray cluster answers at {address} ({err.strerror or err}); "
+                          f"{_START_HINT}") from None
+
+
+def _ray_result(ray, ref, name):
+    """``ray.get(ref)``, a task's error turned into the run's one-line error."""
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RayTaskError as err:
+        cause = getattr(err, "cause", None)
+        cause = cause if isinstance(cause, BaseException) else err
+        raise _run_error(name, cause) from cause
+    except ray.exceptions.RayError as err:  # a worker or node lost, an object lost...
+        raise _run_error(name, err) from err
