@@ -124,7 +124,8 @@ def run_model(m, model_name, repeats, probe=None):
            "query": [statistics.median(q) for q in zip(*queries, strict=True)],
            "update": statistics.median(updates) if updates else None,
            "vertices": iso.vertices, "faces": iso.faces, "f5": _f5(iso, mesh),
-           "mean_at_probe": None if probe is None else a.model.predict(probe)}
+           # the exact model's mean at its own vertices is not 0 (marching cubes interpolates)
+           "mean_at_probe": a.model.predict(iso.vertices if probe is None else probe)}
     if model_name == "local":
         out.update(experts=len(a.model.experts_), largest=max(
             len(e.X) for e in a.model.experts_.values()), voxel=a.model.voxel_, reuse=reuse)
@@ -184,9 +185,7 @@ def row(size, exact_max, repeats):
              "{} / {} / {}".format(*local["reuse"]), f"{local['f5']:.3f}"]
     if exact is None:
         return cells + ["—"] * 7
-    # the exact isosurface is the zero level of the exact mean: the local mean there is the
-    # difference
-    diff = np.abs(local["mean_at_probe"])
+    diff = np.abs(local["mean_at_probe"] - exact["mean_at_probe"])
     f = mesh_f_score(local["vertices"], local["faces"], exact["vertices"], exact["faces"],
                      thresholds=0.005)
     return cells + [f"{exact['fit']:.2f}", f"{sum(exact['query']):.2f}",

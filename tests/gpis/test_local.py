@@ -5,8 +5,9 @@ import pytest
 from scipy.linalg import cholesky
 
 from posecom.errors import ConfigError
+from posecom.gpis.cells import expert_rows, merge_rows
 from posecom.gpis.data import KINDS, TrainingSet, thin, voxel_groups
-from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS, expert_rows, merge_rows
+from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS
 from posecom.gpis.model import GPIS, NotFittedError
 from posecom.gpis.surface import extract_isosurface
 from posecom.metrics import mesh_f_score
@@ -216,3 +217,37 @@ def test_predict_mean_is_predict_to_atol():
     fast = local.predict_mean(Q, atol=1e-4)
     assert np.abs(fast - full).max() <= 1e-4
     assert np.any(fast == local.prior_(Q))  # some rows were skipped
+
+
+def test_with_no_tolerance_the_experts_become_the_exact_gpis(monkeypatch):
+    import posecom.gpis.local as local_module
+
+    X, y = ellipsoid_set(600)
+    calm = LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
+    assert calm.disagreement_ <= local_module.AGREEMENT
+    assert calm.merge_error_ <= local_module.AGREEMENT and calm.voxel_ > 0
+    # no error allowed: merging goes to none, the margins grow until every expert holds all
+    # rows, and the model is the exact GPIS
+    monkeypatch.setattr(local_module, "AGREEMENT", 0.0)
+    strict = LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
+    assert strict.voxel_ == 0.0 and strict.disagreement_ == 0.0
+    assert strict.overlap_ > calm.overlap_
+    exact = GPIS(optimize=False).fit(X, y, warm_start=HYPER)
+    Q = surface_queries()
+    np.testing.assert_allclose(strict.predict(Q, return_std=True),
+                               exact.predict(Q, return_std=True), atol=1e-8)
+    # and where the margin may not grow, it says so
+    monkeypatch.setattr(local_module, "MAX_OVERLAP", local_module.OVERLAP)
+    with pytest.warns(UserWarning, match="experts disagree by"):
+        LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
+
+
+def test_the_disagreement_bounds_the_error_against_the_exact_gpis():
+    X, y = ellipsoid_set(1500)
+    exact = GPIS(optimize=False).fit(X, y, warm_start=HYPER)
+    local = LocalGPIS(optimize=False, cell=0.01, merge=False, overlap=1.0).fit(
+        X, y, warm_start=HYPER)
+    contacts = X[y == 0]
+    error = np.percentile(np.abs(local.predict(contacts) - exact.predict(contacts)), 99)
+    # both experts miss what lies beyond their margins; their spread is of that size
+    assert error <= 2 * max(local.disagreement_, 0.01), (error, local.disagreement_)

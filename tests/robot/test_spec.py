@@ -63,5 +63,7 @@ def test_missing_config_file():
 
 
 def test_presets_are_valid():
-    assert set(PRESETS) == {"paper", "default"}
+    assert set(PRESETS) == {"paper", "default", "dense"}
+    assert get_preset("dense").taxel_spacing == 0.001
+    assert get_preset("dense").replace(taxel_spacing=0.002, name="default") == get_preset("default")
     assert get_preset("default").reach == pytest.approx(4 * 0.15)

@@ -5,14 +5,19 @@ time and O(m^2) memory, 8 GB at m = 20 000. This model gives the same posterior 
 documented error at a cost linear in m, from three observations:
 
 1. **Locality.** Under the squared-exponential kernel the data farther than a few length
-   scales from a query barely move its posterior: at h = :data:`OVERLAP` l = 3 l a single
-   point's covariance is exp(-4.5) = 1.1 % of sigma_f^2, and the points between screen it
-   further. Space is cut into cubic cells on a lattice anchored at the origin; each cell with
-   data within h of it gets an *expert*, an exact GP on those rows only (the cell grown by h on
-   every side). A query is answered by the expert of its cell; a cell without an expert has no
-   data within h and answers with the prior (mean m(x), std sigma_f). The cell side is the one
-   of h, 2 h, 4 h, ... of least factorisation cost sum(n_e^3) (:func:`plan_experts`): on an
-   object a few length scales across that is one expert for all of it, on a large one many.
+   scales from a query barely move its posterior (at 3 l a single point's covariance is
+   exp(-4.5) = 1.1 % of sigma_f^2), and dense data between screen it further. Space is cut
+   into cubic cells on a lattice anchored at the origin; each cell with data within a margin h
+   of it gets an *expert*, an exact GP on those rows only (the cell grown by h on every side).
+   A query is answered by the expert of its cell; a cell without an expert has no data within
+   h and answers with the prior (mean m(x), std sigma_f). The cell side is the one of h, 2 h,
+   4 h, ... of least cost, factorisations and queries (:func:`plan_experts`): on an object a
+   few length scales across that is one expert for all of it, on a large one many.
+   How far is far enough depends on the data: dense wraps screen within 1.5 l, sparse ones
+   with sigma_f at its cap not within 3 l. So h starts at :data:`OVERLAP` l = 1.5 l and
+   doubles while neighbouring experts disagree at the contacts they share by more than
+   :data:`AGREEMENT` (their difference is what the margins leave out); if they still do at
+   :data:`MAX_OVERLAP` l, a warning says so.
 2. **Redundancy.** Dense skins (1 mm taxels) put tens of points within one length scale. Rows
    of the same target y in one voxel of side v are merged into one at their centroid with noise
    variance sigma_n^2 / n (exact for n repeated observations at one place, second order in v / l
@@ -34,22 +39,27 @@ and bounded in ``tests/gpis/test_local.py``.
 """
 
 import dataclasses
+import warnings
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.spatial.distance import cdist
 
-from posecom.gpis.data import voxel_groups
+from posecom.errors import PosecomWarning
+from posecom.gpis.cells import cell_keys, expert_rows, merge_rows, plan_experts
 from posecom.gpis.model import GPIS, NotFittedError, _one_blas_thread
 from posecom.gpis.prior import make_prior
 
-#: An expert holds the rows within this many length scales of its cell.
-OVERLAP = 3.0
+#: An expert holds the rows within this many length scales of its cell, to start with: the
+#: margin doubles (up to :data:`MAX_OVERLAP`) while neighbouring experts disagree.
+OVERLAP = 1.5
+MAX_OVERLAP = 12.0
+#: Neighbouring experts agree when their means at the contacts they share differ by at most
+#: this (units of y, 99th percentile): 0.05 of the -1/0/+1 labels is about 0.25 mm of surface
+#: where the mean changes by 1 over the offset d = 5 mm.
+AGREEMENT = 0.05
 #: Rows an expert should hold at most: merging coarsens until the largest fits (if it can).
 MAX_EXPERT_ROWS = 1500
-#: First and largest merge voxel, in length scales (0 rows merged below the first).
-MERGE_START = 0.125
-MERGE_MAX = 0.25
 #: A warm fit re-optimises the hyperparameters once T has grown by this factor since they
 #: were last optimised (a doubling schedule would leave them stale for too long on a session
 #: whose T grows by a few percent a wrap).
@@ -70,99 +80,6 @@ class Expert:
     alpha: np.ndarray = None
 
 
-def merge_rows(X, y, voxel):
-    """Rows of equal y in one voxel of side ``voxel`` (m) merged at their centroid.
-
-    Returns
-    -------
-    X : ndarray (k, 3)
-    y : ndarray (k,)
-    count : ndarray of int (k,)
-        Rows merged into each, in the order of :func:`posecom.gpis.data.voxel_groups`.
-    """
-    Xm, first, count = voxel_groups(X, np.unique(y, return_inverse=True)[1], voxel)
-    return Xm, y[first], count
-
-
-def _cell_keys(index):
-    """One int64 per integer cell index (k, 3), order-free and collision-free for |i| < 2^20."""
-    i = index.astype(np.int64) + (1 << 20)
-    return (i[:, 0] << 42) | (i[:, 1] << 21) | i[:, 2]
-
-
-def expert_rows(X, cell, margin):
-    """The rows of each expert: {cell key: row indices of X within ``margin`` of the cell}.
-
-    A row at x belongs to the cells i with i c - h <= x < (i + 1) c + h on every axis.
-    """
-    lo = np.floor((X - margin) / cell).astype(np.int64)
-    hi = np.floor((X + margin) / cell).astype(np.int64)
-    span = hi - lo + 1
-    rows, keys = [], []
-    for dx in range(int(span[:, 0].max())):
-        for dy in range(int(span[:, 1].max())):
-            for dz in range(int(span[:, 2].max())):
-                d = np.array([dx, dy, dz])
-                ok = np.all(d < span, axis=1)
-                rows.append(np.flatnonzero(ok))
-                keys.append(_cell_keys(lo[ok] + d))
-    rows, keys = np.concatenate(rows), np.concatenate(keys)
-    order = np.lexsort((rows, keys))  # by cell, then by row: an expert's rows keep T's order
-    rows, keys = rows[order], keys[order]
-    cut = np.flatnonzero(np.diff(keys)) + 1
-    return dict(zip(keys[np.r_[0, cut]].tolist(), np.split(rows, cut), strict=True))
-
-
-def plan_experts(X, y, length_scale, margin, max_rows, merge=True, cells=None):
-    """The merge voxel and cell side of the cheapest experts that hold at most ``max_rows``.
-
-    Voxels 0 (no merging), then :data:`MERGE_START` l doubling up to :data:`MERGE_MAX` l (only
-    0 if not ``merge``); for each, cell sides h, 2 h, 4 h, ... (or ``cells``) until one cell
-    holds all rows. The first voxel with a cell whose largest expert fits ``max_rows`` is
-    taken, with its cell of least factorisation cost sum(n_e^3); if none fits, the coarsest
-    voxel and its cheapest cell.
-
-    Returns
-    -------
-    voxel, cell : float
-        Metres (voxel 0: nothing merged).
-    merged : tuple
-        ``merge_rows(X, y, voxel)``.
-    groups : dict
-        ``expert_rows`` of the merged rows.
-    """
-    voxels = [0.0]
-    if merge:
-        v = MERGE_START * length_scale
-        while v <= MERGE_MAX * length_scale * (1 + 1e-9):
-            voxels.append(v)
-            v *= 2.0
-    best = None
-    for voxel in voxels:
-        merged = merge_rows(X, y, voxel)
-        for cell in (cells or _cell_sides(merged[0], margin)):
-            groups = expert_rows(merged[0], cell, margin)
-            sizes = np.array([len(g) for g in groups.values()], dtype=np.float64)
-            cost, fits = float(np.sum(sizes ** 3)), sizes.max() <= max_rows
-            if best is None or (fits, -cost) > (best[0], -best[1]):
-                best = (fits, cost, voxel, cell, merged, groups)
-        if best[0]:
-            break
-    return best[2], best[3], best[4], best[5]
-
-
-def _cell_sides(X, margin):
-    """h, 2 h, 4 h, ... up to the first side whose cells number one (at most 2^10 h)."""
-    sides = []
-    for k in range(11):
-        cell = margin * 2.0 ** k
-        sides.append(cell)
-        index = np.floor(X / cell)
-        if np.all(index == index[0]):
-            break
-    return sides
-
-
 class LocalGPIS:
     """GPIS of local exact experts on a lattice of cells, with merged dense rows.
 
@@ -178,7 +95,8 @@ class LocalGPIS:
         fit) defaults to 1200 here, since the exact likelihood of all rows is what this model
         avoids.
     overlap : float, default=OVERLAP
-        Margin h of an expert's rows around its cell, in length scales.
+        First margin h of an expert's rows around its cell, in length scales; it doubles while
+        the experts disagree (module notes).
     cell : float, optional
         Cell side (m); h if None.
     max_expert_rows : int, default=MAX_EXPERT_ROWS
@@ -197,6 +115,13 @@ class LocalGPIS:
         Cell key -> :class:`Expert`.
     cell_, margin_, voxel_ : float
         Cell side, expert margin and merge voxel (m; voxel 0 if nothing merged).
+    overlap_ : float
+        The margin in length scales after the agreement check.
+    merge_error_ : float
+        99th percentile of |merged - unmerged| means at probe contacts (units of y); merging
+        is made finer while it exceeds :data:`AGREEMENT`.
+    disagreement_ : float
+        99th percentile of the spread of the experts' means at shared contacts (units of y).
     n_merged_ : int
         Rows the experts are built on after merging.
     n_factorised_, n_extended_, n_reused_ : int
@@ -314,36 +239,136 @@ class LocalGPIS:
         return LogMarginalLikelihood(X[rows], r[rows]).value(theta)
 
     def _merged(self, previous=None):
-        """(X, r, noise variance, expert rows) of the experts: T merged and cut (see
+        """(X, y, noise variance, expert rows) of the experts: T merged and cut (see
         :func:`plan_experts`), or on ``previous``'s voxel and cell where it lends them."""
-        self.margin_ = self.overlap * self.length_scale_
+        self.margin_ = self.overlap_ * self.length_scale_
         X, y = self.X_train_, self.y_train_
         if previous is not None:
-            voxel, cell = previous.voxel_, previous.cell_
+            voxel, cell = previous.voxel_, max(previous.cell_, self.margin_)
             Xm, ym, count = merge_rows(X, y, voxel)
             groups = expert_rows(Xm, cell, self.margin_)
         else:
-            cells = None if self.cell is None else (float(self.cell),)
+            # a cell below the margin would put each row in (2 h / c + 1)^3 experts
+            cells = None if self.cell is None else (max(float(self.cell), self.margin_),)
             voxel, cell, (Xm, ym, count), groups = plan_experts(
-                X, y, self.length_scale_, self.margin_, self.max_expert_rows, self.merge, cells)
-        # each merged row's residual: its y (all rows of a voxel share it) less the prior there
-        rm = ym - self.prior_(Xm)
+                X, y, self.length_scale_, self.margin_, self.max_expert_rows, self.merge, cells,
+                self._max_voxel)
         self.voxel_, self.cell_, self.n_merged_ = voxel, cell, len(Xm)
-        return Xm, rm, self.sigma_n_ ** 2 / count, groups
+        return Xm, ym, self.sigma_n_ ** 2 / count, groups
 
     def _build_experts(self, previous):
-        """Factorise (or reuse, or extend) each expert's K; alpha of every expert."""
-        Xm, rm, noise, groups = self._merged(previous)
+        """The experts, their margin doubled from ``overlap`` l while neighbours disagree.
+
+        A warm fit starts from ``previous``'s margin (and lends its experts); merging is made
+        finer while it changes the mean by more than :data:`AGREEMENT` (:meth:`_merge_error`),
+        and the margin grows until the experts agree to :data:`AGREEMENT` (experts that all
+        hold every row agree exactly) or it reaches :data:`MAX_OVERLAP` l; then, if they still
+        disagree, a warning says so.
+        """
+        self.overlap_ = float(self.overlap) if previous is None else previous.overlap_
+        self._max_voxel = np.inf if previous is None else previous.voxel_
+        while True:
+            Xm, ym = self._experts(previous)
+            self.merge_error_ = (previous.merge_error_ if previous is not None
+                                 else self._merge_error(Xm, ym))
+            if self.merge_error_ > AGREEMENT and self.voxel_ > 0:
+                self._max_voxel, previous = self.voxel_ / 2, None  # merge finer
+                continue
+            self.disagreement_ = self._disagreement(Xm, ym)
+            if self.disagreement_ <= AGREEMENT or 2 * self.overlap_ > MAX_OVERLAP * (1 + 1e-9):
+                break
+            self.overlap_, previous = 2 * self.overlap_, None
+        if self.disagreement_ > AGREEMENT:
+            warnings.warn(f"the local GPIS experts disagree by {self.disagreement_:.2g} (y "
+                          f"units, 99th percentile at the contacts) even {self.overlap_:g} "
+                          f"length scales apart: the estimate may differ from the exact GPIS "
+                          f"by as much; use --gpis exact if it fits", PosecomWarning,
+                          stacklevel=3)
+
+    def _merge_error(self, Xm, ym, probes=3, rows=1000):
+        """99th percentile of |mean merged - mean unmerged| at the contacts near ``probes``
+        places: around each (contacts evenly spaced in lexicographic order), the ``rows``
+        rows of T nearest, and the merged rows within the same ball, each an exact GP; the
+        means compared at the raw contacts in the inner half of the ball. 0 if nothing was
+        merged."""
+        from scipy.spatial import cKDTree
+
+        from posecom.gpis.model import subsample_rows
+
+        if self.voxel_ == 0:
+            return 0.0
+        X, y = self.X_train_, self.y_train_
+        contacts = np.flatnonzero(y == 0.0)
+        if len(contacts) == 0:
+            return 0.0
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        noise = self.sigma_n_ ** 2 / merge_rows(X, y, self.voxel_)[2]
+        tree, tree_m = cKDTree(X), cKDTree(Xm)
+        worst = 0.0
+        for c in X[contacts[subsample_rows(X[contacts], min(probes, len(contacts)))]]:
+            d, raw = tree.query(c, k=min(rows, len(X)))
+            radius = float(np.max(d))
+            merged = np.asarray(tree_m.query_ball_point(c, radius), dtype=np.int64)
+            inner = raw[(d <= radius / 2) & (y[raw] == 0.0)]
+            if not len(inner) or not len(merged):
+                continue
+            a = _exact_mean(X[raw], y[raw] - self.prior_(X[raw]),
+                            np.full(len(raw), self.sigma_n_ ** 2), X[inner], sf2, scale)
+            b = _exact_mean(Xm[merged], ym[merged] - self.prior_(Xm[merged]), noise[merged],
+                            X[inner], sf2, scale)
+            worst = max(worst, float(np.percentile(np.abs(a - b), 99)))
+        return worst
+
+    def _experts(self, previous):
+        """Factorise (or reuse, or extend) each expert's K, and its alpha; (X, y) merged."""
+        Xm, ym, noise, groups = self._merged(previous)
+        # each merged row's residual: its y (all rows of a voxel share it) less the prior there
+        rm = ym - self.prior_(Xm)
         sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
         reuse = previous is not None
         self.experts_ = {}
         self.n_factorised_ = self.n_extended_ = self.n_reused_ = 0
+        shared = {}  # experts of the same rows (all of them, with wide margins) share one
         for key, rows in groups.items():
+            same = shared.get(rows.tobytes())
+            if same is not None:
+                self.experts_[key] = same
+                continue
             Xe, ne = Xm[rows], noise[rows]
             old = previous.experts_.get(key) if reuse else None
             L = self._factor(Xe, ne, old, sf2, scale)
-            self.experts_[key] = Expert(Xe, ne, L, cho_solve((L, True), rm[rows],
-                                                             check_finite=False))
+            self.experts_[key] = shared[rows.tobytes()] = Expert(
+                Xe, ne, L, cho_solve((L, True), rm[rows], check_finite=False))
+        if hasattr(self, "_tree"):
+            del self._tree
+        return Xm, ym
+
+    def _disagreement(self, Xm, ym, count=500):
+        """99th percentile of |mean of expert a - mean of expert b| at probe points in both
+        a's and b's boxes: ``count`` merged rows evenly spaced in lexicographic order, and each
+        moved by l along +-x, +-y and +-z (the gaps between wraps, where a GP extrapolates).
+
+        Both are the same posterior but for the data beyond their margins, so their difference
+        measures what the margins leave out.
+        """
+        from posecom.gpis.model import subsample_rows
+
+        if len(Xm) == 0 or len(self.experts_) < 2:
+            return 0.0
+        base = Xm[subsample_rows(Xm, min(count, len(Xm)))]
+        shifts = np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]) * self.length_scale_
+        P = (base[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        means = np.full((len(P), 2), np.nan)  # (smallest, largest) expert mean at each point
+        for key, rows in expert_rows(P, self.cell_, self.margin_).items():
+            e = self.experts_.get(key)
+            if e is None:
+                continue
+            mu = _kernel(P[rows], e.X, sf2, scale) @ e.alpha
+            means[rows, 0] = np.fmin(means[rows, 0], mu)
+            means[rows, 1] = np.fmax(means[rows, 1], mu)
+        spread = means[:, 1] - means[:, 0]
+        return float(np.percentile(spread[np.isfinite(spread)], 99))
 
     def _factor(self, Xe, ne, old, sf2, scale):
         """Lower Cholesky factor of an expert's K, reusing ``old``'s where its rows lead."""
@@ -371,7 +396,7 @@ class LocalGPIS:
 
     def _groups(self, X):
         """{expert key: query rows} for the queries in cells with an expert, and the rest."""
-        keys = _cell_keys(np.floor(X / self.cell_))
+        keys = cell_keys(np.floor(X / self.cell_))
         order = np.argsort(keys, kind="stable")
         sk = keys[order]
         cut = np.flatnonzero(np.diff(sk)) + 1
@@ -453,6 +478,12 @@ class LocalGPIS:
         """Number of experts."""
         self._check_fitted()
         return len(self.experts_)
+
+
+def _exact_mean(X, r, noise, Q, sf2, scale):
+    """k(Q, X) (K + diag(noise))^-1 r: an exact GP's mean (residual part) at Q."""
+    L = cholesky(_kernel(X, X, sf2, scale) + np.diag(noise), lower=True, check_finite=False)
+    return _kernel(Q, X, sf2, scale) @ cho_solve((L, True), r, check_finite=False)
 
 
 def _kernel(A, B, sf2, scale):
