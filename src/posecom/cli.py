@@ -358,7 +358,8 @@ def _report_estimate(r, writer, observations, settings, out):
     _write_report(out)
     a = r.assessment
     click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
-               f"({a.training_set.counts()}); fit {a.fit_time_s:.2f} s; wrote {out}/")
+               f"({a.training_set.counts()}); {a.model.summary()}; fit {a.fit_time_s:.2f} s; "
+               f"wrote {out}/")
     if r.next_plane is None:
         click.echo(f"no recommendation: {r.stop}")
     else:

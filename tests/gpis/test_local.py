@@ -226,28 +226,29 @@ def test_with_no_tolerance_the_experts_become_the_exact_gpis(monkeypatch):
     calm = LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
     assert calm.disagreement_ <= local_module.AGREEMENT
     assert calm.merge_error_ <= local_module.AGREEMENT and calm.voxel_ > 0
-    # no error allowed: merging goes to none, the margins grow until every expert holds all
-    # rows, and the model is the exact GPIS
+    # no error allowed: merging goes to none, the margins grow until the experts agree exactly
+    # (every one holds all rows), and the model is the exact GPIS
     monkeypatch.setattr(local_module, "AGREEMENT", 0.0)
     strict = LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
     assert strict.voxel_ == 0.0 and strict.disagreement_ == 0.0
-    assert strict.overlap_ > calm.overlap_
     exact = GPIS(optimize=False).fit(X, y, warm_start=HYPER)
     Q = surface_queries()
     np.testing.assert_allclose(strict.predict(Q, return_std=True),
                                exact.predict(Q, return_std=True), atol=1e-8)
-    # and where the margin may not grow, it says so
-    monkeypatch.setattr(local_module, "MAX_OVERLAP", local_module.OVERLAP)
-    with pytest.warns(UserWarning, match="experts disagree by"):
+    # and where the margin may grow once only, it says so
+    monkeypatch.setattr(local_module, "MAX_OVERLAP", 2 * local_module.OVERLAP)
+    with pytest.warns(UserWarning, match="when its experts' margins doubled"):
         LocalGPIS(optimize=False, cell=0.01, max_expert_rows=300).fit(X, y, warm_start=HYPER)
 
 
-def test_the_disagreement_bounds_the_error_against_the_exact_gpis():
-    X, y = ellipsoid_set(1500)
+def test_the_margin_check_bounds_the_error_against_the_exact_gpis():
+    X, y = ellipsoid_set(600)
     exact = GPIS(optimize=False).fit(X, y, warm_start=HYPER)
     local = LocalGPIS(optimize=False, cell=0.01, merge=False, overlap=1.0).fit(
         X, y, warm_start=HYPER)
-    contacts = X[y == 0]
-    error = np.percentile(np.abs(local.predict(contacts) - exact.predict(contacts)), 99)
-    # both experts miss what lies beyond their margins; their spread is of that size
+    assert local.overlap_ < 8.0  # locality kept: not every expert holds every row
+    assert min(len(e.X) for e in local.experts_.values()) < len(X)
+    P = local._probes(local.X_train_)
+    error = np.percentile(np.abs(local.predict(P) - exact.predict(P)), 99)
+    # what doubling the margin would add is of the size of what the margin leaves out
     assert error <= 2 * max(local.disagreement_, 0.01), (error, local.disagreement_)

@@ -2,8 +2,9 @@
 uncertainty (paper sections 3.2-3.4).
 
 It knows nothing of the simulator: wraps arrive as :class:`WrapObservation` (from the simulated
-robot or a real one's ``wraps.json``), :func:`training_set` builds T (:func:`thin` merges dense rows), :class:`GPIS` fits it in
-the scikit-learn manner (:class:`LocalGPIS`, local experts, above a few thousand rows) (``fit`` returns self, fitted state ends in ``_``),
+robot or a real one's ``wraps.json``), :func:`training_set` builds T (:func:`thin` merges dense
+rows), :class:`GPIS` fits it in the scikit-learn manner (``fit`` returns self, fitted state ends
+in ``_``; :class:`LocalGPIS`, local experts, above a few thousand rows),
 :func:`extract_isosurface` gives the estimated shape and :func:`plane_uncertainties` the
 uncertainty measure u of each candidate plane. Metres in the world frame.
 """

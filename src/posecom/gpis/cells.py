@@ -6,7 +6,11 @@ margin h of its cell. The plan (:func:`plan_experts`) takes the finest merging w
 expert fits a row budget, and the cell side of least cost.
 """
 
+import dataclasses
+
 import numpy as np
+from scipy.linalg import cho_solve, cholesky
+from scipy.spatial.distance import cdist
 
 from posecom.gpis.data import voxel_groups
 
@@ -118,3 +122,69 @@ def _cell_sides(X, margin):
         if np.all(index == index[0]):
             break
     return sides
+
+
+@dataclasses.dataclass
+class Expert:
+    """One local exact GP: its rows, their noise variances, Cholesky factor and K^-1 r."""
+
+    X: np.ndarray
+    noise: np.ndarray
+    L: np.ndarray
+    alpha: np.ndarray = None
+
+
+def p99(values):
+    """99th percentile of |values| (0 for none)."""
+    return float(np.percentile(np.abs(values), 99)) if len(values) else 0.0
+
+
+def exact_mean(X, r, noise, Q, sf2, scale):
+    """k(Q, X) (K + diag(noise))^-1 r: an exact GP's mean (residual part) at Q."""
+    L = cholesky(kernel(X, X, sf2, scale) + np.diag(noise), lower=True, check_finite=False)
+    return kernel(Q, X, sf2, scale) @ cho_solve((L, True), r, check_finite=False)
+
+
+def kernel(A, B, sf2, scale):
+    """sigma_f^2 exp(-|a - b|^2 / 2 l^2), (len(A), len(B)); ``scale`` = -1 / (2 l^2)."""
+    K = cdist(A, B, "sqeuclidean")
+    K *= scale
+    np.exp(K, out=K)
+    K *= sf2
+    return K
+
+
+def merge_error(X, y, Xm, ym, voxel, prior, hyper, probes=3, rows=1000):
+    """99th percentile of |mean merged - mean unmerged| at the contacts near ``probes``
+    places (units of y).
+
+    Around each place (contacts evenly spaced in lexicographic order): the ``rows`` rows of T
+    nearest, and the merged rows (``Xm``, ``ym``, merged at ``voxel``) within the same ball, each
+    an exact GP at ``hyper`` = (sigma_f, l, sigma_n) on the residual from ``prior``; the means
+    are compared at the raw contacts in the inner half of the ball.
+    """
+    from scipy.spatial import cKDTree
+
+    from posecom.gpis.model import subsample_rows
+
+    contacts = np.flatnonzero(y == 0.0)
+    if len(contacts) == 0:
+        return 0.0
+    sf, ell, sn = hyper
+    sf2, scale = sf ** 2, -0.5 / ell ** 2
+    noise = sn ** 2 / merge_rows(X, y, voxel)[2]
+    tree, tree_m = cKDTree(X), cKDTree(Xm)
+    worst = 0.0
+    for c in X[contacts[subsample_rows(X[contacts], min(probes, len(contacts)))]]:
+        d, raw = tree.query(c, k=min(rows, len(X)))
+        radius = float(np.max(d))
+        merged = np.asarray(tree_m.query_ball_point(c, radius), dtype=np.int64)
+        inner = raw[(d <= radius / 2) & (y[raw] == 0.0)]
+        if not len(inner) or not len(merged):
+            continue
+        a = exact_mean(X[raw], y[raw] - prior(X[raw]), np.full(len(raw), sn ** 2), X[inner],
+                       sf2, scale)
+        b = exact_mean(Xm[merged], ym[merged] - prior(Xm[merged]), noise[merged], X[inner],
+                       sf2, scale)
+        worst = max(worst, p99(a - b))
+    return worst

@@ -15,8 +15,8 @@ documented error at a cost linear in m, from three observations:
    few length scales across that is one expert for all of it, on a large one many.
    How far is far enough depends on the data: dense wraps screen within 1.5 l, sparse ones
    with sigma_f at its cap not within 3 l. So h starts at :data:`OVERLAP` l = 1.5 l and
-   doubles while neighbouring experts disagree at the contacts they share by more than
-   :data:`AGREEMENT` (their difference is what the margins leave out); if they still do at
+   doubles while doubling it moves the mean at probe points near the data by more than
+   :data:`AGREEMENT` (what 2 h adds is what h leaves out); if it still does at
    :data:`MAX_OVERLAP` l, a warning says so.
 2. **Redundancy.** Dense skins (1 mm taxels) put tens of points within one length scale. Rows
    of the same target y in one voxel of side v are merged into one at their centroid with noise
@@ -38,15 +38,22 @@ The errors against the exact GPIS are measured by ``benchmarks/bench_scale.py`` 
 and bounded in ``tests/gpis/test_local.py``.
 """
 
-import dataclasses
 import warnings
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
-from scipy.spatial.distance import cdist
 
 from posecom.errors import PosecomWarning
-from posecom.gpis.cells import cell_keys, expert_rows, merge_rows, plan_experts
+from posecom.gpis.cells import (
+    Expert,
+    cell_keys,
+    expert_rows,
+    kernel,
+    merge_error,
+    merge_rows,
+    p99,
+    plan_experts,
+)
 from posecom.gpis.model import GPIS, NotFittedError, _one_blas_thread
 from posecom.gpis.prior import make_prior
 
@@ -58,6 +65,9 @@ MAX_OVERLAP = 12.0
 #: this (units of y, 99th percentile): 0.05 of the -1/0/+1 labels is about 0.25 mm of surface
 #: where the mean changes by 1 over the offset d = 5 mm.
 AGREEMENT = 0.05
+#: The margin check holds two levels of experts at once (and a kernel matrix): it stops, with
+#: a warning, where that would pass this many bytes (3 x the current level's factors).
+MAX_CHECK_BYTES = 3e9
 #: Rows an expert should hold at most: merging coarsens until the largest fits (if it can).
 MAX_EXPERT_ROWS = 1500
 #: A warm fit re-optimises the hyperparameters once T has grown by this factor since they
@@ -68,16 +78,6 @@ REOPTIMISE_GROWTH = 1.25
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
                 "random_state", "optimizer", "prior", "restart_subsample", "fit_subsample",
                 "overlap", "cell", "max_expert_rows", "merge")
-
-
-@dataclasses.dataclass
-class Expert:
-    """One local exact GP: its rows, their noise variances, Cholesky factor and K^-1 r."""
-
-    X: np.ndarray
-    noise: np.ndarray
-    L: np.ndarray
-    alpha: np.ndarray = None
 
 
 class LocalGPIS:
@@ -121,7 +121,8 @@ class LocalGPIS:
         99th percentile of |merged - unmerged| means at probe contacts (units of y); merging
         is made finer while it exceeds :data:`AGREEMENT`.
     disagreement_ : float
-        99th percentile of the spread of the experts' means at shared contacts (units of y).
+        99th percentile of how much doubling the margin moved the mean at the probe points
+        (units of y; 0 if never doubled).
     n_merged_ : int
         Rows the experts are built on after merging.
     n_factorised_, n_extended_, n_reused_ : int
@@ -257,67 +258,87 @@ class LocalGPIS:
         return Xm, ym, self.sigma_n_ ** 2 / count, groups
 
     def _build_experts(self, previous):
-        """The experts, their margin doubled from ``overlap`` l while neighbours disagree.
+        """The experts: merging made finer while it moves the mean, then the margin doubled
+        from ``overlap`` l while doubling it moves the mean (module notes).
 
-        A warm fit starts from ``previous``'s margin (and lends its experts); merging is made
-        finer while it changes the mean by more than :data:`AGREEMENT` (:meth:`_merge_error`),
-        and the margin grows until the experts agree to :data:`AGREEMENT` (experts that all
-        hold every row agree exactly) or it reaches :data:`MAX_OVERLAP` l; then, if they still
-        disagree, a warning says so.
+        Merging is checked by :meth:`_merge_error`; the margin h by building the experts of
+        2 h too and comparing both means at probe points (:meth:`_probes`), each answered by
+        its own cell's expert: what 2 h adds is what h leaves out. The first h that agrees to
+        :data:`AGREEMENT` is kept; at :data:`MAX_OVERLAP` l the last level is kept and, if it
+        still moved the mean, a warning says so. A warm fit keeps ``previous``'s margin and
+        voxel (and lends its experts) without the checks.
         """
-        self.overlap_ = float(self.overlap) if previous is None else previous.overlap_
-        self._max_voxel = np.inf if previous is None else previous.voxel_
+        if previous is not None:
+            self.overlap_, self._max_voxel = previous.overlap_, previous.voxel_
+            self.merge_error_, self.disagreement_ = previous.merge_error_, previous.disagreement_
+            self._experts(previous)
+            return
+        self.overlap_, self._max_voxel = float(self.overlap), np.inf
         while True:
-            Xm, ym = self._experts(previous)
-            self.merge_error_ = (previous.merge_error_ if previous is not None
-                                 else self._merge_error(Xm, ym))
-            if self.merge_error_ > AGREEMENT and self.voxel_ > 0:
-                self._max_voxel, previous = self.voxel_ / 2, None  # merge finer
-                continue
-            self.disagreement_ = self._disagreement(Xm, ym)
-            if self.disagreement_ <= AGREEMENT or 2 * self.overlap_ > MAX_OVERLAP * (1 + 1e-9):
+            Xm, ym = self._experts(None)
+            self.merge_error_ = self._merge_error(Xm, ym)
+            if self.merge_error_ <= AGREEMENT or self.voxel_ == 0:
                 break
-            self.overlap_, previous = 2 * self.overlap_, None
+            self._max_voxel = self.voxel_ / 2  # merge finer
+        self._max_voxel = self.voxel_  # the margins' levels keep this merging
+        P, self.disagreement_ = self._probes(Xm), 0.0
+        while True:
+            here, mean_here = self._level(), self._residual_mean(P)
+            if 2 * self.overlap_ > MAX_OVERLAP * (1 + 1e-9):
+                break
+            size = 8.0 * sum(len(e.X) ** 2 for e in {id(e): e for e in
+                                                     self.experts_.values()}.values())
+            if 3 * size > MAX_CHECK_BYTES:
+                warnings.warn(f"the local GPIS margin ({self.overlap_:g} length scales) was not "
+                              f"checked: its experts' factors take {size / 1e9:.1f} GB; the "
+                              f"estimate may differ from the exact GPIS", PosecomWarning,
+                              stacklevel=3)
+                return
+            self.overlap_ *= 2
+            self._experts(None)
+            self.disagreement_ = p99(self._residual_mean(P) - mean_here)
+            if self.disagreement_ <= AGREEMENT:
+                self.__dict__.update(here)  # h was enough: keep its (smaller) experts
+                self.__dict__.pop("_tree", None)
+                break
         if self.disagreement_ > AGREEMENT:
-            warnings.warn(f"the local GPIS experts disagree by {self.disagreement_:.2g} (y "
-                          f"units, 99th percentile at the contacts) even {self.overlap_:g} "
-                          f"length scales apart: the estimate may differ from the exact GPIS "
-                          f"by as much; use --gpis exact if it fits", PosecomWarning,
-                          stacklevel=3)
+            warnings.warn(f"the local GPIS moved by {self.disagreement_:.2g} (y units, 99th "
+                          f"percentile near the data) when its experts' margins doubled to "
+                          f"{self.overlap_:g} length scales: the estimate may differ from the "
+                          f"exact GPIS by as much; use --gpis exact if it fits",
+                          PosecomWarning, stacklevel=3)
 
-    def _merge_error(self, Xm, ym, probes=3, rows=1000):
-        """99th percentile of |mean merged - mean unmerged| at the contacts near ``probes``
-        places: around each (contacts evenly spaced in lexicographic order), the ``rows``
-        rows of T nearest, and the merged rows within the same ball, each an exact GP; the
-        means compared at the raw contacts in the inner half of the ball. 0 if nothing was
-        merged."""
-        from scipy.spatial import cKDTree
+    _LEVEL = ("overlap_", "margin_", "cell_", "voxel_", "n_merged_", "experts_",
+              "n_factorised_", "n_extended_", "n_reused_")
 
+    def _level(self):
+        """The experts' state at the current margin (to go back to it)."""
+        return {k: getattr(self, k) for k in self._LEVEL}
+
+    def _probes(self, Xm, count=500):
+        """``count`` merged rows evenly spaced in lexicographic order, and each moved by l along
+        +-x, +-y and +-z: the data and the gaps between wraps, where a GP extrapolates."""
         from posecom.gpis.model import subsample_rows
 
+        base = Xm[subsample_rows(Xm, min(count, len(Xm)))]
+        shifts = np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]) * self.length_scale_
+        return (base[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+
+    def _residual_mean(self, P):
+        """k*^T alpha of the expert of each point's cell (0 where its cell has none)."""
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        out = np.zeros(len(P))
+        for key, rows in self._groups(P)[0].items():
+            e = self.experts_[key]
+            out[rows] = kernel(P[rows], e.X, sf2, scale) @ e.alpha
+        return out
+
+    def _merge_error(self, Xm, ym):
+        """How far merging moves the mean (:func:`posecom.gpis.cells.merge_error`)."""
         if self.voxel_ == 0:
             return 0.0
-        X, y = self.X_train_, self.y_train_
-        contacts = np.flatnonzero(y == 0.0)
-        if len(contacts) == 0:
-            return 0.0
-        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
-        noise = self.sigma_n_ ** 2 / merge_rows(X, y, self.voxel_)[2]
-        tree, tree_m = cKDTree(X), cKDTree(Xm)
-        worst = 0.0
-        for c in X[contacts[subsample_rows(X[contacts], min(probes, len(contacts)))]]:
-            d, raw = tree.query(c, k=min(rows, len(X)))
-            radius = float(np.max(d))
-            merged = np.asarray(tree_m.query_ball_point(c, radius), dtype=np.int64)
-            inner = raw[(d <= radius / 2) & (y[raw] == 0.0)]
-            if not len(inner) or not len(merged):
-                continue
-            a = _exact_mean(X[raw], y[raw] - self.prior_(X[raw]),
-                            np.full(len(raw), self.sigma_n_ ** 2), X[inner], sf2, scale)
-            b = _exact_mean(Xm[merged], ym[merged] - self.prior_(Xm[merged]), noise[merged],
-                            X[inner], sf2, scale)
-            worst = max(worst, float(np.percentile(np.abs(a - b), 99)))
-        return worst
+        return merge_error(self.X_train_, self.y_train_, Xm, ym, self.voxel_, self.prior_,
+                           (self.sigma_f_, self.length_scale_, self.sigma_n_))
 
     def _experts(self, previous):
         """Factorise (or reuse, or extend) each expert's K, and its alpha; (X, y) merged."""
@@ -343,40 +364,13 @@ class LocalGPIS:
             del self._tree
         return Xm, ym
 
-    def _disagreement(self, Xm, ym, count=500):
-        """99th percentile of |mean of expert a - mean of expert b| at probe points in both
-        a's and b's boxes: ``count`` merged rows evenly spaced in lexicographic order, and each
-        moved by l along +-x, +-y and +-z (the gaps between wraps, where a GP extrapolates).
-
-        Both are the same posterior but for the data beyond their margins, so their difference
-        measures what the margins leave out.
-        """
-        from posecom.gpis.model import subsample_rows
-
-        if len(Xm) == 0 or len(self.experts_) < 2:
-            return 0.0
-        base = Xm[subsample_rows(Xm, min(count, len(Xm)))]
-        shifts = np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]) * self.length_scale_
-        P = (base[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
-        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
-        means = np.full((len(P), 2), np.nan)  # (smallest, largest) expert mean at each point
-        for key, rows in expert_rows(P, self.cell_, self.margin_).items():
-            e = self.experts_.get(key)
-            if e is None:
-                continue
-            mu = _kernel(P[rows], e.X, sf2, scale) @ e.alpha
-            means[rows, 0] = np.fmin(means[rows, 0], mu)
-            means[rows, 1] = np.fmax(means[rows, 1], mu)
-        spread = means[:, 1] - means[:, 0]
-        return float(np.percentile(spread[np.isfinite(spread)], 99))
-
     def _factor(self, Xe, ne, old, sf2, scale):
         """Lower Cholesky factor of an expert's K, reusing ``old``'s where its rows lead."""
         k = len(old.X) if old is not None else 0
         if old is None or k > len(Xe) or not (np.array_equal(old.X, Xe[:k])
                                               and np.array_equal(old.noise, ne[:k])):
             self.n_factorised_ += 1
-            return cholesky(_kernel(Xe, Xe, sf2, scale) + np.diag(ne), lower=True,
+            return cholesky(kernel(Xe, Xe, sf2, scale) + np.diag(ne), lower=True,
                             check_finite=False)
         if k == len(Xe):
             self.n_reused_ += 1
@@ -384,9 +378,9 @@ class LocalGPIS:
         # block Cholesky: [[L11, 0], [L21, L22]] with L21 = K21 L11^-T, L22 L22^T = K22 - L21 L21^T
         self.n_extended_ += 1
         new = Xe[k:]
-        L21 = solve_triangular(old.L, _kernel(Xe[:k], new, sf2, scale), lower=True,
+        L21 = solve_triangular(old.L, kernel(Xe[:k], new, sf2, scale), lower=True,
                                check_finite=False).T
-        S = _kernel(new, new, sf2, scale) + np.diag(ne[k:]) - L21 @ L21.T
+        S = kernel(new, new, sf2, scale) + np.diag(ne[k:]) - L21 @ L21.T
         L = np.zeros((len(Xe), len(Xe)))
         L[:k, :k], L[k:, :k] = old.L, L21
         L[k:, k:] = cholesky(S, lower=True, check_finite=False)
@@ -436,7 +430,7 @@ class LocalGPIS:
         with _one_blas_thread():
             for key, rows in found.items():
                 e = self.experts_[key]
-                Ks = _kernel(X[rows], e.X, sf2, scale)
+                Ks = kernel(X[rows], e.X, sf2, scale)
                 mean[rows] += Ks @ e.alpha
                 if return_std:
                     V = solve_triangular(e.L, Ks.T, lower=True, check_finite=False,
@@ -473,23 +467,16 @@ class LocalGPIS:
             mean[near] = self.predict(X[near])
         return mean
 
+    def summary(self):
+        """One line saying what the fitted model is (for the command line's report)."""
+        self._check_fitted()
+        unique = {id(e): len(e.X) for e in self.experts_.values()}
+        merged = f", rows merged at {self.voxel_ * 1e3:.2g} mm" if self.voxel_ else ""
+        return (f"local-expert GPIS: {len(unique)} experts of up to {max(unique.values()):,} "
+                f"rows, margin {self.overlap_:g} l{merged}")
+
     @property
     def n_experts_(self):
         """Number of experts."""
         self._check_fitted()
         return len(self.experts_)
-
-
-def _exact_mean(X, r, noise, Q, sf2, scale):
-    """k(Q, X) (K + diag(noise))^-1 r: an exact GP's mean (residual part) at Q."""
-    L = cholesky(_kernel(X, X, sf2, scale) + np.diag(noise), lower=True, check_finite=False)
-    return _kernel(Q, X, sf2, scale) @ cho_solve((L, True), r, check_finite=False)
-
-
-def _kernel(A, B, sf2, scale):
-    """sigma_f^2 exp(-|a - b|^2 / 2 l^2), (len(A), len(B)); ``scale`` = -1 / (2 l^2)."""
-    K = cdist(A, B, "sqeuclidean")
-    K *= scale
-    np.exp(K, out=K)
-    K *= sf2
-    return K

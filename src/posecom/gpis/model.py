@@ -298,6 +298,11 @@ class GPIS:
                 best_theta, best_lml = theta, lml
         return best_theta
 
+    def summary(self):
+        """One line saying what the fitted model is (for the command line's report)."""
+        self._check_fitted()
+        return f"exact GPIS on {len(self.X_train_):,} rows"
+
     def log_marginal_likelihood(self, theta=None, eval_gradient=False):
         """Log marginal likelihood of the training data (R&W eq. 5.8).
 
