@@ -102,12 +102,18 @@ def run_model(m, model_name, repeats, probe=None):
     at the ``probe`` points (the exact isosurface's vertices) if given."""
     import dataclasses
 
+    from posecom.budget import check_training_points
+    from posecom.errors import ResourceError
     from posecom.explore import assess, session_training_set
 
     mesh, wraps, s = problem(m)
     s = dataclasses.replace(s, gpis=model_name)
     planes = _planes(wraps)
     T = session_training_set(wraps, s)
+    try:  # what posecom run and posecom estimate would refuse, the bench does not run either
+        check_training_points(len(T), "(the bench)", model=model_name)
+    except ResourceError as err:
+        return {"m": len(T), "refused": str(err)}
     fits, updates, queries, reuse = [], [], [], None  # queries: (grid, cuts, vertices) s
     for _ in range(repeats):
         a = assess(wraps, [], s, vertex_std=False)
@@ -177,6 +183,9 @@ def row(size, exact_max, repeats):
     exact = in_fresh_process(run_model, size, "exact", repeats) if size <= exact_max else None
     probe = None if exact is None else exact["vertices"]
     local = in_fresh_process(run_model, size, "local", repeats, probe)
+    if "refused" in local:
+        return [f"{local['m']:,}", f"refused: {local['refused'].split(':')[1].strip()}"] + \
+            ["—"] * (len(HEADER) - 2)
     grid, cuts, vertices = local["query"]
     cells = [f"{local['m']:,}", f"{local['fit']:.2f}", f"{local['update']:.2f}",
              f"{grid:.2f}", f"{cuts:.2f}", f"{local['update'] + grid + cuts:.2f}",

@@ -412,25 +412,14 @@ def test_estimate_refuses_recorded_data(run, tmp_path, wraps_doc, mutate, fragme
     assert not (tmp_path / "e").exists()  # refused before any work
 
 
-@pytest.mark.parametrize(("count", "fragments"), [
-    (30_000, ("30,069 contacts", "GB", "local-expert GPIS", "thin the recorded contacts")),
-    (3_200, ("training points", "thin the recorded contacts")),
-])
-def test_estimate_refuses_contacts_beyond_the_budget(run, tmp_path, wraps_doc, monkeypatch,
-                                                     count, fragments):
-    # The local GPIS takes 600 k rows in 12 GB; a machine with 100 x less memory per row
-    # refuses 3,200 contacts (9,800 rows) before reading them further.
-    monkeypatch.setattr(budget, "LOCAL_BYTES_PER_ROW", 100 * budget.LOCAL_BYTES_PER_ROW)
-    monkeypatch.setattr(budget, "machine_memory", lambda: 2 * 2**30)
+def test_estimate_refuses_contacts_too_many_to_read(run, tmp_path, wraps_doc, monkeypatch):
+    monkeypatch.setattr(budget, "machine_memory", lambda: 2 * 2**30)  # 1 GB for a run
     doc = copy.deepcopy(wraps_doc)
-    _many_contacts(count)(doc)
+    _many_contacts(600_000)(doc)
     path = tmp_path / "data.json"
     path.write_text(json.dumps(doc))
-    start = time.perf_counter()
-    line = refused(run("estimate", "--data", path, "--out", tmp_path / "e"), *fragments)
-    assert time.perf_counter() - start < 10
-    assert line.startswith(f"error: {path}: ") and "; " in line
-    assert not (tmp_path / "e").exists()
+    refused(run("estimate", "--data", path, "--out", tmp_path / "e"), "600,069 contacts",
+            "reading them needs", "thin the recorded contacts")
 
 
 @pytest.mark.parametrize(("content", "fragments"), [
@@ -566,7 +555,7 @@ def test_resource_guards_are_quick_and_name_memory_and_time(default_spec):
     with pytest.raises(ResourceError, match=r"90,000 training points: the exact GPIS needs .* GB "
                                             r"and about .* per fit"):
         budget.check_training_points(90_000, "fix", model="exact")
-    budget.check_training_points(90_000, "fix")  # the local GPIS takes it
+    budget.check_training_points(40_000, "fix")  # the local GPIS takes it
     with pytest.raises(ResourceError, match=r"local-expert GPIS needs .* GB"):
         budget.check_training_points(10 ** 8, "fix")
     with pytest.raises(ResourceError, match="taxel_spacing >="):

@@ -39,10 +39,12 @@ FIT_MATRICES = 8
 #: Seconds per (grid point x training point) of one isosurface: 14.6 s for 187,500 grid points
 #: (the default workspace at 4 mm) with m = 3000, 5.0 s with m = 1500.
 GRID_SECONDS_PER_POINT_POINT = 2.6e-8
-#: Bytes and seconds per row of T of the local-expert GPIS (``benchmarks/bench_scale.py``:
-#: peak 0.84 GB and a 3.7 s cold fit at m = 54 600, 0.38 GB and 1.5 s at 11 000), with margin.
-LOCAL_BYTES_PER_ROW = 20e3
-LOCAL_SECONDS_PER_ROW = 1e-4
+#: Bytes and seconds per row of T of the local-expert GPIS, the worst measured
+#: (``benchmarks/bench_scale.py``, docs/scale.md: peak 11 GB and a 59 s cold fit at m = 54 600
+#: on a large object, 2.2 GB and 11 s at 21 600). Rows of T after thinning
+#: (:func:`thinned_rows`).
+LOCAL_BYTES_PER_ROW = 200e3
+LOCAL_SECONDS_PER_ROW = 1.1e-3
 #: Bytes per grid point: coordinates, mean, marching-cubes work arrays.
 GRID_BYTES_PER_POINT = 100
 #: Training points a wrap adds, for the forecast of a session (the apple on the default
@@ -269,19 +271,38 @@ def check_session(spec, settings, n_candidates):
     check_grid(settings.region, settings.grid_step, m, settings.gpis)
 
 
-def check_recorded(observations, settings):
-    """Before estimating from recorded wraps: their T and the isosurface grid."""
+def thinned_rows(observations, settings):
+    """Rows of the T the GPIS will fit: built (thinned, seconds even for 10^5 contacts) where
+    the settings thin it and the raw count passes the local model's limit, else the raw count
+    of :func:`training_points`."""
     m = training_points(observations, settings.use_arm_points,
                         settings_region_points(settings))
+    if settings.thin is None or m <= max_training_points(settings.gpis):
+        return m
+    from .explore import session_training_set
+
+    return len(session_training_set(observations, settings))
+
+
+def check_recorded(observations, settings):
+    """Before estimating from recorded wraps: their T (thinned) and the isosurface grid."""
+    m = thinned_rows(observations, settings)
     check_training_points(m, "thin the recorded contacts (e.g. keep every 2nd) or estimate "
                              "from fewer wraps", model=settings.gpis)
     check_grid(settings.region, settings.grid_step, m, settings.gpis)
     return m
 
 
+#: Bytes of reading one recorded contact (the JSON objects, then the arrays): the guard before
+#: thinning, which bounds T by the object's surface, not by the contact count.
+READ_BYTES_PER_CONTACT = 2000
+
+
 def check_contact_count(n_contacts):
-    """Refuse, before reading them further, recorded contacts too many to fit (3 points each)."""
-    check_training_points(3 * n_contacts, "thin the recorded contacts (e.g. keep every 2nd) "
-                          "or estimate from fewer wraps",
-                          what=f"training points at least ({n_contacts:,} contacts, 3 points "
-                               f"each)")
+    """Refuse, before reading them further, recorded contacts too many to read in memory."""
+    need = READ_BYTES_PER_CONTACT * float(n_contacts)
+    if need <= memory_limit():
+        return
+    raise ResourceError(f"{n_contacts:,} contacts: reading them needs about "
+                        f"{human_bytes(need)} ({_limits_text('estimate')}); thin the recorded "
+                        f"contacts (e.g. keep every 2nd) or estimate from fewer wraps")

@@ -17,6 +17,9 @@ from posecom.gpis.data import voxel_groups
 #: Query points a steering step makes per merged row (std on cuts and vertices, grid mean near
 #: the data), for the cell choice's cost.
 QUERIES_PER_ROW = 2.0
+#: A plan fits when its experts' Cholesky factors take at most this many bytes (8 n_e^2 each;
+#: many overlapping small experts cost more memory than a few large ones).
+MAX_EXPERT_BYTES = 2e9
 #: First and largest merge voxel, in length scales (0 rows merged below the first).
 MERGE_START = 0.125
 MERGE_MAX = 0.25
@@ -72,9 +75,10 @@ def plan_experts(X, y, length_scale, margin, max_rows, merge=True, cells=None,
     Voxels 0 (no merging), then :data:`MERGE_START` l doubling up to :data:`MERGE_MAX` l and
     ``max_voxel`` (m) (only 0 if not ``merge``); for each, cell sides h, 2 h, 4 h, ... (or
     ``cells``) until one cell holds all rows. The first voxel with a cell whose largest
-    expert fits ``max_rows`` is taken, with its cell of least cost; if none fits, the
-    coarsest voxel and its cheapest cell. The cost is sum(n_e^3 / 3) to factorise plus
-    :data:`QUERIES_PER_ROW` queries per row at n_e^2 each in the row's own cell.
+    expert fits ``max_rows`` (and all factors :data:`MAX_EXPERT_BYTES`) is taken, with its
+    cell of least cost; if none fits, the coarsest voxel and its cheapest cell. The cost is
+    sum(n_e^3 / 3) to factorise plus :data:`QUERIES_PER_ROW` queries per row at n_e^2 each in
+    the row's own cell.
 
     Returns
     -------
@@ -96,7 +100,9 @@ def plan_experts(X, y, length_scale, margin, max_rows, merge=True, cells=None,
         merged = merge_rows(X, y, voxel)
         for cell in (cells or _cell_sides(merged[0], margin)):
             groups = expert_rows(merged[0], cell, margin)
-            cost, fits = _cost(merged[0], groups, cell), max(map(len, groups.values())) <= max_rows
+            sizes = np.array([len(g) for g in groups.values()], dtype=np.float64)
+            cost = _cost(merged[0], groups, cell)
+            fits = sizes.max() <= max_rows and 8.0 * np.sum(sizes ** 2) <= MAX_EXPERT_BYTES
             if best is None or (fits, -cost) > (best[0], -best[1]):
                 best = (fits, cost, voxel, cell, merged, groups)
         if best[0]:

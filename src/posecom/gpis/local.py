@@ -54,7 +54,7 @@ from posecom.gpis.cells import (
     p99,
     plan_experts,
 )
-from posecom.gpis.model import GPIS, NotFittedError, _one_blas_thread
+from posecom.gpis.model import GPIS, NotFittedError, Params, _one_blas_thread
 from posecom.gpis.prior import make_prior
 
 #: An expert holds the rows within this many length scales of its cell, to start with: the
@@ -80,7 +80,7 @@ _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_r
                 "overlap", "cell", "max_expert_rows", "merge")
 
 
-class LocalGPIS:
+class LocalGPIS(Params):
     """GPIS of local exact experts on a lattice of cells, with merged dense rows.
 
     Same estimator API as :class:`posecom.gpis.model.GPIS` (``fit`` returns self, ``predict``
@@ -131,6 +131,8 @@ class LocalGPIS:
         Rows of T when the hyperparameters were last optimised.
     """
 
+    _param_names = _PARAM_NAMES
+
     def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
                  n_restarts=3, random_state=0, optimizer="newton", prior="zero",
                  restart_subsample=None, fit_subsample=1200, overlap=OVERLAP, cell=None,
@@ -150,22 +152,6 @@ class LocalGPIS:
         self.cell = cell
         self.max_expert_rows = max_expert_rows
         self.merge = merge
-
-    def get_params(self, deep=True):
-        """Return the constructor parameters as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in _PARAM_NAMES}
-
-    def set_params(self, **params):
-        """Set constructor parameters; return self."""
-        for name, value in params.items():
-            if name not in _PARAM_NAMES:
-                raise ValueError(f"Expected a parameter among {_PARAM_NAMES}, got {name!r}")
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self):
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"LocalGPIS({args})"
 
     def _check_fitted(self):
         if not hasattr(self, "experts_"):

@@ -71,7 +71,33 @@ def _over(m, k):
     return k is not None and m > k
 
 
-class GPIS:
+class Params:
+    """Constructor parameters, scikit-learn's way: ``get_params``, ``set_params``, the repr.
+
+    A subclass lists its parameter names in ``_param_names``; ``__init__`` stores each as is.
+    """
+
+    _param_names = ()
+
+    def get_params(self, deep=True):
+        """Return the constructor parameters as a dict (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in self._param_names}
+
+    def set_params(self, **params):
+        """Set constructor parameters; return self."""
+        for name, value in params.items():
+            if name not in self._param_names:
+                raise ValueError(f"Expected a parameter among {self._param_names}, got "
+                                 f"{name!r}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self):
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+
+class GPIS(Params):
     """Gaussian process implicit surface: zero-mean GP with a squared-exponential kernel.
 
     Parameters
@@ -136,6 +162,8 @@ class GPIS:
         evaluations, summed over all starts (0 if not optimized).
     """
 
+    _param_names = _PARAM_NAMES
+
     def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
                  n_restarts=3, random_state=0, optimizer="newton", prior="zero",
                  restart_subsample=None, fit_subsample=None):
@@ -150,22 +178,6 @@ class GPIS:
         self.prior = prior
         self.restart_subsample = restart_subsample
         self.fit_subsample = fit_subsample
-
-    def get_params(self, deep=True):
-        """Return the constructor parameters as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in _PARAM_NAMES}
-
-    def set_params(self, **params):
-        """Set constructor parameters; return self."""
-        for name, value in params.items():
-            if name not in _PARAM_NAMES:
-                raise ValueError(f"Expected a parameter among {_PARAM_NAMES}, got {name!r}")
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self):
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"GPIS({args})"
 
     # -- validation -------------------------------------------------------------------------
 
