@@ -111,7 +111,8 @@ def run_model(m, model_name, repeats, probe=None):
     planes = _planes(wraps)
     T = session_training_set(wraps, s)
     try:  # what posecom run and posecom estimate would refuse, the bench does not run either
-        check_training_points(len(T), "(the bench)", model=model_name)
+        if model_name == "local":  # (the exact GPIS is the reference, run up to --exact-max)
+            check_training_points(len(T), "(the bench)", model=model_name)
     except ResourceError as err:
         return {"m": len(T), "refused": str(err)}
     fits, updates, queries, reuse = [], [], [], None  # queries: (grid, cuts, vertices) s
