@@ -93,7 +93,7 @@ def objects(export):
 @main.command()
 @object_options
 @click.option("--config", default="default", show_default=True,
-              help="Robot preset (default, paper) or a TOML file.")
+              help="Robot preset (default, paper, dense) or a TOML file.")
 @click.option("--all", "all_wraps", is_flag=True, help="Run every wrap of the plane set.")
 @click.option("--plane", "plane_index", type=int, help="Index of the plane to wrap on.")
 @click.option("--direction", type=click.Choice(["ccw", "cw"]), help="Only this direction.")
@@ -173,7 +173,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
 @main.command()
 @object_options
 @click.option("--config", default="default", show_default=True,
-              help="Robot preset (default, paper) or a TOML file.")
+              help="Robot preset (default, paper, dense) or a TOML file.")
 @click.option("--strategy", type=click.Choice(["active", "random", "sequential"]),
               default="active", show_default=True, help="How the next plane is chosen.")
 @click.option("--initial", "n_initial", type=int, default=4, show_default=True,
