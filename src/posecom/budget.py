@@ -31,9 +31,11 @@ import numpy as np
 
 from .errors import ResourceError
 
-#: Seconds per m^3 of one cold fit (4 restarts on a subsample, then the full T): 20 s at
-#: m = 3000, 3.3 s at m = 1500 (2 cores).
-FIT_SECONDS_PER_M3 = 7.5e-10
+#: Seconds per m^3 of one cold fit of the exact GPIS (4 restarts on a subsample, the
+#: optimisation on 1200 rows, then one Cholesky of T): 2.9 s at m = 3879, 19-21 s at 10 985
+#: (docs/scale.md), 5e-11 and 1.5e-11; twice the larger, for the slower machines of this class.
+#: (The paper's method optimises on all rows, a Cholesky per step: slower, and not forecast.)
+FIT_SECONDS_PER_M3 = 1e-10
 #: m x m float64 matrices alive at the peak of a fit: 0.61 GB peak at m = 3000, 0.31 GB at 1500.
 FIT_MATRICES = 8
 #: Seconds per (grid point x training point) of one isosurface: 14.6 s for 187,500 grid points
@@ -273,15 +275,18 @@ def check_session(spec, settings, n_candidates):
 
 def thinned_rows(observations, settings):
     """Rows of the T the GPIS will fit: built (thinned, seconds even for 10^5 contacts) where
-    the settings thin it and the raw count passes the local model's limit, else the raw count
-    of :func:`training_points`."""
-    m = training_points(observations, settings.use_arm_points,
-                        settings_region_points(settings))
-    if settings.thin is None or m <= max_training_points(settings.gpis):
-        return m
+    the settings thin it, else the raw count of :func:`training_points`."""
+    raw = training_points(observations, settings.use_arm_points,
+                          settings_region_points(settings))
+    if settings.thin is None:
+        return raw
+    from .errors import DataError
     from .explore import session_training_set
 
-    return len(session_training_set(observations, settings))
+    try:
+        return len(session_training_set(observations, settings))
+    except DataError:  # no contact: said by the estimate itself, in its run folder
+        return raw
 
 
 def check_recorded(observations, settings):
