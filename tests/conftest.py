@@ -45,3 +45,18 @@ def run():
         return runner.invoke(main, [str(a) for a in args], catch_exceptions=False)
 
     return invoke
+
+
+@pytest.fixture(scope="session")
+def sphere_wraps(scene_objects, default_spec):
+    """Every default wrap on the sphere, planned once: (object, key -> wraps.json record,
+    candidate planes), replayed by the sessions of several test modules."""
+    from posecom.simulate import candidate_planes
+    from posecom.wrapping.planes import wrapping_planes
+    from posecom.wrapping.planner import plan_wrap
+
+    obj = scene_objects("sphere")
+    planes = wrapping_planes(default_spec)
+    records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
+               for p in planes}
+    return obj, records, candidate_planes(planes)

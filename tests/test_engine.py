@@ -9,20 +9,14 @@ from posecom.engine import Explorer, Step, Stop
 from posecom.errors import ConfigError, DataError
 from posecom.explore import Session, SessionSettings, estimate_recorded
 from posecom.io import observation_from_record
-from posecom.simulate import candidate_planes
 from posecom.strategies import Strategy, make_strategy
-from posecom.wrapping.planes import wrapping_planes
-from posecom.wrapping.planner import plan_wrap
 
 
 @pytest.fixture(scope="module")
-def sphere(scene_objects, default_spec):
-    """Every wrap of the paper's 12 on the sphere, planned once: key -> wraps.json record."""
-    obj = scene_objects("sphere")
-    planes = wrapping_planes(default_spec)
-    records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
-               for p in planes}
-    return records, candidate_planes(planes)
+def sphere(sphere_wraps):
+    """Every wrap of the paper's 12 on the sphere: key -> wraps.json record, candidates."""
+    _, records, candidates = sphere_wraps
+    return records, candidates
 
 
 SETTINGS = {"region": "paper", "grid_step": 0.006}

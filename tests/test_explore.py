@@ -4,20 +4,7 @@ import pytest
 from posecom.errors import ConfigError, DataError
 from posecom.explore import PAPER_METHOD, Session, SessionSettings
 from posecom.io import observation_from_record
-from posecom.simulate import candidate_planes
 from posecom.stopping import surface_closed
-from posecom.wrapping.planes import wrapping_planes
-from posecom.wrapping.planner import plan_wrap
-
-
-@pytest.fixture(scope="module")
-def sphere_wraps(scene_objects, default_spec):
-    """Every default wrap on the sphere, planned once and replayed by the sessions."""
-    obj = scene_objects("sphere")
-    planes = wrapping_planes(default_spec)
-    records = {f"{p.index}{p.direction}": plan_wrap(obj.distance, default_spec, p).to_dict()
-               for p in planes}
-    return obj, records, candidate_planes(planes)
 
 
 def replay(records, log):

@@ -13,39 +13,20 @@ import numpy as np
 import pytest
 import trimesh
 
+from hostile import WRAP_KEYS, make_wraps_doc, refused
+from hostile import write_doc as _write
 from posecom import budget
 from posecom.errors import ConfigError, DataError, MeshError, ResourceError
 from posecom.explore import SessionSettings
-from posecom.io import read_wraps, wraps_document, write_json
-from posecom.region import WORKSPACE_REGION
-from posecom.wrapping.planes import planes_for_region
+from posecom.io import read_wraps, write_json
 from posecom.wrapping.planner import plan_wrap
 
-WRAP_KEYS = ("2ccw", "5cw", "8ccw")
+NAN = float("nan")
 
 
 @pytest.fixture(scope="module")
 def wraps_doc(scene_objects):
-    """A valid wraps.json document: the sphere wrapped on three workspace planes."""
-    from posecom.robot.spec import get_preset
-
-    spec, sphere = get_preset("default"), scene_objects("sphere")
-    planes = {f"{p.index}{p.direction}": p for p in planes_for_region(spec, WORKSPACE_REGION)}
-    results = [plan_wrap(sphere.distance, spec, planes[k]) for k in WRAP_KEYS]
-    assert all(len(r.contacts) >= 5 for r in results)
-    return json.loads(json.dumps(wraps_document(spec, sphere, results)))
-
-
-def refused(result, *fragments, code=2):
-    """The command ended with one ``error:`` line holding the fragments, and no traceback."""
-    assert result.exit_code == code, result.output
-    assert isinstance(result.exception, SystemExit)
-    assert "Traceback" not in result.output
-    errors = [line for line in result.output.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1, result.output
-    for fragment in fragments:
-        assert fragment in errors[0], errors[0]
-    return errors[0]
+    return make_wraps_doc(scene_objects)
 
 
 # --------------------------------------------------------------------------- run: refusals
@@ -329,189 +310,6 @@ def test_wrap_writes_a_folder_per_object_and_keeps_it(run, tmp_path, monkeypatch
     assert run(*args, "--object", "sphere", "--overwrite").exit_code == 0
 
 
-# --------------------------------------------------------------------------- recorded data
-def _set(path, value):
-    """A mutation of the document: set the value at a path of keys and indices."""
-    def mutate(doc):
-        node = doc
-        for part in path[:-1]:
-            node = node[part]
-        node[path[-1]] = value(node[path[-1]]) if callable(value) else value
-    return mutate
-
-
-def _drop(path):
-    def mutate(doc):
-        node = doc
-        for part in path[:-1]:
-            node = node[part]
-        del node[path[-1]]
-    return mutate
-
-
-def _scale_points(factor):
-    def mutate(doc):
-        for w in doc["wraps"]:
-            for c in w["contacts"]:
-                c["point"] = [factor * v for v in c["point"]]
-            w["arm_points"] = [[factor * v for v in p] for p in w["arm_points"]]
-    return mutate
-
-
-def _many_contacts(count, wraps=1):
-    def mutate(doc):
-        for w in doc["wraps"][:wraps]:
-            w["contacts"] = (w["contacts"] * (count // len(w["contacts"]) + 1))[:count]
-    return mutate
-
-
-NAN, INF = float("nan"), float("inf")
-C3 = ("wraps", 0, "contacts", 3)
-
-
-@pytest.mark.parametrize(("mutate", "fragments"), [
-    (_set((*C3, "point"), [NAN, 0.05, 0.02]), ("wraps[0].contacts[3].point: NaN",)),
-    (_set(("wraps", 1, "arm_points", 1), [0.05, INF, 0.02]), ("wraps[1].arm_points[1]: inf",)),
-    (_set(("wraps", 0, "plane", "index"), 99), ("wraps[0].plane.index: 99 is not a plane",)),
-    (_set(("wraps", 0, "status"), "maybe"), ('wraps[0].status: "maybe" is not one of',)),
-    (_drop(("wraps", 1, "contacts")), ("wraps[1].contacts: missing",)),
-    (_drop(("wraps", 1, "arm_points")), ("wraps[1].arm_points: missing",)),
-    (_set(("wraps", 0, "plane", "tilt"), NAN), ("wraps[0].plane.tilt: NaN",)),
-    (_set(("wraps", 0, "plane", "normal"), [0, 0, 0]), ("plane.normal: zero vector",)),
-    (_set(("wraps", 0, "plane", "normal"), [0, 0, 2]), ("not a unit vector (norm 2)",)),
-    (_set(("format",), "posecom.wraps/99"), ("a version this posecom does not read",)),
-    (_set(("format",), "something/1"), ("not posecom recorded wraps",)),
-    (_drop(("format",)), ("format: missing",)),
-    (_set(("wraps",), lambda w: w + w), ("wraps[3]: a copy of wraps[0]",)),
-    (_set((*C3, "point"), lambda p: [p[0], p[1], -5.0]), ("contacts[3].point", "5 m outside",
-                                                          "wrong units")),
-    (_scale_points(1000.0), ("millimetres?", "divide by 1000")),
-    (_set((*C3, "normal"), [0, 0, 2]), ("contacts[3].normal: not a unit vector",)),
-    (_set((*C3, "point"), ["0.05", 0, 0]), ("contacts[3].point[0]: expected a number",)),
-    (_set((*C3, "point"), [0.05, 0.05]), ("contacts[3].point: expected 3 numbers, got 2",)),
-    (_set((*C3, "point"), None), ("expected a list, got null",)),
-    (_set(("wraps", 0, "direction"), "up"), ('"up" is not one of "ccw", "cw"',)),
-    (_set(("wraps", 0, "plane", "index"), -1), ("plane.index: -1 is below 0",)),
-    (_set(("wraps", 0, "plane", "index"), True), ("expected an integer, got true/false",)),
-    (_set(("wraps", 0, "plane", "index"), 2.5), ("expected an integer",)),
-    (_set((*C3, "point"), [10**400, 0.05, 0.02]), ("contacts[3].point: inf",)),
-    (_set(("wraps", 0, "plane", "tilt"), 10**400), ("plane.tilt:",)),
-    (_set(("wraps",), {}), ("wraps: expected a list",)),
-    (_set(("wraps",), []), ("wraps: no wraps",)),
-    (_set(("wraps", 0, "contacts", 0), "x"), ("contacts[0]: expected an object",)),
-])
-def test_estimate_refuses_recorded_data(run, tmp_path, wraps_doc, mutate, fragments):
-    doc = copy.deepcopy(wraps_doc)
-    mutate(doc)
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(doc))
-    start = time.perf_counter()
-    line = refused(run("estimate", "--data", path, "--out", tmp_path / "e"), *fragments)
-    assert time.perf_counter() - start < 10
-    assert line.startswith(f"error: {path}: ") and "; " in line  # where, then what to do
-    assert not (tmp_path / "e").exists()  # refused before any work
-
-
-def test_estimate_refuses_contacts_too_many_to_read(run, tmp_path, wraps_doc, monkeypatch):
-    monkeypatch.setattr(budget, "machine_memory", lambda: 2 * 2**30)  # 1 GB for a run
-    doc = copy.deepcopy(wraps_doc)
-    _many_contacts(600_000)(doc)
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(doc))
-    refused(run("estimate", "--data", path, "--out", tmp_path / "e"), "600,069 contacts",
-            "reading them needs", "thin the recorded contacts")
-
-
-@pytest.mark.parametrize(("content", "fragments"), [
-    (b"", ("not valid JSON",)),
-    (b"\xff\xfe\x00garbage", ("not valid JSON",)),
-    (b"[" * 100_000, ("nested too deeply",)),
-    (b"[1, 2, 3]", ("(document): expected an object",)),
-    (b"NaN", ("(document): expected an object",)),
-])
-def test_estimate_refuses_a_file_that_is_not_wraps(run, tmp_path, content, fragments):
-    path = tmp_path / "data.json"
-    path.write_bytes(content)
-    refused(run("estimate", "--data", path, "--out", tmp_path / "e"), *fragments)
-
-
-@pytest.mark.parametrize(("args", "fragments"), [
-    (("--data", "/no/such.json"), ("data file not found",)),
-    (("--offset", 0.5), ("offset 0.5 m",)),
-    (("--seed", -1), ("seed must be",)),
-    (("--grid-step", 0.0002), ("grid points",)),
-])
-def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(wraps_doc))
-    refused(run("estimate", "--data", path, "--out", tmp_path / "e", *args), *fragments)
-
-
-@pytest.mark.parametrize(("mutate", "warning"), [
-    (lambda d: d["wraps"].append(dict(d["wraps"][0], contacts=d["wraps"][0]["contacts"][:-1])),
-     "wraps[3] wraps plane 2 ccw again (first in wraps[0])"),
-    (_set(("wraps", 0, "plane", "normal"), [0.0, 0.0, 1.0]), "wraps[0].plane.normal is"),
-    (_set((*C3, "point"), lambda p: [p[0], p[1], -0.01]), "lie outside the query region"),
-])
-def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):
-    doc = copy.deepcopy(wraps_doc)
-    mutate(doc)
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(doc))
-    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
-    assert result.exit_code == 0, result.output
-    assert any(line.startswith("warning:") and warning in line
-               for line in result.output.splitlines()), result.output
-    assert (tmp_path / "e" / "estimate.ply").exists()
-
-
-def test_wraps_off_their_plane_give_one_warning(run, tmp_path, wraps_doc):
-    doc = copy.deepcopy(wraps_doc)
-    for w in doc["wraps"]:
-        w["plane"]["normal"] = [0.0, 0.0, 1.0]
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(doc))
-    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
-    assert result.exit_code == 0, result.output
-    lines = [line for line in result.output.splitlines() if "of the wrap set" in line]
-    assert len(lines) == 1 and "(and 2 more wraps off their plane)" in lines[0], lines
-
-
-def test_high_rate_contacts_give_the_estimate_of_the_skin_they_repeat(tmp_path, wraps_doc):
-    """Each contact recorded 150 times (12,750 contacts, 38,000+ rows before thinning):
-    thinned, T is the original's row for row, so the estimate is the same."""
-    from posecom.explore import estimate_recorded, settings_from_options
-    from posecom.robot.spec import get_preset
-    from posecom.simulate import candidate_planes, planes_for
-
-    dense = copy.deepcopy(wraps_doc)
-    for w in dense["wraps"]:
-        w["contacts"] = [c for c in w["contacts"] for _ in range(150)]
-    estimates = []
-    for doc in (wraps_doc, dense):
-        path = _write(tmp_path / f"{len(estimates)}.json", doc)
-        _, observations = read_wraps(path)
-        s = settings_from_options()
-        candidates = candidate_planes(planes_for(get_preset("default"), s.region))
-        estimates.append(estimate_recorded(observations, candidates, s).assessment)
-    assert sum(len(w["contacts"]) for w in dense["wraps"]) > 10_000
-    a, b = estimates
-    assert len(a.training_set) == len(b.training_set)
-    np.testing.assert_allclose(b.training_set.X, a.training_set.X, atol=1e-15)
-    np.testing.assert_allclose(b.model.theta_, a.model.theta_, rtol=1e-9)  # centroids: 1 ulp
-    np.testing.assert_allclose(b.isosurface.vertices, a.isosurface.vertices, atol=1e-9)
-
-
-def test_estimate_says_what_it_is_doing_before_the_fit(run, tmp_path, wraps_doc):
-    path = tmp_path / "data.json"
-    path.write_text(json.dumps(wraps_doc))
-    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
-    assert result.exit_code == 0, result.output
-    assert result.output.splitlines()[0].startswith("3 wraps,")
-    assert "fitting the GPIS (about" in result.output.splitlines()[0]
-    refused(run("estimate", "--data", path, "--out", tmp_path / "e"), "already holds a run")
-
-
 # --------------------------------------------------------------------------- evaluate
 def test_evaluate_help_explains_the_metrics(run):
     result = run("evaluate", "--help")
@@ -593,11 +391,6 @@ def test_read_wraps_raises_data_error_only(tmp_path, wraps_doc):
         read_wraps(path)
     _, observations = read_wraps(_write(tmp_path / "ok.json", wraps_doc))
     assert [o.key for o in observations] == list(WRAP_KEYS)
-
-
-def _write(path, doc):
-    path.write_text(json.dumps(doc))
-    return path
 
 
 def test_a_flat_mesh_is_refused_in_python(tmp_path):
