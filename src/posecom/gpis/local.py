@@ -38,6 +38,7 @@ The errors against the exact GPIS are measured by ``benchmarks/bench_scale.py`` 
 and bounded in ``tests/gpis/test_local.py``.
 """
 
+import itertools
 import warnings
 
 import numpy as np
@@ -54,6 +55,7 @@ from posecom.gpis.cells import (
     p99,
     plan_experts,
 )
+from posecom.gpis.gridsum import cell_ranges, check_axes, grid_kernel_sum, grid_point_array
 from posecom.gpis.model import GPIS, NotFittedError, Params, _one_blas_thread
 from posecom.gpis.prior import make_prior
 
@@ -423,6 +425,34 @@ class LocalGPIS(Params):
                                          overwrite_b=True)
                     std[rows] = np.sqrt(np.maximum(sf2 - np.einsum("ij,ij->j", V, V), 0.0))
         return (mean, std) if return_std else mean
+
+    def predict_grid(self, axes):
+        """Posterior mean on the regular grid of ``axes`` (as :meth:`predict` at its points).
+
+        The grid splits into one box per cell; each box with an expert gets its kernel sum by
+        the separable product (:func:`posecom.gpis.gridsum.grid_kernel_sum`).
+
+        Parameters
+        ----------
+        axes : sequence of three ndarray, shapes (nx,), (ny,), (nz,)
+
+        Returns
+        -------
+        mean : ndarray of shape (nx, ny, nz)
+        """
+        self._check_fitted()
+        axes = check_axes(axes)
+        sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
+        mean = self.prior_(grid_point_array(axes)).reshape(tuple(a.size for a in axes))
+        runs = [cell_ranges(a, side) for a, side in zip(axes, np.broadcast_to(self.cell_, 3),
+                                                        strict=True)]
+        with _one_blas_thread():
+            for (i, sx), (j, sy), (k, sz) in itertools.product(*runs):
+                e = self.experts_.get(int(cell_keys(np.array([[i, j, k]]))[0]))
+                if e is not None:
+                    box = (axes[0][sx], axes[1][sy], axes[2][sz])
+                    mean[sx, sy, sz] += grid_kernel_sum(box, e.X, e.alpha, sf2, scale)
+        return mean
 
     def predict_mean(self, X, atol=1e-4):
         """Posterior mean, exact to ``atol`` of :meth:`predict`'s, skipping rows far from the

@@ -19,6 +19,7 @@ from scipy.linalg import solve_triangular
 from scipy.spatial.distance import cdist
 
 from posecom.errors import PosecomError
+from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_point_array
 from posecom.gpis.likelihood import LogMarginalLikelihood
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton
 from posecom.gpis.prior import make_prior
@@ -388,6 +389,29 @@ class GPIS(Params):
         if np.any(near):
             mean[near] = self.predict(X[near])
         return mean
+
+    def predict_grid(self, axes):
+        """Posterior mean on the regular grid of ``axes``, exactly (no cutoff).
+
+        The kernel is separable over the axes, so k*^T alpha on the grid is one matrix product
+        (:func:`posecom.gpis.gridsum.grid_kernel_sum`); equal to :meth:`predict` at the grid's
+        points to rounding.
+
+        Parameters
+        ----------
+        axes : sequence of three ndarray, shapes (nx,), (ny,), (nz,)
+            Grid coordinates (m) per axis.
+
+        Returns
+        -------
+        mean : ndarray of shape (nx, ny, nz)
+        """
+        self._check_fitted()
+        axes = check_axes(axes)
+        shape = tuple(a.size for a in axes)
+        mean = grid_kernel_sum(axes, self.X_train_, self.alpha_, self.sigma_f_ ** 2,
+                               -0.5 / self.length_scale_ ** 2)
+        return mean + self.prior_(grid_point_array(axes)).reshape(shape)
 
     def predict(self, X, return_std=False):
         """Posterior mean (paper eq. 3) and, optionally, standard deviation (eq. 4).

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from skimage.measure import marching_cubes
 
+from posecom.gpis.gridsum import grid_point_array
 from posecom.region import DEFAULT_REGION, check_region
 from posecom.validation import check_points, check_unit_vector, check_vector
 
@@ -110,6 +111,12 @@ def grid_points(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
     shape : tuple of int
         ``(nx, ny, nz)``.
     """
+    axes = grid_axes(region, step)
+    return grid_point_array(axes), tuple(a.size for a in axes)
+
+
+def grid_axes(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
+    """The coordinates (m) of :func:`grid_points` per axis: three increasing 1-D arrays."""
     region = check_region(region)
     step = _check_step(step)
     extent = region[:, 1] - region[:, 0]
@@ -119,10 +126,7 @@ def grid_points(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
     if total > MAX_GRID_POINTS:
         raise ValueError(f"Expected at most {MAX_GRID_POINTS} grid points, got {total} "
                          f"(shape {tuple(counts.tolist())}); use a larger step than {step} m")
-    axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(region, counts, strict=True)]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    points = np.stack([m.ravel() for m in mesh], axis=1)
-    return points, tuple(int(n) for n in counts)
+    return [np.linspace(lo, hi, n) for (lo, hi), n in zip(region, counts, strict=True)]
 
 
 #: Largest error (units of y) of the grid mean where the estimator can bound it
@@ -157,6 +161,17 @@ def _predict(estimator, points, return_std):
              for i in range(0, points.shape[0], PREDICT_CHUNK)]
     mean = np.concatenate([m for m, _ in parts])
     return (mean, np.concatenate([s for _, s in parts])) if return_std else mean
+
+
+def _grid_mean(estimator, axes, shape):
+    """The mean on the grid: by ``estimator.predict_grid(axes)`` where it has one (the GPIS
+    models' separable product), else by ``predict`` on the grid's points; checked."""
+    if not hasattr(estimator, "predict_grid"):
+        return _predict(estimator, grid_point_array(axes), False).reshape(shape)
+    mean = np.asarray(estimator.predict_grid(axes), dtype=np.float64)
+    if mean.shape != shape or not np.all(np.isfinite(mean)):
+        raise ValueError(f"Expected a finite grid mean of shape {shape}, got {mean.shape}")
+    return mean
 
 
 def supported_components(vertices, faces, support, radius):
@@ -207,8 +222,9 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
     Parameters
     ----------
     estimator : object
-        Has ``predict(X, return_std=...)``; mean-only calls on the grid, then calls with std on
-        the vertices (``PREDICT_CHUNK`` rows at most per call).
+        Has ``predict(X, return_std=...)``: the mean on the grid (or ``predict_grid(axes)``
+        where it has one), then calls with std on the vertices (``PREDICT_CHUNK`` rows at
+        most per call).
     region : array-like, shape (3, 2)
         Query region, rows (min, max) per axis.
     step : float
@@ -236,9 +252,10 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
     """
     region = check_region(region)
     step = _check_step(step)
-    points, shape = grid_points(region, step)
+    axes = grid_axes(region, step)
+    shape = tuple(a.size for a in axes)
     spacing = (region[:, 1] - region[:, 0]) / (np.asarray(shape) - 1)
-    grid_mean = _predict(estimator, points, False).reshape(shape)
+    grid_mean = _grid_mean(estimator, axes, shape)
     # marching_cubes works in float32: nudge after the cast so no value is exactly the level.
     volume = grid_mean.astype(np.float32)
     volume[volume == 0] = np.float32(ZERO_NUDGE)
