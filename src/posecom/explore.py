@@ -180,7 +180,7 @@ def session_training_set(observations, settings):
     T = training_set(observations, s.offset, s.use_arm_points,
                      region=s.region if s.region_points else None,
                      consistent=s.consistent_offsets, table=s.table_height,
-                     thin_spacing=s.thin)
+                     thin_spacing=s.thin, below=s.below_points)
     if T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")

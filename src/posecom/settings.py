@@ -171,6 +171,9 @@ class SessionSettings:
         The GPIS model (:data:`GPIS_MODELS`): ``auto`` (the exact GPIS up to
         :data:`EXACT_MAX_ROWS` rows of T, local experts above; docs/scale.md), ``exact`` or
         ``local``.
+    below_points : bool
+        Generate the point at -d n (y = -1) below each contact (the paper's T); False leaves
+        them out (measured in docs/estimation.md, "Normals and the points below").
     """
 
     strategy: str = "active"
@@ -193,6 +196,7 @@ class SessionSettings:
     consistent_offsets: bool = True
     thin: float | None = THIN_SPACING
     gpis: str = "auto"
+    below_points: bool = True
 
     def __post_init__(self):
         if self.bounds is None:

@@ -26,6 +26,16 @@ def test_training_set_labels_and_offsets():
     assert set(T.wrap.tolist()) == {0, 1}
 
 
+def test_below_points_left_out_leave_the_rest_of_t_unchanged():
+    wraps = [observation(), observation(3, 2, seed=1)]
+    full = training_set(wraps, offset=0.004)
+    T = training_set(wraps, offset=0.004, below=False)
+    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 0, "region": 0}
+    keep = full.kind != "below"
+    np.testing.assert_array_equal(T.X, full.X[keep])
+    np.testing.assert_array_equal(T.y, full.y[keep])
+
+
 def test_arm_points_only_from_complete_wraps_and_ablation():
     T = training_set([observation(complete=False)])
     assert T.counts()["arm"] == 0

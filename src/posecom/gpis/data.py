@@ -221,7 +221,7 @@ def thin(T, voxel):
 
 
 def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None,
-                 consistent=False, table=None, thin_spacing=None):
+                 consistent=False, table=None, thin_spacing=None, below=True):
     """Build T from wraps in the order they were conducted.
 
     Parameters
@@ -242,6 +242,10 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
     thin_spacing : float, optional
         Merge the rows of one kind within one voxel of this side (m) (:func:`thin`); None
         keeps every row (the paper's T).
+    below : bool
+        Generate the point at -d n (y = -1) of each contact (the paper's T); False leaves
+        it out (an alternative measured in docs/estimation.md, "Normals and the points
+        below").
 
     Returns
     -------
@@ -254,7 +258,9 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         p = np.asarray(obs.contact_points, float).reshape(-1, 3)
         n = _check_unit(np.asarray(obs.contact_normals, float).reshape(-1, 3),
                         f"wrap {obs.key}")
-        parts = [("contact", p), ("above", p + offset * n), ("below", p - offset * n)]
+        parts = [("contact", p), ("above", p + offset * n)]
+        if below:
+            parts.append(("below", p - offset * n))
         if use_arm_points and obs.complete:
             parts.insert(1, ("arm", np.asarray(obs.arm_points, float).reshape(-1, 3)))
         for name, pts in parts:
