@@ -36,23 +36,29 @@ class LogMarginalLikelihood:
     -----
     ``gradient()`` and ``hessian()`` refer to the theta of the last ``value(theta)``; where K
     is not positive definite even with jitter, the value is ``-inf`` and both derivatives are
-    zero (an optimizer then backs off). Holds four (m, m) float64 buffers, five once a Hessian
-    has been asked for (40 MB at m = 1000).
+    zero (an optimizer then backs off). Holds three (m, m) float64 buffers, four once a
+    gradient and five once a Hessian has been asked for (40 MB at m = 1000).
     """
 
     def __init__(self, X, y):
         self.y = y
         self.m = y.shape[0]
         self.D2 = squareform(pdist(X, "sqeuclidean"))  # (m, m), once per training set
-        # potri leaves K^-1 in the upper triangle of the C-ordered buffer K only (the lower one
-        # of its Fortran-ordered transpose). For symmetric A and S with zero diagonal,
-        # sum(A * S) = sum(A * 2 triu(S)), so the weight 2 triu(D2) reads just that triangle.
-        self.WD2 = np.triu(self.D2, 1)
-        self.WD2 *= 2.0
+        self._WD2 = None  # 2 triu(D2), made by the first gradient (a factor alone needs none)
         self.E = np.empty_like(self.D2)
         self.K = np.empty_like(self.D2)
         self._G = None  # dK/dlog l, allocated by the first hessian()
         self._stage = None  # None (no factor), "factor", "inverse" or "hessian"
+
+    @property
+    def WD2(self):
+        """2 triu(D2, 1): potri leaves K^-1 in the upper triangle of the C-ordered buffer K
+        only (the lower one of its Fortran-ordered transpose). For symmetric A and S with zero
+        diagonal, sum(A * S) = sum(A * 2 triu(S)), so this weight reads just that triangle."""
+        if self._WD2 is None:
+            self._WD2 = np.triu(self.D2, 1)
+            self._WD2 *= 2.0
+        return self._WD2
 
     # -- stages ---------------------------------------------------------------------------------
 
