@@ -308,24 +308,3 @@ def check_planes(observations, candidates, source="wraps.json"):
                       f"planes; give --planes/--region of the robot's wrap set",
                       DataWarning, stacklevel=2)
 
-
-def wrap_set_candidates(document, planes, source="wraps.json"):
-    """The candidates of recorded wraps: the robot's wrap set, or with the document's
-    ``turntable`` every plane at every table angle (:mod:`posecom.turntable`; the wraps are
-    then in the object frame, docs/wraps-json.md).
-
-    Parameters
-    ----------
-    document : dict
-        A read ``wraps.json``.
-    planes : sequence of WrapPlane
-        The robot's wrap set.
-    """
-    from .simulate import candidate_planes
-
-    if document.get("turntable") is None:
-        return candidate_planes(planes)
-    from .turntable import Turntable, turntable_candidates
-
-    table = Turntable.from_dict(document["turntable"], f"{source}: turntable")
-    return turntable_candidates(planes, table)

@@ -60,6 +60,26 @@ def candidate_planes(planes):
     return [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt) for p in planes]
 
 
+def wrap_set_candidates(document, planes, source="wraps.json"):
+    """The candidates of recorded wraps: the robot's wrap set, or with the document's
+    ``turntable`` every plane at every table angle (:mod:`posecom.turntable`; the wraps are
+    then in the object frame, docs/wraps-json.md).
+
+    Parameters
+    ----------
+    document : dict
+        A read ``wraps.json``.
+    planes : sequence of WrapPlane
+        The robot's wrap set.
+    """
+    if document.get("turntable") is None:
+        return candidate_planes(planes)
+    from .turntable import Turntable, turntable_candidates
+
+    table = Turntable.from_dict(document["turntable"], f"{source}: turntable")
+    return turntable_candidates(planes, table)
+
+
 def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None,
                       observe=None, strategy=None, explorer=None, turntable=None):
     """Run a session whose wraps are planned on ``obj`` by the simulated robot.
