@@ -30,7 +30,8 @@ _EXPORTS = {
     # the simulated robot behind a session
     "simulated_session": ".simulate", "planes_for": ".simulate",
     "candidate_planes": ".simulate", "check_object_in_region": ".simulate",
-    "Contacts": ".sensing", "perturb_observation": ".noise", "perturb_contacts": ".noise",
+    "Contacts": ".sensing.skin", "perturb_observation": ".sensing.noise",
+    "perturb_contacts": ".sensing.noise",
     # files
     "read_wraps": ".io", "wraps_document": ".io", "write_json": ".io",
     "observation_from_record": ".io", "SessionWriter": ".session_io",

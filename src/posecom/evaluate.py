@@ -170,7 +170,7 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
     -------
     RunScore
     """
-    from .noise import noise_rng, perturb_observation
+    from .sensing.noise import noise_rng, perturb_observation
 
     name = truth.obj.name
     checkpoints = tuple(checkpoints or PAPER_CHECKPOINTS.get(name, DEFAULT_CHECKPOINTS))

@@ -94,7 +94,7 @@ class WrapRecorder:
     skin_noise : tuple of float
         (position std m, normal std rad); (0, 0) for a noise-free skin.
     seed : int
-        The session's seed (seeds the skin noise, :func:`posecom.noise.noise_rng`).
+        The session's seed (seeds the skin noise, :func:`posecom.sensing.noise.noise_rng`).
     records, seen : list, optional
         The ``wraps.json`` records and observations of the wraps made before (a resumed run).
     noise_state : dict, optional
@@ -110,7 +110,7 @@ class WrapRecorder:
         self.records, self.seen = list(records), list(seen)
         self._noise = self.rng = None
         if any(skin_noise):
-            from .noise import noise_rng, perturb_observation
+            from .sensing.noise import noise_rng, perturb_observation
 
             rng = self.rng = noise_rng(seed)
             if noise_state is not None:

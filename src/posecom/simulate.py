@@ -97,7 +97,7 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         ``on_iteration(record, session)`` after each iteration.
     observe : callable, optional
         ``observe(observation) -> observation`` between the robot and the estimator, e.g. a
-        noisy tactile skin (:func:`posecom.noise.perturb_observation`).
+        noisy tactile skin (:func:`posecom.sensing.noise.perturb_observation`).
     strategy : str or Strategy, optional
         The settings' strategy if omitted (:mod:`posecom.strategies`).
     explorer : Explorer, optional

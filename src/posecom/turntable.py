@@ -270,7 +270,7 @@ def to_object_frame(result, back, index, turn):
     their backbone lands in the object frame too). ``index`` is the candidate's, ``turn`` the
     record's ``plane.turn`` (docs/wraps-json.md).
     """
-    from .sensing import Contacts
+    from .sensing.skin import Contacts
     from .wrapping.planes import WrapPlane
 
     p, c = result.plane, result.contacts

@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from ..robot.ik import planar_section_ik
-from ..sensing import (
+from ..sensing.skin import (
     Contacts,
     arm_points,
     contacts_from_taxels,

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from ..sensing import Contacts
+from ..sensing.skin import Contacts
 from .planes import WrapPlane
 
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from posecom.gpis.data import WrapObservation
-from posecom.noise import perturb_contacts, perturb_observation
+from posecom.sensing.noise import perturb_contacts, perturb_observation
 
 N = 20_000
 

@@ -3,7 +3,7 @@ import pytest
 import trimesh
 
 from posecom.scene.geometry import SurfaceDistance
-from posecom.sensing import arm_points, contacts_from_taxels, positively_spans
+from posecom.sensing.skin import arm_points, contacts_from_taxels, positively_spans
 
 
 def unit(deg):
@@ -73,7 +73,7 @@ def test_arm_points_spacing(default_spec):
 
 
 def test_distinct_contacts_keep_the_final_and_the_latest_earlier():
-    from posecom.sensing import Contacts, distinct_contacts
+    from posecom.sensing.skin import Contacts, distinct_contacts
 
     def contacts(points, steps):
         pts = np.array(points, float)

@@ -28,7 +28,7 @@ import dataclasses
 
 import numpy as np
 
-from .validation import check_points
+from ..validation import check_points
 
 __all__ = ["perturb_contacts", "perturb_observation"]
 

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from .robot.kinematics import sample_backbone
+from ..robot.kinematics import sample_backbone
 
 
 @dataclasses.dataclass
