@@ -84,7 +84,7 @@ def recorded_row(taxel, work):
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
     from posecom.settings import SessionSettings
-    from posecom.simulate import plan_wrap, planes_for
+    from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")
     spec = get_preset("default").replace(taxel_spacing=taxel, name="custom")
@@ -120,7 +120,7 @@ def thinning_rows():
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
     from posecom.settings import SessionSettings
-    from posecom.simulate import plan_wrap, planes_for
+    from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")
     print("| taxel mm | thin | rows of T | sigma_f | l mm | sigma_n | F5 |")

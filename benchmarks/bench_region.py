@@ -21,7 +21,7 @@ from posecom.explore import SessionSettings
 from posecom.region import WORKSPACE_REGION
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
-from posecom.simulate import simulated_session
+from posecom.simulator.session import simulated_session
 
 SLACKS = (0.01, 0.03, 0.10)
 

@@ -24,7 +24,7 @@ from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
 from posecom.settings import session_bounds, settings_from_options
-from posecom.simulate import planes_for, simulated_session
+from posecom.simulator.session import planes_for, simulated_session
 
 
 def main():

@@ -30,8 +30,8 @@ def score(name, angles_deg, seed, max_wraps):
     from posecom.explore import SessionSettings
     from posecom.robot.spec import get_preset
     from posecom.scene.testset import testset_object
-    from posecom.simulate import planes_for, simulated_session
-    from posecom.turntable import Turntable, TurntableScene, footprint_centre
+    from posecom.simulator.session import planes_for, simulated_session
+    from posecom.simulator.turntable import Turntable, TurntableScene, footprint_centre
 
     row = {"object": name, "turntable": angles_deg, "wraps": 0, "stop": "", "f5": 0.0,
            "chamfer_mm": math.nan, "time_s": 0.0, "candidates": 0}

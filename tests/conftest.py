@@ -51,7 +51,7 @@ def run():
 def sphere_wraps(scene_objects, default_spec):
     """Every default wrap on the sphere, planned once: (object, key -> wraps.json record,
     candidate planes), replayed by the sessions of several test modules."""
-    from posecom.simulate import candidate_planes
+    from posecom.simulator.session import candidate_planes
     from posecom.wrapping.planes import wrapping_planes
     from posecom.wrapping.planner import plan_wrap
 

@@ -96,7 +96,7 @@ def test_bad_settings(kwargs):
 
 
 def simulated(obj, spec, **settings):
-    from posecom.simulate import simulated_session
+    from posecom.simulator.session import simulated_session
 
     return simulated_session(obj, spec, SessionSettings(**{**PAPER_METHOD, **settings}))[0]
 

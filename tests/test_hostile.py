@@ -219,7 +219,7 @@ def test_overwrite_never_deletes_the_data_it_reads(run, tmp_path, wraps_doc):
 
 # --------------------------------------------------------------------------- interruption
 def _interrupt_on_wrap(monkeypatch, n):
-    import posecom.simulate as simulate
+    import posecom.simulator.session as simulate
 
     calls = []
 
@@ -374,7 +374,7 @@ def test_region_points_are_counted_as_made():
 
 def test_a_session_stops_before_a_fit_beyond_the_budget(scene_objects, default_spec,
                                                         monkeypatch):
-    from posecom.simulate import simulated_session
+    from posecom.simulator.session import simulated_session
 
     monkeypatch.setattr(budget, "max_training_points", lambda model="auto": 100)
     with pytest.raises(ResourceError, match="stopped after 2 wraps"):

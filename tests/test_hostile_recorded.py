@@ -172,7 +172,7 @@ def test_high_rate_contacts_give_the_estimate_of_the_skin_they_repeat(tmp_path, 
     thinned, T is the original's row for row, so the estimate is the same."""
     from posecom.explore import estimate_recorded, settings_from_options
     from posecom.robot.spec import get_preset
-    from posecom.simulate import candidate_planes, planes_for
+    from posecom.simulator.session import candidate_planes, planes_for
 
     dense = copy.deepcopy(wraps_doc)
     for w in dense["wraps"]:

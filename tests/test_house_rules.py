@@ -223,7 +223,7 @@ def _module_imports(path):
 ESTIMATOR = ("gpis", "explore.py", "engine.py", "strategies.py", "settings.py", "stopping.py",
              "region.py")
 SIMULATOR = ("posecom.robot", "posecom.scene", "posecom.wrapping", "posecom.sensing",
-             "posecom.simulate", "posecom.noise")
+             "posecom.simulator")
 
 
 def test_estimator_side_imports_nothing_of_the_simulator_side():

@@ -27,7 +27,7 @@ def test_estimate_on_a_runs_wraps_gives_the_runs_estimate(run, tmp_path, name):
 def test_the_final_estimate_does_not_depend_on_the_order_of_the_fits(scene_objects,
                                                                      default_spec):
     from posecom.explore import assess
-    from posecom.simulate import simulated_session
+    from posecom.simulator.session import simulated_session
 
     settings = SessionSettings(max_wraps=6, region="paper")
     session, _ = simulated_session(scene_objects("apple"), default_spec, settings)
@@ -40,7 +40,7 @@ def test_the_final_estimate_does_not_depend_on_the_order_of_the_fits(scene_objec
 def test_a_tall_object_is_not_certain_after_its_initial_wraps(default_spec):
     pytest.importorskip("trimesh")
     from posecom.scene.testset import testset_object as member
-    from posecom.simulate import simulated_session
+    from posecom.simulator.session import simulated_session
 
     obj = member("tall_bottle")  # 23 cm: the initial wraps see a part of it
     session, _ = simulated_session(obj, default_spec, SessionSettings(max_wraps=5))

@@ -28,8 +28,8 @@ _EXPORTS = {
     "resolve_region": ".region", "PAPER_REGION": ".region", "WORKSPACE_REGION": ".region",
     "NAMED_REGIONS": ".region",
     # the simulated robot behind a session
-    "simulated_session": ".simulate", "planes_for": ".simulate",
-    "candidate_planes": ".simulate", "check_object_in_region": ".simulate",
+    "simulated_session": ".simulator.session", "planes_for": ".simulator.session",
+    "candidate_planes": ".simulator.session", "check_object_in_region": ".simulator.session",
     "Contacts": ".sensing.skin", "perturb_observation": ".sensing.noise",
     "perturb_contacts": ".sensing.noise",
     # files

@@ -201,7 +201,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     """
     from .robot.spec import load_spec
     from .rundir import RunFolder
-    from .runs import check_run, turntable_placement
+    from .simulator.runs import check_run, turntable_placement
 
     if resume:
         _resume(out, overwrite, not no_figures, save_iterations)
@@ -223,7 +223,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
 def _resume(out, overwrite, figures, save_iterations):
     """``posecom run --resume``: the run in OUT continued with its own options."""
     from .rundir import RunFolder
-    from .runs import resume_run
+    from .simulator.runs import resume_run
 
     ctx = click.get_current_context()
     given = [p.opts[0] for p in ctx.command.params
@@ -244,8 +244,8 @@ def _resume(out, overwrite, figures, save_iterations):
 def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                  plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer and recorder."""
-    from .runs import WrapRecorder, run_header
     from .session_io import SessionWriter
+    from .simulator.runs import WrapRecorder, run_header
 
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
                            save_iterations=save_iterations)
@@ -260,9 +260,9 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     import time
 
     from .progress import Progress
-    from .runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
     from .session_io import summary_line
-    from .simulate import simulated_session
+    from .simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
+    from .simulator.session import simulated_session
 
     bar = Progress("wraps", total=len(planes), echo=click.echo)
 
@@ -320,7 +320,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     from .robot.spec import get_preset, spec_from_dict
     from .rundir import RunFolder, check_data_outside
     from .session_io import SessionWriter
-    from .simulate import wrap_set_candidates
+    from .simulator.session import wrap_set_candidates
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
@@ -348,7 +348,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
 
 def _report_estimate(r, writer, observations, settings, out):
     """Write and print the estimate of recorded wraps and its recommendation."""
-    from .runs import finish
+    from .simulator.runs import finish
 
     if r.outside:
         click.echo(f"warning: {r.outside} recorded points lie outside the query region "

@@ -120,7 +120,7 @@ def settings(options, **extra):
 
 def session_setup(spec, options, **extra):
     """(settings, candidate planes) of a session from its options."""
-    from .simulate import planes_for
+    from .simulator.session import planes_for
 
     plane_count = options.pop("plane_count")
     s = settings(options, **extra)

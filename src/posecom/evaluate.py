@@ -21,7 +21,7 @@ from . import metrics
 from .explore import SessionSettings
 from .region import resolve_region
 from .scene.geometry import SurfaceDistance
-from .simulate import planes_for, simulated_session
+from .simulator.session import planes_for, simulated_session
 from .wrapping.planner import plan_wrap
 
 #: The paper's checkpoints (Table 2): wraps used for intermediate models 1, 2 and the final one.

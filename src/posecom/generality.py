@@ -57,7 +57,7 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
     from .evaluate import GroundTruth, surface_scores
     from .explore import SessionSettings
     from .robot.spec import get_preset
-    from .simulate import simulated_session
+    from .simulator.session import simulated_session
 
     if "seed" in settings_kwargs:
         raise ValueError("pass the seed as score_object(..., seed=...), not in settings_kwargs")

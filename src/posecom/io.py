@@ -27,7 +27,7 @@ WRAPS_FORMAT = "posecom.wraps/1"
 def wraps_document(spec, obj, results, turntable=None):
     """The ``wraps.json`` document for a robot, a placed object and a list of WrapResult.
 
-    With a :class:`~posecom.turntable.Turntable`, its axis and angles are recorded as
+    With a :class:`~posecom.simulator.turntable.Turntable`, its axis and angles are recorded as
     ``turntable`` (the wraps are then in the object frame, docs/wraps-json.md).
     """
     document = {

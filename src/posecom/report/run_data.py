@@ -130,7 +130,7 @@ def arm_polylines(trajectory, spec, frames=ARM_FRAMES, samples=ARM_SAMPLES, turn
 
     base = spec.base
     if turn:
-        from ..turntable import turn_matrix
+        from ..simulator.turntable import turn_matrix
 
         base = turn_matrix(-float(turn["angle"]), turn["axis"]) @ base
     out = []

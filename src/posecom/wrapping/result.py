@@ -34,7 +34,7 @@ class WrapResult:
         Wall time of planning and collision detection.
     turn : dict, optional
         The turntable's angle (rad), axis (m) and the robot's plane index of a wrap mapped
-        into the object frame (:mod:`posecom.turntable`); written as ``plane.turn``.
+        into the object frame (:mod:`posecom.simulator.turntable`); written as ``plane.turn``.
     """
 
     plane: WrapPlane

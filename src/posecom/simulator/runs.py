@@ -16,8 +16,8 @@ not yet estimated when the run was killed is made again (the simulated robot is
 deterministic: it is the same wrap); the skin noise's generator continues from its saved state.
 """
 
-from .errors import FolderError, PosecomError
-from .io import observation_from_record, wraps_document, write_json
+from ..errors import FolderError, PosecomError
+from ..io import observation_from_record, wraps_document, write_json
 
 #: Exit status of a run ended by SIGINT (128 + 2, the shell's convention).
 INTERRUPTED_EXIT = 130
@@ -28,9 +28,9 @@ STATE_FORMAT = "posecom.run-state/1"
 
 def check_scene(obj, spec, region, planes):
     """The simulator's checks of the scene: reach, base, region, the arm's initial poses."""
-    from .scene.objects import check_placement
-    from .simulate import check_object_in_region
-    from .wrapping.clearance import check_initial_clearance
+    from ..scene.objects import check_placement
+    from ..wrapping.clearance import check_initial_clearance
+    from .session import check_object_in_region
 
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
     check_initial_clearance(obj, spec, planes)
@@ -40,7 +40,7 @@ def check_scene(obj, spec, region, planes):
 def turntable_placement(obj, recentre, turntable_angles, turntable_axis):
     """The object of a run: moved clear of the axes at every table angle when it stands on a
     turntable at its default axis and is placed by posecom (``recentre``), else as it is
-    (:func:`posecom.turntable.place_for_turntable`)."""
+    (:func:`posecom.simulator.turntable.place_for_turntable`)."""
     if not turntable_angles or turntable_axis is not None or not recentre:
         return obj
     from .turntable import place_for_turntable
@@ -55,13 +55,13 @@ def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angl
 
     ``skin_noise`` is (position std m, normal std rad); ``turntable_angles`` (deg) and
     ``turntable_axis`` (m) are the command line's strings
-    (:func:`posecom.turntable.parse_turntable`); the axis defaults to the centre of the
+    (:func:`posecom.simulator.turntable.parse_turntable`); the axis defaults to the centre of the
     object's footprint: the object stands in the middle of the table, as one puts it on a
     real one (docs/estimation.md, "Turntable"). Every turned copy must pass the scene's checks
-    (:meth:`posecom.turntable.TurntableScene.check`). Returns the Turntable, or None.
+    (:meth:`posecom.simulator.turntable.TurntableScene.check`). Returns the Turntable, or None.
     """
-    from .budget import check_session
-    from .limits import check_initial, check_skin_noise
+    from ..budget import check_session
+    from ..limits import check_initial, check_skin_noise
     from .turntable import TurntableScene, footprint_centre, parse_turntable
 
     check_skin_noise(*skin_noise)
@@ -100,7 +100,7 @@ class WrapRecorder:
     noise_state : dict, optional
         The skin-noise generator's ``bit_generator.state`` to continue from (a resumed run).
     turntable : Turntable, optional
-        Recorded in ``wraps.json`` (:mod:`posecom.turntable`).
+        Recorded in ``wraps.json`` (:mod:`posecom.simulator.turntable`).
     """
 
     def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0, records=(),
@@ -110,7 +110,7 @@ class WrapRecorder:
         self.records, self.seen = list(records), list(seen)
         self._noise = self.rng = None
         if any(skin_noise):
-            from .sensing.noise import noise_rng, perturb_observation
+            from ..sensing.noise import noise_rng, perturb_observation
 
             rng = self.rng = noise_rng(seed)
             if noise_state is not None:
@@ -122,7 +122,7 @@ class WrapRecorder:
         document = wraps_document(self.spec, self.obj, [], self.turntable)
         write_json(self.out / "wraps.json", {**document, "wraps": self.records})
         if self.figures:
-            from .report.figures import plot_wrap
+            from ..report.figures import plot_wrap
 
             (self.out / "figures").mkdir(exist_ok=True)
             key = f"{result.plane.index}{result.plane.direction}"
@@ -179,9 +179,9 @@ def finish_interrupted(writer, recorder, planes, settings):
     str
         The one line to print.
     """
-    from .explore import estimate_recorded
-    from .io import write_points_npz
-    from .simulate import candidate_planes
+    from ..explore import estimate_recorded
+    from ..io import write_points_npz
+    from .session import candidate_planes
 
     writer.stop_reason = "interrupted"
     observations = recorder.observations()
@@ -269,12 +269,12 @@ def resume_run(out, figures=True, save_iterations=False):
     """
     import json
 
-    from .engine import Explorer
-    from .evaluate import object_from_record
-    from .robot.spec import spec_from_dict
-    from .session_io import SessionWriter
-    from .settings import SessionSettings
-    from .simulate import candidate_planes, planes_for
+    from ..engine import Explorer
+    from ..evaluate import object_from_record
+    from ..robot.spec import spec_from_dict
+    from ..session_io import SessionWriter
+    from ..settings import SessionSettings
+    from .session import candidate_planes, planes_for
     from .turntable import turntable_candidates
 
     def r_key(record):

@@ -8,13 +8,13 @@ simulated session and a real robot's recorded one take one path.
 
 import numpy as np
 
-from .budget import check_training_points, settings_region_points, training_points
-from .errors import MeshError
-from .explore import CandidatePlane, Session
-from .io import observation_from_record
-from .region import region_name
-from .wrapping.planes import planes_for_region, wrapping_planes
-from .wrapping.planner import plan_wrap
+from ..budget import check_training_points, settings_region_points, training_points
+from ..errors import MeshError
+from ..explore import CandidatePlane, Session
+from ..io import observation_from_record
+from ..region import region_name
+from ..wrapping.planes import planes_for_region, wrapping_planes
+from ..wrapping.planner import plan_wrap
 
 #: Clearance (m) an object keeps from the region's walls and ceiling in a simulated session:
 #: the estimate must close inside the region (posecom.stopping).
@@ -62,8 +62,8 @@ def candidate_planes(planes):
 
 def wrap_set_candidates(document, planes, source="wraps.json"):
     """The candidates of recorded wraps: the robot's wrap set, or with the document's
-    ``turntable`` every plane at every table angle (:mod:`posecom.turntable`; the wraps are
-    then in the object frame, docs/wraps-json.md).
+    ``turntable`` every plane at every table angle (:mod:`posecom.simulator.turntable`; the
+    wraps are then in the object frame, docs/wraps-json.md).
 
     Parameters
     ----------
@@ -104,8 +104,9 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         An engine to continue (:meth:`posecom.engine.Explorer.from_state`, ``posecom run
         --resume``): its wraps count, ``on_wrap``'s index goes on from them.
     turntable : Turntable, optional
-        The object on a turntable (:mod:`posecom.turntable`): every plane at every table angle
-        is a candidate, and the wraps (``on_wrap``'s results too) are in the object frame.
+        The object on a turntable (:mod:`posecom.simulator.turntable`): every plane at every
+        table angle is a candidate, and the wraps (``on_wrap``'s results too) are in the
+        object frame.
 
     Returns
     -------

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from .errors import ConfigError, PosecomError
-from .settings import CandidatePlane
+from ..errors import ConfigError, PosecomError
+from ..settings import CandidatePlane
 
 #: Two angles closer than this (rad) modulo 2 pi are the same table position.
 ANGLE_TOLERANCE = 1e-6
@@ -164,7 +164,7 @@ def place_for_turntable(obj):
     axis (x) and from the y axis, as :func:`posecom.scene.objects.place_on_table` keeps the
     footprint's half-extents for a fixed object. An object already clear is returned as is.
     """
-    from .wrapping.planes import AXIS_CLEARANCE
+    from ..wrapping.planes import AXIS_CLEARANCE
 
     centre = np.array(footprint_centre(obj))
     r = float(np.max(np.hypot(*(obj.vertices[:, :2] - centre).T)))
@@ -256,7 +256,7 @@ def _moved(obj, T):
     ``T`` times its transform; its own ``distance`` engine is built on first use."""
     import trimesh
 
-    from .scene.objects import SceneObject
+    from ..scene.objects import SceneObject
 
     mesh = trimesh.Trimesh(_affine(T, obj.vertices), obj.faces.copy(), process=False)
     return SceneObject(obj.name, obj.source, mesh, T @ obj.transform, obj.description)
@@ -270,8 +270,8 @@ def to_object_frame(result, back, index, turn):
     their backbone lands in the object frame too). ``index`` is the candidate's, ``turn`` the
     record's ``plane.turn`` (docs/wraps-json.md).
     """
-    from .sensing.skin import Contacts
-    from .wrapping.planes import WrapPlane
+    from ..sensing.skin import Contacts
+    from ..wrapping.planes import WrapPlane
 
     p, c = result.plane, result.contacts
     plane = WrapPlane(index, p.tilt, p.direction, back @ p.base)
@@ -316,7 +316,7 @@ class TurntableScene:
 
     def wrap(self, candidate):
         """Plan the candidate's wrap on the turned object; the WrapResult in the object frame."""
-        from .wrapping.planner import plan_wrap
+        from ..wrapping.planner import plan_wrap
 
         a, plane = self._by_key[candidate.key]
         phi = self.turntable.angles[a]
@@ -325,7 +325,7 @@ class TurntableScene:
         return to_object_frame(result, self.turntable.matrix(-phi), candidate.index, turn)
 
     def check(self, region):
-        """The scene's checks (:func:`posecom.runs.check_scene`) at every table angle.
+        """The scene's checks (:func:`posecom.simulator.runs.check_scene`) at every table angle.
 
         Raises
         ------

@@ -110,7 +110,7 @@ def test_resume_refuses_a_live_lock_and_bad_requests(run, tmp_path):
 
 
 def test_an_interrupted_run_resumes(run, tmp_path, monkeypatch):
-    import posecom.simulate as simulate
+    import posecom.simulator.session as simulate
 
     whole = tmp_path / "whole"
     assert run(*RUN, "--max-wraps", 6, "--out", whole).exit_code == 0

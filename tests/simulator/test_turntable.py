@@ -11,8 +11,8 @@ from posecom.errors import ConfigError, MeshError
 from posecom.region import resolve_region
 from posecom.robot.kinematics import backbone
 from posecom.scene.objects import SceneObject
-from posecom.simulate import candidate_planes, planes_for
-from posecom.turntable import (
+from posecom.simulator.session import candidate_planes, planes_for
+from posecom.simulator.turntable import (
     Turntable,
     TurntableScene,
     footprint_centre,
@@ -196,7 +196,7 @@ def test_run_with_a_turntable_then_estimate_on_its_wraps(run, tmp_path):
 
 
 def test_placed_for_the_turntable_the_bar_is_clear_at_every_angle(default_spec, planes):
-    from posecom.turntable import footprint_centre, place_for_turntable
+    from posecom.simulator.turntable import footprint_centre, place_for_turntable
     from posecom.wrapping.planes import AXIS_CLEARANCE
 
     bar = _box((0.07, 0.05), (0.096, 0.02, 0.03))  # refused at 90 deg where it stands
