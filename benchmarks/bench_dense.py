@@ -83,7 +83,7 @@ def recorded_row(taxel, work):
     from posecom.io import wraps_document, write_json
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
-    from posecom.settings import SessionSettings
+    from posecom.session.settings import SessionSettings
     from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")
@@ -115,11 +115,11 @@ def thinning_rows():
 
     from posecom import metrics
     from posecom.evaluate import surface_scores
-    from posecom.explore import assess, session_training_set
     from posecom.io import observation_from_record
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
-    from posecom.settings import SessionSettings
+    from posecom.session.explore import assess, session_training_set
+    from posecom.session.settings import SessionSettings
     from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")

@@ -17,10 +17,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from posecom.evaluate import GroundTruth, surface_scores
-from posecom.explore import SessionSettings
 from posecom.region import WORKSPACE_REGION
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
+from posecom.session.explore import SessionSettings
 from posecom.simulator.session import simulated_session
 
 SLACKS = (0.01, 0.03, 0.10)

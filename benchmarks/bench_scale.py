@@ -84,8 +84,8 @@ def scaled_object(k):
 
 def problem(m):
     """(mesh, wraps, settings) of about m rows of T (module docstring)."""
-    from posecom.explore import session_training_set
-    from posecom.settings import SessionSettings
+    from posecom.session.explore import session_training_set
+    from posecom.session.settings import SessionSettings
 
     base = len(session_training_set(section_wraps(scaled_object(1.0)), SessionSettings()))
     k = float(np.sqrt(m / base))
@@ -104,7 +104,7 @@ def run_model(m, model_name, repeats, probe=None):
 
     from posecom.budget import check_training_points
     from posecom.errors import ResourceError
-    from posecom.explore import assess, session_training_set
+    from posecom.session.explore import assess, session_training_set
 
     mesh, wraps, s = problem(m)
     s = dataclasses.replace(s, gpis=model_name)

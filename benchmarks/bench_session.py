@@ -23,7 +23,7 @@ from posecom.evaluate import GroundTruth, surface_scores
 from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object
-from posecom.settings import session_bounds, settings_from_options
+from posecom.session.settings import session_bounds, settings_from_options
 from posecom.simulator.session import planes_for, simulated_session
 
 
@@ -33,14 +33,14 @@ def main():
     parser.add_argument("--strategy", default="active")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--length-scale-min", type=float, default=None,
-                        help="lower bound of l (m); default the session's (posecom.explore."
+                        help="lower bound of l (m); default the session's (posecom.session.explore."
                              "session_bounds)")
     parser.add_argument("--offset", type=float, default=DEFAULT_OFFSET)
     parser.add_argument("--region-points", action=argparse.BooleanOptionalAction, default=None,
                         help="y = +1 points on the region's walls (default: with the zero prior)")
     parser.add_argument("--region", default="workspace")
     parser.add_argument("--method", default="default", choices=["default", "paper"],
-                        help="the estimator (posecom.settings.METHODS); the three below "
+                        help="the estimator (posecom.session.settings.METHODS); the three below "
                              "override it")
     parser.add_argument("--prior", default=None)
     parser.add_argument("--stop", default=None)

@@ -27,9 +27,9 @@ from posecom.errors import PosecomError
 def score(name, angles_deg, seed, max_wraps):
     """One session on test-set member ``name`` (turntable at ``angles_deg``, or none)."""
     from posecom.evaluate import GroundTruth, surface_scores
-    from posecom.explore import SessionSettings
     from posecom.robot.spec import get_preset
     from posecom.scene.testset import testset_object
+    from posecom.session.explore import SessionSettings
     from posecom.simulator.session import planes_for, simulated_session
     from posecom.simulator.turntable import Turntable, TurntableScene, footprint_centre
 

@@ -138,7 +138,7 @@ def test_user_region_is_used_and_checked(run, tmp_path):
 
 
 def test_no_surface_in_the_region_keeps_what_was_done(run, tmp_path, monkeypatch):
-    import posecom.explore as explore
+    import posecom.session.explore as explore
     from posecom.gpis.surface import Isosurface
 
     def nothing(model, region, step, support=None, vertex_std=True, closed_floor=False):

@@ -17,8 +17,8 @@ from hostile import WRAP_KEYS, make_wraps_doc, refused
 from hostile import write_doc as _write
 from posecom import budget
 from posecom.errors import ConfigError, DataError, MeshError, ResourceError
-from posecom.explore import SessionSettings
 from posecom.io import read_wraps, write_json
+from posecom.session.explore import SessionSettings
 from posecom.wrapping.planner import plan_wrap
 
 NAN = float("nan")

@@ -170,8 +170,8 @@ def test_wraps_off_their_plane_give_one_warning(run, tmp_path, wraps_doc):
 def test_high_rate_contacts_give_the_estimate_of_the_skin_they_repeat(tmp_path, wraps_doc):
     """Each contact recorded 150 times (12,750 contacts, 38,000+ rows before thinning):
     thinned, T is the original's row for row, so the estimate is the same."""
-    from posecom.explore import estimate_recorded, settings_from_options
     from posecom.robot.spec import get_preset
+    from posecom.session.explore import estimate_recorded, settings_from_options
     from posecom.simulator.session import candidate_planes, planes_for
 
     dense = copy.deepcopy(wraps_doc)

@@ -220,8 +220,7 @@ def _module_imports(path):
 
 
 #: The estimator side and what it must not import: it sees wraps only as WrapObservation.
-ESTIMATOR = ("gpis", "explore.py", "engine.py", "strategies.py", "settings.py", "stopping.py",
-             "region.py")
+ESTIMATOR = ("gpis", "session", "region.py")
 SIMULATOR = ("posecom.robot", "posecom.scene", "posecom.wrapping", "posecom.sensing",
              "posecom.simulator")
 
@@ -234,7 +233,7 @@ def test_estimator_side_imports_nothing_of_the_simulator_side():
            for p in files}
     bad = {k: v for k, v in bad.items() if v}
     assert not bad, f"the estimator side imports the simulator side: {bad}"
-    assert "posecom.gpis.data" in set(_module_imports(SRC / "explore.py"))
+    assert "posecom.gpis.data" in set(_module_imports(SRC / "session" / "explore.py"))
 
 
 def test_architecture_md_lists_every_module():

@@ -16,14 +16,17 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     # the session (paper Fig. 3, section 3.4)
-    "SessionSettings": ".explore", "Session": ".explore", "CandidatePlane": ".explore",
-    "Iteration": ".explore", "Assessment": ".explore", "assess": ".explore",
-    "estimate_recorded": ".explore", "RecordedEstimate": ".explore",
-    "settings_from_options": ".explore", "PAPER_METHOD": ".explore", "STRATEGIES": ".explore",
-    "check_stop": ".stopping", "STOP_RULES": ".stopping",
+    "SessionSettings": ".session.settings", "CandidatePlane": ".session.settings",
+    "settings_from_options": ".session.settings", "PAPER_METHOD": ".session.settings",
+    "STRATEGIES": ".session.settings", "Session": ".session.explore",
+    "Iteration": ".session.explore", "Assessment": ".session.explore",
+    "assess": ".session.explore", "estimate_recorded": ".session.explore",
+    "RecordedEstimate": ".session.explore", "check_stop": ".session.stopping",
+    "STOP_RULES": ".session.stopping",
     # the stepwise engine (ask/tell) and its strategies
-    "Explorer": ".engine", "Step": ".engine", "Stop": ".engine", "Strategy": ".strategies",
-    "make_strategy": ".strategies", "BUILTIN_STRATEGIES": ".strategies",
+    "Explorer": ".session.engine", "Step": ".session.engine", "Stop": ".session.engine",
+    "Strategy": ".session.strategies", "make_strategy": ".session.strategies",
+    "BUILTIN_STRATEGIES": ".session.strategies",
     # the query region
     "resolve_region": ".region", "PAPER_REGION": ".region", "WORKSPACE_REGION": ".region",
     "NAMED_REGIONS": ".region",

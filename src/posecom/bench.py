@@ -21,7 +21,7 @@ import numpy as np
 
 from .engines import map_jobs
 from .evaluate import GroundTruth, evaluate_probe, evaluate_run
-from .explore import PAPER_METHOD
+from .session.explore import PAPER_METHOD
 
 # Paper Table 1 (contact points, arm points, wraps, T_wrap ms) and Table 2 (wraps, distance).
 PAPER_TABLE1 = {"bottle": (143, 150, 12, 135), "apple": (259, 172, 12, 425),
@@ -37,8 +37,8 @@ NOISE_LEVELS = ((0.0, 0.0), (0.0005, 0.05), (0.001, 0.1), (0.002, 0.2))
 
 #: The paper's tables are made with the paper's method on the paper's box (the truth's region
 #: is the paper's): zero prior mean, the paper's stopping rule, warm fits
-#: (:data:`posecom.explore.PAPER_METHOD`). The project's defaults off that ground are measured
-#: by ``posecom bench --set generality`` (docs/results.md).
+#: (:data:`posecom.session.explore.PAPER_METHOD`). The project's defaults off that ground are
+#: measured by ``posecom bench --set generality`` (docs/results.md).
 PAPER_TABLE_SETTINGS = {k: v for k, v in PAPER_METHOD.items() if k != "region"}
 
 

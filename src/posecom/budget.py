@@ -6,7 +6,7 @@ time budget, with the estimated memory and time and a fix in a one-line
 
 - training points m (points in T): the exact GPIS holds about :data:`FIT_MATRICES` m x m
   float64 matrices (kernel, Cholesky factor, derivatives) and one fit costs about
-  :data:`FIT_SECONDS_PER_M3` m^3 seconds; above :data:`posecom.settings.EXACT_MAX_ROWS` (the
+  :data:`FIT_SECONDS_PER_M3` m^3 seconds; above :data:`posecom.session.settings.EXACT_MAX_ROWS` (the
   ``auto`` model) the local experts cost about :data:`LOCAL_BYTES_PER_ROW` bytes and
   :data:`LOCAL_SECONDS_PER_ROW` seconds a row (docs/scale.md);
 - grid points of the isosurface (region volume / grid step^3): the mean is predicted on every
@@ -91,7 +91,7 @@ def time_budget():
 
 def _exact(m, model):
     """Whether a fit on m rows is the exact GPIS under ``model`` (``SessionSettings.gpis``)."""
-    from .settings import EXACT_MAX_ROWS
+    from .session.settings import EXACT_MAX_ROWS
 
     return model == "exact" or (model == "auto" and m <= EXACT_MAX_ROWS)
 
@@ -113,7 +113,7 @@ def fit_seconds(m, model="auto"):
 def max_training_points(model="auto"):
     """The largest m whose fit fits :func:`memory_limit` and :func:`time_budget`."""
     if model != "exact":
-        from .settings import EXACT_MAX_ROWS
+        from .session.settings import EXACT_MAX_ROWS
 
         local = int(min(memory_limit() / LOCAL_BYTES_PER_ROW,
                         time_budget() / LOCAL_SECONDS_PER_ROW))
@@ -281,7 +281,7 @@ def thinned_rows(observations, settings):
     if settings.thin is None:
         return raw
     from .errors import DataError
-    from .explore import session_training_set
+    from .session.explore import session_training_set
 
     try:
         return len(session_training_set(observations, settings))

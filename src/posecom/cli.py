@@ -314,11 +314,11 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
     from .budget import check_recorded, fit_seconds, human_seconds
-    from .explore import estimate_recorded
     from .io import read_wraps
     from .recorded import check_in_region, check_planes
     from .robot.spec import get_preset, spec_from_dict
     from .rundir import RunFolder, check_data_outside
+    from .session.explore import estimate_recorded
     from .session_io import SessionWriter
     from .simulator.session import wrap_set_candidates
 

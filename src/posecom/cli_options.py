@@ -109,8 +109,8 @@ def session_options(f):
 
 
 def settings(options, **extra):
-    """SessionSettings from the session options (the rules live in posecom.explore)."""
-    from .explore import settings_from_options
+    """SessionSettings from the session options (the rules live in posecom.session.explore)."""
+    from .session.explore import settings_from_options
 
     try:
         return settings_from_options(**options, **extra)

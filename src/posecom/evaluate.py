@@ -18,9 +18,9 @@ import time
 import numpy as np
 
 from . import metrics
-from .explore import SessionSettings
 from .region import resolve_region
 from .scene.geometry import SurfaceDistance
+from .session.explore import SessionSettings
 from .simulator.session import planes_for, simulated_session
 from .wrapping.planner import plan_wrap
 

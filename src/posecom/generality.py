@@ -4,7 +4,7 @@
 against the true mesh (:func:`posecom.evaluate.surface_scores`); :func:`run_set` does it for a
 list of members (and seeds) in worker processes or Ray tasks (:mod:`posecom.engines`), and
 :func:`write_table` writes the Markdown table with a summary line. Session settings are passed
-straight through to :class:`~posecom.explore.SessionSettings`, so this module needs to know
+straight through to :class:`~posecom.session.explore.SessionSettings`, so this module needs to know
 none of them.
 """
 
@@ -35,7 +35,7 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
     obj : SceneObject
         The placed object (world frame, m).
     settings_kwargs : dict
-        Keyword arguments of :class:`~posecom.explore.SessionSettings` except ``seed``.
+        Keyword arguments of :class:`~posecom.session.explore.SessionSettings` except ``seed``.
     seed : int
         The session's seed.
     spec : RobotSpec, optional
@@ -55,8 +55,8 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         wall time (s); plus ``f2``, ``f10`` and ``reach_f5``.
     """
     from .evaluate import GroundTruth, surface_scores
-    from .explore import SessionSettings
     from .robot.spec import get_preset
+    from .session.explore import SessionSettings
     from .simulator.session import simulated_session
 
     if "seed" in settings_kwargs:
@@ -119,7 +119,7 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
         Where the sessions run: ``"local"`` processes or ``"ray"`` tasks
         (:func:`posecom.engines.map_jobs`); the rows are the same, ``time_s`` aside.
     **settings_kwargs
-        Passed to :class:`~posecom.explore.SessionSettings` unchanged.
+        Passed to :class:`~posecom.session.explore.SessionSettings` unchanged.
 
     Returns
     -------

@@ -56,7 +56,8 @@ def check_offset(offset, region):
 
 
 def check_settings(settings):
-    """The limits of :class:`posecom.explore.SessionSettings` beyond its own field checks."""
+    """The limits of :class:`posecom.session.settings.SessionSettings` beyond its own field
+    checks."""
     check_seed(settings.seed)
     check_max_wraps(settings.max_wraps, settings.n_initial)
     check_offset(settings.offset, settings.region)

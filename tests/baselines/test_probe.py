@@ -9,8 +9,8 @@ from posecom.baselines import (
     vertex_normals,
 )
 from posecom.errors import ConfigError
-from posecom.explore import SESSION_BOUNDS
 from posecom.gpis.data import DEFAULT_OFFSET, WrapObservation, region_points, training_set
+from posecom.session.explore import SESSION_BOUNDS
 
 CENTRE = np.array([0.05, 0.05, 0.03])
 RADIUS = 0.03

@@ -11,7 +11,7 @@ from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS
 from posecom.gpis.model import GPIS, NotFittedError
 from posecom.gpis.surface import extract_isosurface
 from posecom.metrics import mesh_f_score
-from posecom.settings import EXACT_MAX_ROWS, SessionSettings
+from posecom.session.settings import EXACT_MAX_ROWS, SessionSettings
 
 CENTRE = np.array([0.05, 0.05, 0.04])
 SEMI = np.array([0.03, 0.025, 0.02])

@@ -140,7 +140,7 @@ def test_ellipsoid_mean_is_exact_on_the_axes():
 
 
 def test_session_bounds_floor_the_length_scale_at_two_offsets():
-    from posecom.explore import SESSION_BOUNDS, SessionSettings
+    from posecom.session.explore import SESSION_BOUNDS, SessionSettings
 
     assert SessionSettings(prior="zero").bounds == SESSION_BOUNDS
     assert SessionSettings(prior="sphere").bounds[1] == (0.01, SESSION_BOUNDS[1][1])

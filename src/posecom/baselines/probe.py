@@ -26,9 +26,10 @@ shares the session's estimator. Choices (metres, world frame, table z = 0):
   no surface, as a few contacts on a thin object give) probes are random too: from the same
   sphere, aimed at a random earlier contact (the object is there), or at a uniform random point
   of the region before the first contact.
-- **Next target**: GPIS with :data:`posecom.explore.SESSION_BOUNDS`, supported isosurface; its
-  vertex of largest posterior std whose start is above the table and farther than
-  ``exclusion_radius`` from targets tried since the last extraction and from blocked targets.
+- **Next target**: GPIS with :data:`posecom.session.explore.SESSION_BOUNDS`, supported
+  isosurface; its vertex of largest posterior std whose start is above the table and farther
+  than ``exclusion_radius`` from targets tried since the last extraction and from blocked
+  targets.
 - **Refit cadence**: hyperparameters re-optimised (warm start) and isosurface re-extracted after
   the initial probes, every ``refit_every`` probes and after the last; in between, the GP is
   conditioned on the new data with fixed hyperparameters and the std at the last isosurface's
@@ -42,11 +43,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ConfigError
-from ..explore import SESSION_BOUNDS, hyperparameters
 from ..gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, region_points, training_set
 from ..gpis.model import GPIS
 from ..gpis.surface import DEFAULT_GRID_STEP, extract_isosurface
 from ..region import DEFAULT_REGION, check_region
+from ..session.explore import SESSION_BOUNDS, hyperparameters
 
 OUTCOMES = ("hit", "miss", "table", "blocked")
 _NAN3 = np.full(3, np.nan)
@@ -73,7 +74,7 @@ class ProbeSettings:
     table_z : float or None
         Height of the table plane; None for no table.
     bounds : tuple, optional
-        GPIS hyperparameter bounds; :data:`posecom.explore.SESSION_BOUNDS` if omitted.
+        GPIS hyperparameter bounds; :data:`posecom.session.explore.SESSION_BOUNDS` if omitted.
     region_points : bool
         Region points in T, as in the session (:func:`posecom.gpis.data.region_points`).
     """

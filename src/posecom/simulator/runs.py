@@ -1,7 +1,7 @@
 """A simulated session run into a folder: the scene's checks, the hooks, the end, an interrupt.
 
 ``posecom run`` parses its options and calls these; the rules of the session live in
-:mod:`posecom.explore`, those of the outputs in :mod:`posecom.session_io` and
+:mod:`posecom.session.explore`, those of the outputs in :mod:`posecom.session_io` and
 :mod:`posecom.rundir`.
 
 An interrupt (SIGINT, Ctrl-C) ends a run cleanly (:func:`finish_interrupted`): the wraps
@@ -179,8 +179,8 @@ def finish_interrupted(writer, recorder, planes, settings):
     str
         The one line to print.
     """
-    from ..explore import estimate_recorded
     from ..io import write_points_npz
+    from ..session.explore import estimate_recorded
     from .session import candidate_planes
 
     writer.stop_reason = "interrupted"
@@ -253,8 +253,8 @@ def resume_run(out, figures=True, save_iterations=False):
     """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
 
     The object, robot, settings and skin noise are the run's own (``session.json``,
-    ``state.json``); the engine is :meth:`posecom.engine.Explorer.from_state`; ``session.json``
-    and ``wraps.json`` go on from the iterations the state holds.
+    ``state.json``); the engine is :meth:`posecom.session.engine.Explorer.from_state`;
+    ``session.json`` and ``wraps.json`` go on from the iterations the state holds.
 
     Returns
     -------
@@ -269,11 +269,11 @@ def resume_run(out, figures=True, save_iterations=False):
     """
     import json
 
-    from ..engine import Explorer
     from ..evaluate import object_from_record
     from ..robot.spec import spec_from_dict
+    from ..session.engine import Explorer
+    from ..session.settings import SessionSettings
     from ..session_io import SessionWriter
-    from ..settings import SessionSettings
     from .session import candidate_planes, planes_for
     from .turntable import turntable_candidates
 

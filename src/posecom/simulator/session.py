@@ -1,6 +1,6 @@
 """A POSE-CoM session on the simulated robot: where the two halves meet.
 
-The estimator (:mod:`posecom.explore`) sees wraps only as observations in the recorded-data
+The estimator (:mod:`posecom.session.explore`) sees wraps only as observations in the recorded-data
 schema; here each wrap the session asks for is planned on the object and handed over through
 that same schema (``WrapResult.to_dict`` then :func:`posecom.io.observation_from_record`), so a
 simulated session and a real robot's recorded one take one path.
@@ -10,14 +10,14 @@ import numpy as np
 
 from ..budget import check_training_points, settings_region_points, training_points
 from ..errors import MeshError
-from ..explore import CandidatePlane, Session
 from ..io import observation_from_record
 from ..region import region_name
+from ..session.explore import CandidatePlane, Session
 from ..wrapping.planes import planes_for_region, wrapping_planes
 from ..wrapping.planner import plan_wrap
 
 #: Clearance (m) an object keeps from the region's walls and ceiling in a simulated session:
-#: the estimate must close inside the region (posecom.stopping).
+#: the estimate must close inside the region (posecom.session.stopping).
 REGION_CLEARANCE = 0.005
 
 
@@ -99,9 +99,9 @@ def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iterati
         ``observe(observation) -> observation`` between the robot and the estimator, e.g. a
         noisy tactile skin (:func:`posecom.sensing.noise.perturb_observation`).
     strategy : str or Strategy, optional
-        The settings' strategy if omitted (:mod:`posecom.strategies`).
+        The settings' strategy if omitted (:mod:`posecom.session.strategies`).
     explorer : Explorer, optional
-        An engine to continue (:meth:`posecom.engine.Explorer.from_state`, ``posecom run
+        An engine to continue (:meth:`posecom.session.engine.Explorer.from_state`, ``posecom run
         --resume``): its wraps count, ``on_wrap``'s index goes on from them.
     turntable : Turntable, optional
         The object on a turntable (:mod:`posecom.simulator.turntable`): every plane at every

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, PosecomError
-from ..settings import CandidatePlane
+from ..session.settings import CandidatePlane
 
 #: Two angles closer than this (rad) modulo 2 pi are the same table position.
 ANGLE_TOLERANCE = 1e-6
@@ -180,7 +180,7 @@ def place_for_turntable(obj):
 class TurnedCandidate(CandidatePlane):
     """A candidate wrap in the object frame: a robot plane with the table at an angle.
 
-    Attributes (beyond :class:`~posecom.settings.CandidatePlane`)
+    Attributes (beyond :class:`~posecom.session.settings.CandidatePlane`)
     -------------------------------------------------------------
     turn : float
         The table angle (rad).

@@ -3,18 +3,19 @@
 A strategy is any object with a ``name`` (str, recorded as the ``why`` of the wraps it
 chooses) and a method ``choose(assessment, available, settings, rng) -> int``: the index in
 ``available`` (the candidate planes not yet wrapped, a non-empty list of
-:class:`~posecom.settings.CandidatePlane`) of the plane to wrap next. ``assessment`` is the
-:class:`~posecom.explore.Assessment` of the wraps so far (``uncertainties``: u of each plane of
-``available``, in its order, NaN where the plane does not cut the estimate); ``rng`` is the
-session's seeded ``numpy.random.Generator`` (the only randomness a strategy may use, so that the
-same seed gives the same session and a resumed session continues it). The stopping rule is the
-same for every strategy (:mod:`posecom.stopping`); a strategy is asked only when the session
-goes on. Built in: :class:`Active` (the paper's), :class:`Random`, :class:`Sequential`.
+:class:`~posecom.session.settings.CandidatePlane`) of the plane to wrap next. ``assessment`` is
+the :class:`~posecom.session.explore.Assessment` of the wraps so far (``uncertainties``: u of
+each plane of ``available``, in its order, NaN where the plane does not cut the estimate);
+``rng`` is the session's seeded ``numpy.random.Generator`` (the only randomness a strategy may
+use, so that the same seed gives the same session and a resumed session continues it). The
+stopping rule is the same for every strategy (:mod:`posecom.session.stopping`); a strategy is
+asked only when the session goes on. Built in: :class:`Active` (the paper's), :class:`Random`,
+:class:`Sequential`.
 """
 
 from typing import Protocol, runtime_checkable
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 @runtime_checkable
@@ -28,7 +29,8 @@ class Strategy(Protocol):
 
 
 class Active:
-    """The paper's: the plane of largest u (:meth:`posecom.explore.Assessment.active_choice`)."""
+    """The paper's: the plane of largest u
+    (:meth:`posecom.session.explore.Assessment.active_choice`)."""
 
     name = "active"
 

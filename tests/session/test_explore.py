@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from posecom.errors import ConfigError, DataError
-from posecom.explore import PAPER_METHOD, Session, SessionSettings
 from posecom.io import observation_from_record
-from posecom.stopping import surface_closed
+from posecom.session.explore import PAPER_METHOD, Session, SessionSettings
+from posecom.session.stopping import surface_closed
 
 
 def replay(records, log):

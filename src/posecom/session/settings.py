@@ -1,22 +1,23 @@
 """Settings of a session: strategy, stopping rule, prior mean, bounds, region (all SI units).
 
-The values a session (:mod:`posecom.explore`) and recorded data (:func:`posecom.explore.
-estimate_recorded`) are run with, validated once here; ``PAPER_METHOD`` holds the paper's.
+The values a session (:mod:`posecom.session.explore`) and recorded data
+(:func:`posecom.session.explore.estimate_recorded`) are run with, validated once here;
+``PAPER_METHOD`` holds the paper's.
 """
 
 import dataclasses
 
 import numpy as np
 
-from .errors import ConfigError
-from .gpis.data import DEFAULT_OFFSET, THIN_SPACING
-from .gpis.model import DEFAULT_BOUNDS
-from .gpis.surface import DEFAULT_GRID_STEP
-from .region import PAPER_REGION, WORKSPACE_REGION, resolve_region
+from ..errors import ConfigError
+from ..gpis.data import DEFAULT_OFFSET, THIN_SPACING
+from ..gpis.model import DEFAULT_BOUNDS
+from ..gpis.surface import DEFAULT_GRID_STEP
+from ..region import PAPER_REGION, WORKSPACE_REGION, resolve_region
 from .stopping import DEFAULT_STOP, STOP_RULES
 from .strategies import BUILTIN_STRATEGIES
 
-#: The names of the built-in strategies (:mod:`posecom.strategies`).
+#: The names of the built-in strategies (:mod:`posecom.session.strategies`).
 STRATEGIES = tuple(BUILTIN_STRATEGIES)
 
 #: Restarts of a session's cold fits (the first and the final one), and the subsample (rows)
@@ -140,7 +141,7 @@ class SessionSettings:
     prior : str
         Prior mean of the GPIS (:data:`posecom.gpis.prior.PRIORS`).
     stop : str
-        Stopping rule (:mod:`posecom.stopping`): ``coverage`` or the paper's.
+        Stopping rule (:mod:`posecom.session.stopping`): ``coverage`` or the paper's.
     final_fit : str
         ``cold``: the final estimate is a fit on the final T from the fixed start, a function
         of the data alone (``posecom estimate`` on the wraps gives the same); ``warm``: the
@@ -219,7 +220,7 @@ class SessionSettings:
         if self.stop not in STOP_RULES:
             raise ConfigError(f"stop rule must be one of {', '.join(STOP_RULES)}, "
                               f"got {self.stop!r}")
-        from .gpis.prior import PRIORS
+        from ..gpis.prior import PRIORS
 
         if self.prior not in PRIORS:
             raise ConfigError(f"prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
@@ -230,7 +231,7 @@ class SessionSettings:
         except ValueError as err:
             raise ConfigError(str(err)) from None
         object.__setattr__(self, "region", tuple(map(tuple, region.tolist())))
-        from .limits import check_settings
+        from ..limits import check_settings
 
         check_settings(self)  # seed, max_wraps >= n_initial, offset within the region
         if self.thin is not None and not (np.isfinite(self.thin) and 0 < self.thin < self.offset):
@@ -250,10 +251,10 @@ class SessionSettings:
     def gpis_model(self, m):
         """The GPIS class a fit on ``m`` rows of T uses (:attr:`gpis`)."""
         if self.gpis == "local" or (self.gpis == "auto" and m > EXACT_MAX_ROWS):
-            from .gpis.local import LocalGPIS
+            from ..gpis.local import LocalGPIS
 
             return LocalGPIS
-        from .gpis.model import GPIS
+        from ..gpis.model import GPIS
 
         return GPIS
 

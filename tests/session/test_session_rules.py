@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from posecom.explore import SessionSettings
 from posecom.metrics import mesh_chamfer
 from posecom.report.estimate import read_estimate_ply
+from posecom.session.explore import SessionSettings
 
 
 @pytest.mark.parametrize("name", ["vase", "sphere"])
@@ -26,7 +26,7 @@ def test_estimate_on_a_runs_wraps_gives_the_runs_estimate(run, tmp_path, name):
 
 def test_the_final_estimate_does_not_depend_on_the_order_of_the_fits(scene_objects,
                                                                      default_spec):
-    from posecom.explore import assess
+    from posecom.session.explore import assess
     from posecom.simulator.session import simulated_session
 
     settings = SessionSettings(max_wraps=6, region="paper")

@@ -1,15 +1,16 @@
-"""The stepwise engine (posecom.engine.Explorer): ask/tell, strategies, state to JSON and back."""
+"""The stepwise engine (posecom.session.engine.Explorer): ask/tell, strategies, state to JSON
+and back."""
 
 import json
 
 import numpy as np
 import pytest
 
-from posecom.engine import Explorer, Step, Stop
 from posecom.errors import ConfigError, DataError
-from posecom.explore import Session, SessionSettings, estimate_recorded
 from posecom.io import observation_from_record
-from posecom.strategies import Strategy, make_strategy
+from posecom.session.engine import Explorer, Step, Stop
+from posecom.session.explore import Session, SessionSettings, estimate_recorded
+from posecom.session.strategies import Strategy, make_strategy
 
 
 @pytest.fixture(scope="module")

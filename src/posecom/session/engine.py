@@ -10,8 +10,8 @@ left and decides the next step. The rules, in the order they are applied after e
 1. the first ``n_initial`` planes are drawn at random (``numpy.random.default_rng(seed)``);
 2. no plane left: stop, ``planes exhausted``;
 3. ``max_wraps`` made: stop, ``max wraps``;
-4. the stopping rule (:mod:`posecom.stopping`) holds: stop, ``threshold``;
-5. else the strategy (:mod:`posecom.strategies`) picks the next plane.
+4. the stopping rule (:mod:`posecom.session.stopping`) holds: stop, ``threshold``;
+5. else the strategy (:mod:`posecom.session.strategies`) picks the next plane.
 
 A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T,
 ``final_fit="cold"``): a ``threshold`` stop the final estimate does not pass is withdrawn, and
@@ -26,10 +26,10 @@ import dataclasses
 
 import numpy as np
 
-from .errors import ConfigError, DataError
+from ..errors import ConfigError, DataError
+from ..gpis.surface import plane_uncertainties
 from .explore import Assessment, Iteration, assess, hyperparameters, iteration_record, measure
 from .explore import refit as refit_model
-from .gpis.surface import plane_uncertainties
 from .settings import CandidatePlane, SessionSettings
 from .stopping import why_not_known
 from .strategies import BUILTIN_STRATEGIES, make_strategy
@@ -70,7 +70,7 @@ class Explorer:
     settings : SessionSettings, optional
     strategy : str or Strategy, optional
         How the next plane is chosen after the initial ones; the settings' strategy if omitted
-        (:mod:`posecom.strategies`: any object with ``name`` and ``choose``).
+        (:mod:`posecom.session.strategies`: any object with ``name`` and ``choose``).
 
     Attributes
     ----------
@@ -191,7 +191,7 @@ class Explorer:
         """Add wraps made before (recorded data) and assess them with one cold fit.
 
         The estimate is the one a session on these wraps ends with (a fit on T alone,
-        :func:`posecom.explore.assess`); the initial phase is over (the recorded wraps were
+        :func:`posecom.session.explore.assess`); the initial phase is over (the recorded wraps were
         chosen by whoever made them), so the next plane is the strategy's. Wraps of planes that
         are not available candidates are kept in T; they just remove no candidate.
 
@@ -295,7 +295,7 @@ class Explorer:
         :func:`posecom.io.observation_record`), the generator's state, the hyperparameters the
         next fit starts from, the iteration records and the next step or the stop.
         """
-        from .io import observation_record
+        from ..io import observation_record
 
         nxt = self._next
         return {"format": ENGINE_FORMAT, "settings": self.settings.to_dict(),
@@ -332,7 +332,7 @@ class Explorer:
         DataError
             If ``state`` is not an engine state.
         """
-        from .io import observation_from_record
+        from ..io import observation_from_record
 
         if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
             raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")

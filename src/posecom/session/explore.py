@@ -4,7 +4,7 @@
 every plane left; :class:`Iteration` is the record of one wrap. The rules of the loop (four
 seeded random initial planes, then a strategy, the stop when the largest u of the planes left is
 below the threshold or no plane is left) are those of the stepwise engine,
-:class:`posecom.engine.Explorer`; :class:`Session` (a wrap callable driven to the stop) and
+:class:`posecom.session.engine.Explorer`; :class:`Session` (a wrap callable driven to the stop) and
 :func:`estimate_recorded` (the estimate of recorded wraps) are thin wrappers over it. The
 session only sees wraps as :class:`posecom.gpis.data.WrapObservation`, so the same loop runs on
 the simulator or on recorded data.
@@ -15,12 +15,12 @@ import time
 
 import numpy as np
 
-from .errors import DataError
-from .gpis.data import training_set
-from .gpis.model import GPIS
-from .gpis.prior import make_prior
-from .gpis.surface import extract_isosurface, plane_uncertainties
-from .settings import (  # noqa: F401  (the session's names, re-exported from posecom.settings)
+from ..errors import DataError
+from ..gpis.data import training_set
+from ..gpis.model import GPIS
+from ..gpis.prior import make_prior
+from ..gpis.surface import extract_isosurface, plane_uncertainties
+from .settings import (  # noqa: F401  (the session's names, re-exported from posecom.session.settings)
     COLD_RESTARTS,  # noqa: F401
     COLD_SUBSAMPLE,  # noqa: F401
     DEFAULT_INITIAL,  # noqa: F401
@@ -127,7 +127,8 @@ class Assessment:
                 "max_u": None if best is None else float(u[best])}
 
     def check_stop(self, settings):
-        """(stop, why not) on the settings' threshold and rule (:func:`posecom.stopping`)."""
+        """(stop, why not) on the settings' threshold and rule
+        (:func:`posecom.session.stopping.check_stop`)."""
         return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
                           settings.threshold, settings.stop)
 
@@ -243,7 +244,7 @@ class Session:
     """A POSE-CoM session over a set of candidate planes: the engine driven to its stop.
 
     ``run`` is ``while not (step := explorer.ask()).done: explorer.tell(*wrap(step.plane))``
-    on a :class:`posecom.engine.Explorer`, whose fitted state the attributes below show.
+    on a :class:`posecom.session.engine.Explorer`, whose fitted state the attributes below show.
 
     Parameters
     ----------
@@ -254,10 +255,10 @@ class Session:
     on_iteration : callable, optional
         Called with each :class:`Iteration` as soon as it is recorded (progress, saving).
     strategy : str or Strategy, optional
-        The settings' strategy if omitted (:mod:`posecom.strategies`).
+        The settings' strategy if omitted (:mod:`posecom.session.strategies`).
     explorer : Explorer, optional
-        An engine to continue (e.g. :meth:`posecom.engine.Explorer.from_state`); a new one on
-        ``candidates`` and ``settings`` if omitted.
+        An engine to continue (e.g. :meth:`posecom.session.engine.Explorer.from_state`); a new
+        one on ``candidates`` and ``settings`` if omitted.
 
     Attributes (after :meth:`run`)
     ------------------------------
@@ -326,7 +327,7 @@ class RecordedEstimate:
 def estimate_recorded(observations, candidates, settings, strategy="active"):
     """The estimate of a set of recorded wraps, as a session's final estimate would be.
 
-    One cold fit on T (:meth:`posecom.engine.Explorer.tell_recorded`), so a session's wraps
+    One cold fit on T (:meth:`posecom.session.engine.Explorer.tell_recorded`), so a session's wraps
     replayed give that session's final estimate; the candidates not yet wrapped are measured,
     and the stop rule of the settings says whether the shape is known or which plane to wrap
     next (chosen by ``strategy``, the paper's active one by default).

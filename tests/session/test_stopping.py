@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from posecom.stopping import check_stop, surface_closed
+from posecom.session.stopping import check_stop, surface_closed
 
 
 def _grid(inside_box=True):
@@ -43,7 +43,7 @@ def test_paper_rule_ignores_planes_without_a_cut_and_uses_absolute_u():
 
 
 def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
-    from posecom.stopping import why_not_known
+    from posecom.session.stopping import why_not_known
 
     closed = np.ones((4, 4, 4))
     closed[1:3, 1:3, 0:3] = -1.0  # inside, off the walls and the ceiling
