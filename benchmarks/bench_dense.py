@@ -54,7 +54,7 @@ def mesh_scores(ply, mesh):
     import numpy as np
     import trimesh
 
-    from posecom import metrics
+    from posecom.evaluation import metrics
 
     est = trimesh.load(ply, process=False)
     args = (np.asarray(est.vertices), np.asarray(est.faces), np.asarray(mesh.vertices),
@@ -113,8 +113,8 @@ def thinning_rows():
 
     import numpy as np
 
-    from posecom import metrics
-    from posecom.evaluate import surface_scores
+    from posecom.evaluation import metrics
+    from posecom.evaluation.evaluate import surface_scores
     from posecom.io import observation_from_record
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
@@ -142,7 +142,8 @@ def thinning_rows():
 
 
 class _Truth:
-    """What :func:`posecom.evaluate.surface_scores` needs of a truth: the outer surface."""
+    """What :func:`posecom.evaluation.evaluate.surface_scores` needs of a truth: the outer
+    surface."""
 
     def __init__(self, obj, contacts, metrics):
         import numpy as np

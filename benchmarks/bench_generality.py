@@ -14,7 +14,7 @@ import argparse
 import sys
 import time
 
-from posecom.generality import format_table, run_set, write_table
+from posecom.evaluation.generality import format_table, run_set, write_table
 from posecom.region import resolve_region
 from posecom.scene.testset import generality_set
 

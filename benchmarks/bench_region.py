@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from posecom.evaluate import GroundTruth, surface_scores
+from posecom.evaluation.evaluate import GroundTruth, surface_scores
 from posecom.region import WORKSPACE_REGION
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object

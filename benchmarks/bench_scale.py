@@ -161,7 +161,7 @@ def _query(a, T, planes, s):
 
 
 def _f5(iso, mesh):
-    from posecom.metrics import mesh_f_score
+    from posecom.evaluation.metrics import mesh_f_score
 
     if not len(iso.faces):
         return 0.0
@@ -179,7 +179,7 @@ def in_fresh_process(fn, *args):
 
 def row(size, exact_max, repeats):
     """The table's cells for the target size ``size``."""
-    from posecom.metrics import mesh_f_score
+    from posecom.evaluation.metrics import mesh_f_score
 
     exact = in_fresh_process(run_model, size, "exact", repeats) if size <= exact_max else None
     probe = None if exact is None else exact["vertices"]

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from posecom.evaluate import GroundTruth, surface_scores
+from posecom.evaluation.evaluate import GroundTruth, surface_scores
 from posecom.gpis.data import DEFAULT_OFFSET
 from posecom.robot.spec import get_preset
 from posecom.scene.objects import BUILTIN_OBJECTS, builtin_object

@@ -20,13 +20,13 @@ import time
 
 import numpy as np
 
-from posecom.bench import map_jobs
 from posecom.errors import PosecomError
+from posecom.evaluation.bench import map_jobs
 
 
 def score(name, angles_deg, seed, max_wraps):
     """One session on test-set member ``name`` (turntable at ``angles_deg``, or none)."""
-    from posecom.evaluate import GroundTruth, surface_scores
+    from posecom.evaluation.evaluate import GroundTruth, surface_scores
     from posecom.robot.spec import get_preset
     from posecom.scene.testset import testset_object
     from posecom.session.explore import SessionSettings

@@ -39,14 +39,16 @@ _EXPORTS = {
     "read_wraps": ".io", "wraps_document": ".io", "write_json": ".io",
     "observation_from_record": ".io", "SessionWriter": ".session_io",
     # evaluation against ground truth
-    "GroundTruth": ".evaluate", "evaluate_run": ".evaluate", "evaluate_directory": ".evaluate",
-    "surface_scores": ".evaluate", "chamfer_distance": ".metrics", "f_score": ".metrics",
-    "mesh_f_score": ".metrics", "volumetric_iou": ".metrics", "config_distance": ".metrics",
+    "GroundTruth": ".evaluation.evaluate", "evaluate_run": ".evaluation.evaluate",
+    "evaluate_directory": ".evaluation.evaluate", "surface_scores": ".evaluation.evaluate",
+    "chamfer_distance": ".evaluation.metrics", "f_score": ".evaluation.metrics",
+    "mesh_f_score": ".evaluation.metrics", "volumetric_iou": ".evaluation.metrics",
+    "config_distance": ".evaluation.metrics",
     # errors a user can act on
     "PosecomError": ".errors", "ConfigError": ".errors", "DataError": ".errors",
     "MeshError": ".errors", "MissingDependencyError": ".errors",
     # subpackages
-    "baselines": None, "gpis": None, "report": None, "robot": None, "scene": None,
+    "baselines": ".evaluation", "gpis": None, "report": None, "robot": None, "scene": None,
     "wrapping": None,
 }
 

@@ -389,7 +389,7 @@ def evaluate(run_dir):
     wrap-configuration distance of the paper's Table 2 (every wrap replanned on the estimate
     against the same wrap on the true object, normalised; 0 is identical).
     """
-    from .evaluate import evaluate_directory
+    from .evaluation.evaluate import evaluate_directory
 
     r = evaluate_directory(run_dir)
     click.echo(f"{r['object']}: {r['wraps']} wraps")

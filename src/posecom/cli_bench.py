@@ -1,7 +1,8 @@
 """``posecom bench``: the evaluation grid on the local process pool or on Ray (``posecom.cli``).
 
-The command parses, calls :mod:`posecom.bench` or :mod:`posecom.generality` and prints; where
-the runs execute is :mod:`posecom.engines`' (``docs/cluster.md``).
+The command parses, calls :mod:`posecom.evaluation.bench` or
+:mod:`posecom.evaluation.generality` and prints; where the runs execute is
+:mod:`posecom.evaluation.engines`' (``docs/cluster.md``).
 """
 
 import time
@@ -9,8 +10,8 @@ from pathlib import Path
 
 import click
 
-from .engines import ENGINES
 from .errors import PosecomError
+from .evaluation.engines import ENGINES
 
 _STRATEGIES = ("active", "random", "sequential", "probe")
 
@@ -46,8 +47,8 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
 def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
           test_set, out):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
-    from .bench import load_scores, run_grid, write_reports
-    from .engines import check_engine
+    from .evaluation.bench import load_scores, run_grid, write_reports
+    from .evaluation.engines import check_engine
     from .progress import Progress
     from .robot.spec import get_preset
 
@@ -106,7 +107,7 @@ def _write_bench_report(out):
 
 def _bench_generality(out, jobs, seeds, engine, address):
     """``posecom bench --set generality``: the test set's table (docs/results.md)."""
-    from .generality import run_set, write_table
+    from .evaluation.generality import run_set, write_table
     from .scene.testset import generality_set
 
     names = generality_set()

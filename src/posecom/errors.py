@@ -35,7 +35,7 @@ class FolderError(PosecomError):
 
 class RunError(PosecomError):
     """A run of a sweep (``posecom bench``) raised; the message names the run and the error
-    (:mod:`posecom.engines`), the original error is its ``__cause__``."""
+    (:mod:`posecom.evaluation.engines`), the original error is its ``__cause__``."""
 
 
 class PosecomWarning(UserWarning):

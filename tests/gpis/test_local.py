@@ -5,12 +5,12 @@ import pytest
 from scipy.linalg import cholesky
 
 from posecom.errors import ConfigError
+from posecom.evaluation.metrics import mesh_f_score
 from posecom.gpis.cells import expert_rows, merge_rows
 from posecom.gpis.data import KINDS, TrainingSet, thin, voxel_groups
 from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS
 from posecom.gpis.model import GPIS, NotFittedError
 from posecom.gpis.surface import extract_isosurface
-from posecom.metrics import mesh_f_score
 from posecom.session.settings import EXACT_MAX_ROWS, SessionSettings
 
 CENTRE = np.array([0.05, 0.05, 0.04])

@@ -3,8 +3,8 @@
 import json
 import re
 
-from posecom.bench import write_reports
-from posecom.evaluate import RunScore
+from posecom.evaluation.bench import write_reports
+from posecom.evaluation.evaluate import RunScore
 from posecom.report.bench_page import write_bench_report
 
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from posecom.metrics import mesh_chamfer
+from posecom.evaluation.metrics import mesh_chamfer
 from posecom.report.estimate import read_estimate_ply
 from posecom.session.explore import SessionSettings
 

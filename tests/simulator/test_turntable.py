@@ -171,7 +171,7 @@ def test_an_object_that_blocks_the_arm_at_one_angle_is_refused_naming_it(default
 
 
 def test_run_with_a_turntable_then_estimate_on_its_wraps(run, tmp_path):
-    from posecom.metrics import mesh_chamfer
+    from posecom.evaluation.metrics import mesh_chamfer
     from posecom.report.estimate import read_estimate_ply
 
     out, est = tmp_path / "run", tmp_path / "est"

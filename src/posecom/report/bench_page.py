@@ -1,6 +1,6 @@
 """``report.html`` of a ``posecom bench`` folder: its tables and its curves, interactive.
 
-Reads what :func:`posecom.bench.write_reports` wrote (``runs.json`` and the tables' CSV
+Reads what :func:`posecom.evaluation.bench.write_reports` wrote (``runs.json`` and the tables' CSV
 files) and draws, per object, F-score@5 mm against the robot's motions (wraps or probes) of
 every run, coloured by method, and F-score@5 mm against skin noise when the grid has it.
 One self-contained page (plotly.js inlined, :mod:`posecom.report.page`).
@@ -85,7 +85,7 @@ def write_bench_report(out):
     Parameters
     ----------
     out : str or Path
-        A folder written by :func:`posecom.bench.write_reports` (``runs.json``, tables).
+        A folder written by :func:`posecom.evaluation.bench.write_reports` (``runs.json``, tables).
     """
     out = Path(out)
     runs = json.loads((out / "runs.json").read_text())

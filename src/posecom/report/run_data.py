@@ -177,7 +177,7 @@ def _wraps_of(run_dir, session):
 
 def _truth(session):
     """The true object's trimesh (simulation only), or None."""
-    from ..evaluate import object_from_record
+    from ..evaluation.evaluate import object_from_record
     from ..scene.objects import BUILTIN_OBJECTS
 
     record = session.get("object") or {}
@@ -194,7 +194,7 @@ def _truth(session):
 def quick_metrics(run_dir, mesh, count=METRIC_SAMPLES):
     """Chamfer (mm) and F-scores of the final estimate (``estimate.ply``) against the true
     mesh, from ``count`` samples per surface; None without an estimate."""
-    from .. import metrics
+    from ..evaluation import metrics
     from .estimate import read_estimate_ply
 
     path = Path(run_dir) / "estimate.ply"

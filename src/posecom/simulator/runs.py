@@ -269,7 +269,7 @@ def resume_run(out, figures=True, save_iterations=False):
     """
     import json
 
-    from ..evaluate import object_from_record
+    from ..evaluation.evaluate import object_from_record
     from ..robot.spec import spec_from_dict
     from ..session.engine import Explorer
     from ..session.settings import SessionSettings

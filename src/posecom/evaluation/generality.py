@@ -1,11 +1,12 @@
 """Score simulated sessions on the generality test set (:mod:`posecom.scene.testset`).
 
 :func:`score_object` runs one session on the simulated robot and scores its final estimate
-against the true mesh (:func:`posecom.evaluate.surface_scores`); :func:`run_set` does it for a
-list of members (and seeds) in worker processes or Ray tasks (:mod:`posecom.engines`), and
-:func:`write_table` writes the Markdown table with a summary line. Session settings are passed
-straight through to :class:`~posecom.session.explore.SessionSettings`, so this module needs to know
-none of them.
+against the true mesh (:func:`posecom.evaluation.evaluate.surface_scores`); :func:`run_set`
+does it for a list of members (and seeds) in worker processes or Ray tasks
+(:mod:`posecom.evaluation.engines`), and :func:`write_table` writes the Markdown table with a
+summary line. Session settings are passed straight through to
+:class:`~posecom.session.settings.SessionSettings`, so this module needs to know none of
+them.
 """
 
 import math
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, PosecomError
+from ..errors import ConfigError, PosecomError
 
 __all__ = ["COLUMNS", "EARLY_F5", "format_table", "run_set", "score_object", "summary",
            "write_table"]
@@ -54,10 +55,10 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         ``chamfer_mm`` NaN), ``f5`` in [0, 1], ``chamfer_mm`` (mm) and ``time_s``, the session's
         wall time (s); plus ``f2``, ``f10`` and ``reach_f5``.
     """
+    from ..robot.spec import get_preset
+    from ..session.explore import SessionSettings
+    from ..simulator.session import simulated_session
     from .evaluate import GroundTruth, surface_scores
-    from .robot.spec import get_preset
-    from .session.explore import SessionSettings
-    from .simulator.session import simulated_session
 
     if "seed" in settings_kwargs:
         raise ValueError("pass the seed as score_object(..., seed=...), not in settings_kwargs")
@@ -89,7 +90,7 @@ def _blank_row(name, extents_cm, stop_reason=""):
 
 def _score_named(name, settings_kwargs, seed, spec, planes_factory):
     """Build the member ``name`` and score it (module level, so worker processes can run it)."""
-    from .scene.testset import testset_object
+    from ..scene.testset import testset_object
 
     try:
         obj = testset_object(name)
@@ -117,7 +118,7 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
         picklable (a module-level function).
     engine, address
         Where the sessions run: ``"local"`` processes or ``"ray"`` tasks
-        (:func:`posecom.engines.map_jobs`); the rows are the same, ``time_s`` aside.
+        (:func:`posecom.evaluation.engines.map_jobs`); the rows are the same, ``time_s`` aside.
     **settings_kwargs
         Passed to :class:`~posecom.session.explore.SessionSettings` unchanged.
 
@@ -132,8 +133,8 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     ConfigError
         For a name that is not a member, before any session runs.
     """
+    from ..scene.testset import GENERATED, generality_set
     from .engines import map_jobs
-    from .scene.testset import GENERATED, generality_set
 
     names = list(names)
     unknown = [n for n in names if n not in GENERATED]

@@ -1,5 +1,6 @@
-"""posecom bench on its engines (posecom.engines): the local process pool and Ray tasks give the
-same tables, timing columns aside; the errors of a missing extra, a wrong option, a failed run.
+"""posecom bench on its engines (posecom.evaluation.engines): the local process pool and Ray
+tasks give the same tables, timing columns aside; the errors of a missing extra, a wrong option,
+a failed run.
 
 The Ray tests start a local Ray instance of 2 CPUs (the engine's own, or the test's) and are
 skipped where the extra is absent (pip install "posecom[ray]", part of the test extra).
@@ -17,7 +18,7 @@ import pytest
 
 from posecom.errors import ConfigError, MissingDependencyError, RunError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RAY_REASON = 'the ray engine needs Ray: pip install "posecom[ray]" (the test extra has it)'
 
 #: The smallest grid that holds every table: the active method on the sphere, its
@@ -124,7 +125,7 @@ def test_timing_columns_are_stripped_and_nothing_else(tmp_path):
 
 @pytest.mark.slow  # 4 small sessions per engine: ~10 s on a shared 2-core machine
 def test_generality_rows_are_the_same_on_ray(ray_instance):
-    from posecom.generality import format_table, run_set
+    from posecom.evaluation.generality import format_table, run_set
 
     names, seeds = ["ellipsoid", "can"], [0, 1]
     local = run_set(names, jobs=2, echo=None, seed=seeds, **SMALL)
@@ -146,7 +147,7 @@ def test_generality_rows_are_the_same_on_ray(ray_instance):
     ("local", 1), ("local", 2),
     pytest.param("ray", 2, marks=pytest.mark.skipif(not _has_ray(), reason=RAY_REASON))])
 def test_a_failed_run_is_named_in_one_line(engine, jobs, default_spec, request):
-    from posecom.bench import run_grid
+    from posecom.evaluation.bench import run_grid
 
     if engine == "ray":
         request.getfixturevalue("ray_instance")
@@ -167,7 +168,7 @@ def test_ray_engine_without_the_extra_names_the_fix(run, tmp_path, monkeypatch):
     lines = result.output.strip().splitlines()
     assert lines == ['error: the ray engine needs Ray: pip install "posecom[ray]"']
     assert not (tmp_path / "out").exists()  # refused before anything ran
-    from posecom.engines import map_jobs
+    from posecom.evaluation.engines import map_jobs
 
     with pytest.raises(MissingDependencyError, match=re.escape('pip install "posecom[ray]"')):
         map_jobs(print, [()], 1, print, engine="ray")
@@ -184,7 +185,7 @@ def test_address_needs_the_ray_engine(run, tmp_path, extra):
 
 
 def test_unknown_engine_is_refused():
-    from posecom.engines import map_jobs
+    from posecom.evaluation.engines import map_jobs
 
     with pytest.raises(ConfigError, match="unknown engine 'dask'"):
         map_jobs(print, [()], 1, print, engine="dask")

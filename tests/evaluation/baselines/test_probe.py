@@ -1,14 +1,14 @@
 import numpy as np
 import pytest
 
-from posecom.baselines import (
+from posecom.errors import ConfigError
+from posecom.evaluation.baselines import (
     ProbeSettings,
     guarded_move,
     probe_training_set,
     run_probe_session,
     vertex_normals,
 )
-from posecom.errors import ConfigError
 from posecom.gpis.data import DEFAULT_OFFSET, WrapObservation, region_points, training_set
 from posecom.session.explore import SESSION_BOUNDS
 
@@ -187,7 +187,7 @@ def test_next_target_after_a_refit_is_the_most_uncertain_usable_vertex(session):
 
 
 def test_random_probes_aim_at_a_known_contact_once_there_is_one():
-    from posecom.baselines.probe import _random_motion
+    from posecom.evaluation.baselines.probe import _random_motion
 
     region = np.array([[0.0, 0.1], [0.0, 0.1], [0.0, 0.08]])
     centre, radius = region.mean(axis=1), 0.5 * np.linalg.norm(region[:, 1] - region[:, 0])

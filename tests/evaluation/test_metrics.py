@@ -1,4 +1,4 @@
-"""Tests of posecom.metrics against closed forms and independent references."""
+"""Tests of posecom.evaluation.metrics against closed forms and independent references."""
 
 import math
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from posecom import metrics
-from posecom.metrics import (
+from posecom.evaluation import metrics
+from posecom.evaluation.metrics import (
     chamfer_distance,
     config_distance,
     f_score,

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from posecom import metrics
-from posecom.evaluate import GroundTruth, iou, surface_scores
+from posecom.evaluation import metrics
+from posecom.evaluation.evaluate import GroundTruth, iou, surface_scores
 from posecom.gpis.surface import Isosurface
 from posecom.region import DEFAULT_REGION
 

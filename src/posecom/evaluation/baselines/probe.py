@@ -42,12 +42,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, region_points, training_set
-from ..gpis.model import GPIS
-from ..gpis.surface import DEFAULT_GRID_STEP, extract_isosurface
-from ..region import DEFAULT_REGION, check_region
-from ..session.explore import SESSION_BOUNDS, hyperparameters
+from ...errors import ConfigError
+from ...gpis.data import DEFAULT_OFFSET, TrainingSet, WrapObservation, region_points, training_set
+from ...gpis.model import GPIS
+from ...gpis.surface import DEFAULT_GRID_STEP, extract_isosurface
+from ...region import DEFAULT_REGION, check_region
+from ...session.explore import SESSION_BOUNDS, hyperparameters
 
 OUTCOMES = ("hit", "miss", "table", "blocked")
 _NAN3 = np.full(3, np.nan)

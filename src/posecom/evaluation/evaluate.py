@@ -17,12 +17,12 @@ import time
 
 import numpy as np
 
+from ..region import resolve_region
+from ..scene.geometry import SurfaceDistance
+from ..session.explore import SessionSettings
+from ..simulator.session import planes_for, simulated_session
+from ..wrapping.planner import plan_wrap
 from . import metrics
-from .region import resolve_region
-from .scene.geometry import SurfaceDistance
-from .session.explore import SessionSettings
-from .simulator.session import planes_for, simulated_session
-from .wrapping.planner import plan_wrap
 
 #: The paper's checkpoints (Table 2): wraps used for intermediate models 1, 2 and the final one.
 PAPER_CHECKPOINTS = {"sphere": (4, 5, 7), "bunny": (6, 9, 12), "vase": (6, 9, 12)}
@@ -170,7 +170,7 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
     -------
     RunScore
     """
-    from .sensing.noise import noise_rng, perturb_observation
+    from ..sensing.noise import noise_rng, perturb_observation
 
     name = truth.obj.name
     checkpoints = tuple(checkpoints or PAPER_CHECKPOINTS.get(name, DEFAULT_CHECKPOINTS))
@@ -212,8 +212,8 @@ def object_from_record(record, data=None):
     Raises DataError, saying there is no ground truth, for recorded data (``data``, the file
     a ``posecom estimate`` read, or a JSON source) and a mesh file that is gone.
     """
-    from .errors import DataError
-    from .scene.objects import SceneObject, builtin_object, load_mesh
+    from ..errors import DataError
+    from ..scene.objects import SceneObject, builtin_object, load_mesh
 
     source = record.get("source", "") if isinstance(record, dict) else ""
     if source.startswith("builtin:"):
@@ -242,10 +242,10 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
     import json
     from pathlib import Path
 
-    from .errors import DataError
-    from .gpis.surface import Isosurface
-    from .report.estimate import read_estimate_ply
-    from .robot.spec import spec_from_dict
+    from ..errors import DataError
+    from ..gpis.surface import Isosurface
+    from ..report.estimate import read_estimate_ply
+    from ..robot.spec import spec_from_dict
 
     run_dir = Path(run_dir)
     try:

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from posecom.errors import ConfigError
-from posecom.generality import COLUMNS, format_table, run_set, score_object, summary, write_table
+from posecom.evaluation.generality import (
+    COLUMNS,
+    format_table,
+    run_set,
+    score_object,
+    summary,
+    write_table,
+)
 from posecom.scene import testset
 
 SMALL = {"region": ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3)), "max_wraps": 4, "grid_step": 0.01}
@@ -69,7 +76,7 @@ def test_table_has_a_seed_column_when_rows_hold_more_than_one_seed():
 
 
 def test_run_set_runs_every_member_once_per_seed(monkeypatch):
-    from posecom import generality
+    from posecom.evaluation import generality
 
     calls = []
 

@@ -17,7 +17,7 @@ A run that raises stops the sweep with a :class:`~posecom.errors.RunError` namin
 (object, method, seed) and the error's one line, not a worker's traceback.
 """
 
-from .errors import ConfigError, MissingDependencyError, RunError
+from ..errors import ConfigError, MissingDependencyError, RunError
 
 __all__ = ["ENGINES", "check_engine", "map_jobs"]
 

@@ -1,7 +1,8 @@
 """``posecom bench``: the evaluation grid, its tables (Markdown and CSV) and plots.
 
-Runs every (object, method, seed) of the grid with :func:`posecom.evaluate.evaluate_run` (and
-the point-probe baseline where asked), then writes into the output folder:
+Runs every (object, method, seed) of the grid with
+:func:`posecom.evaluation.evaluate.evaluate_run` (and the point-probe baseline where asked), then
+writes into the output folder:
 
 - ``table1.md/.csv`` — per object: contact points, arm points, wraps, T_wrap beside the paper's;
 - ``table2.md/.csv`` — per object: the mean normalised wrap-configuration distance at the
@@ -19,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..session.explore import PAPER_METHOD
 from .engines import map_jobs
 from .evaluate import GroundTruth, evaluate_probe, evaluate_run
-from .session.explore import PAPER_METHOD
 
 # Paper Table 1 (contact points, arm points, wraps, T_wrap ms) and Table 2 (wraps, distance).
 PAPER_TABLE1 = {"bottle": (143, 150, 12, 135), "apple": (259, 172, 12, 425),
@@ -66,7 +67,7 @@ def _one(item, spec, grid_step, samples, quick):
     """One run of the grid (module level, so worker processes can run it)."""
     name, method, seed, arm, noise = item
     if name not in _TRUTHS:  # once per object and process
-        from .scene.objects import builtin_object
+        from ..scene.objects import builtin_object
 
         _TRUTHS[name] = GroundTruth.of(builtin_object(name), spec, samples)
     if method == "probe":
@@ -79,7 +80,7 @@ def _one(item, spec, grid_step, samples, quick):
 def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo=print,
              arm_ablation=True, jobs=1, engine="local", address=None):
     """Every run of the grid, in plan order (RunScore each); ``jobs`` worker processes, or
-    Ray tasks with ``engine="ray"`` (:func:`posecom.engines.map_jobs`: same scores)."""
+    Ray tasks with ``engine="ray"`` (:func:`posecom.evaluation.engines.map_jobs`: same scores)."""
     grid_step = 0.006 if quick else None
     samples = 2000 if quick else 5000
     plan = [(o, m, s, True, (0.0, 0.0)) for o in objects for m in methods for s in seeds]

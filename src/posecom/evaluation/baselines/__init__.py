@@ -1,7 +1,8 @@
 """Baselines the POSE-CoM session is compared with.
 
-:mod:`posecom.baselines.probe`: a conventional end-effector that touches one point per motion,
-guided to the most uncertain point of its GPIS estimate (the paper's refs [5, 14, 17]).
+:mod:`posecom.evaluation.baselines.probe`: a conventional end-effector that touches one point
+per motion, guided to the most uncertain point of its GPIS estimate (the paper's refs [5, 14,
+17]).
 """
 
 from .probe import (
