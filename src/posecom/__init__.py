@@ -36,8 +36,8 @@ _EXPORTS = {
     "Contacts": ".sensing.skin", "perturb_observation": ".sensing.noise",
     "perturb_contacts": ".sensing.noise",
     # files
-    "read_wraps": ".io", "wraps_document": ".io", "write_json": ".io",
-    "observation_from_record": ".io", "SessionWriter": ".session_io",
+    "read_wraps": ".io.wraps", "wraps_document": ".io.wraps", "write_json": ".io.files",
+    "observation_from_record": ".io.wraps", "SessionWriter": ".io.session",
     # evaluation against ground truth
     "GroundTruth": ".evaluation.evaluate", "evaluate_run": ".evaluation.evaluate",
     "evaluate_directory": ".evaluation.evaluate", "surface_scores": ".evaluation.evaluate",

@@ -116,9 +116,9 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     interrupted run keeps what it did) and OUT/wrap_<plane>_<direction>.png.
     """
     from .budget import check_taxels
+    from .io.rundir import RunFolder
     from .limits import check_tilts_degrees, check_wrap_choice
     from .robot.spec import load_spec
-    from .rundir import RunFolder
     from .scene.objects import check_placement
     from .wrapping.planes import wrapping_planes
 
@@ -137,7 +137,8 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
 
 def _wrap_planes(obj, spec, planes, out, no_figures):
     """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
-    from .io import wraps_document, write_json
+    from .io.files import write_json
+    from .io.wraps import wraps_document
     from .wrapping.planner import plan_wrap
 
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
@@ -199,8 +200,8 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     with the estimate of the wraps finished (stop_reason "interrupted", exit status 130);
     `posecom run --resume --out OUT` continues it, or a killed run, from state.json.
     """
+    from .io.rundir import RunFolder
     from .robot.spec import load_spec
-    from .rundir import RunFolder
     from .simulator.runs import check_run, turntable_placement
 
     if resume:
@@ -222,7 +223,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
 
 def _resume(out, overwrite, figures, save_iterations):
     """``posecom run --resume``: the run in OUT continued with its own options."""
-    from .rundir import RunFolder
+    from .io.rundir import RunFolder
     from .simulator.runs import resume_run
 
     ctx = click.get_current_context()
@@ -244,7 +245,7 @@ def _resume(out, overwrite, figures, save_iterations):
 def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                  plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer and recorder."""
-    from .session_io import SessionWriter
+    from .io.session import SessionWriter
     from .simulator.runs import WrapRecorder, run_header
 
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
@@ -259,8 +260,8 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 
+    from .io.session import summary_line
     from .progress import Progress
-    from .session_io import summary_line
     from .simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
     from .simulator.session import simulated_session
 
@@ -314,12 +315,12 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
     from .budget import check_recorded, fit_seconds, human_seconds
-    from .io import read_wraps
-    from .recorded import check_in_region, check_planes
+    from .io.recorded import check_in_region, check_planes
+    from .io.rundir import RunFolder, check_data_outside
+    from .io.session import SessionWriter
+    from .io.wraps import read_wraps
     from .robot.spec import get_preset, spec_from_dict
-    from .rundir import RunFolder, check_data_outside
     from .session.explore import estimate_recorded
-    from .session_io import SessionWriter
     from .simulator.session import wrap_set_candidates
 
     document, observations = read_wraps(data)

@@ -30,7 +30,7 @@ class ResourceError(ConfigError):
 
 
 class FolderError(PosecomError):
-    """An output folder that holds another run or is in use (:mod:`posecom.rundir`)."""
+    """An output folder that holds another run or is in use (:mod:`posecom.io.rundir`)."""
 
 
 class RunError(PosecomError):

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from posecom.rundir import LOCK_NAME
+from posecom.io.rundir import LOCK_NAME
 
 RUN = ("run", "--object", "sphere", "--max-wraps", "7", "--no-figures")
 POSECOM = (sys.executable, "-c", "from posecom.cli import main; main()")

@@ -2,7 +2,7 @@
 
 One self-contained page (plotly.js inlined, :mod:`posecom.report.page`): the estimate after
 each wrap coloured by posterior std on the paper's scale (``jet``, 0 to
-:data:`posecom.session_io.STD_SCALE`), the training points by kind and the true object as
+:data:`posecom.io.session.STD_SCALE`), the training points by kind and the true object as
 layers that the legend switches, the wrap's plane and the arm through its trajectory, a
 slider and a play button over the iterations, the u of every plane after each iteration with
 the chosen plane marked, and the session's numbers. The URL hash selects a view
@@ -169,7 +169,7 @@ def _metric_rows(m):
 
 def run_payload(run):
     """The page's JSON data of a :class:`~posecom.report.run_data.RunData`."""
-    from ..session_io import STD_SCALE
+    from ..io.session import STD_SCALE
 
     s = run.session
     region = np.asarray(s["settings"]["region"], float)

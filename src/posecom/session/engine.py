@@ -295,7 +295,7 @@ class Explorer:
         :func:`posecom.io.observation_record`), the generator's state, the hyperparameters the
         next fit starts from, the iteration records and the next step or the stop.
         """
-        from ..io import observation_record
+        from ..io.wraps import observation_record
 
         nxt = self._next
         return {"format": ENGINE_FORMAT, "settings": self.settings.to_dict(),
@@ -332,7 +332,7 @@ class Explorer:
         DataError
             If ``state`` is not an engine state.
         """
-        from ..io import observation_from_record
+        from ..io.wraps import observation_from_record
 
         if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
             raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")

@@ -1,8 +1,8 @@
 """A simulated session run into a folder: the scene's checks, the hooks, the end, an interrupt.
 
 ``posecom run`` parses its options and calls these; the rules of the session live in
-:mod:`posecom.session.explore`, those of the outputs in :mod:`posecom.session_io` and
-:mod:`posecom.rundir`.
+:mod:`posecom.session.explore`, those of the outputs in :mod:`posecom.io.session` and
+:mod:`posecom.io.rundir`.
 
 An interrupt (SIGINT, Ctrl-C) ends a run cleanly (:func:`finish_interrupted`): the wraps
 finished stay in ``wraps.json``, and the estimate of those wraps (the cold fit ``posecom
@@ -17,7 +17,8 @@ deterministic: it is the same wrap); the skin noise's generator continues from i
 """
 
 from ..errors import FolderError, PosecomError
-from ..io import observation_from_record, wraps_document, write_json
+from ..io.files import write_json
+from ..io.wraps import observation_from_record, wraps_document
 
 #: Exit status of a run ended by SIGINT (128 + 2, the shell's convention).
 INTERRUPTED_EXIT = 130
@@ -179,7 +180,7 @@ def finish_interrupted(writer, recorder, planes, settings):
     str
         The one line to print.
     """
-    from ..io import write_points_npz
+    from ..io.files import write_points_npz
     from ..session.explore import estimate_recorded
     from .session import candidate_planes
 
@@ -270,10 +271,10 @@ def resume_run(out, figures=True, save_iterations=False):
     import json
 
     from ..evaluation.evaluate import object_from_record
+    from ..io.session import SessionWriter
     from ..robot.spec import spec_from_dict
     from ..session.engine import Explorer
     from ..session.settings import SessionSettings
-    from ..session_io import SessionWriter
     from .session import candidate_planes, planes_for
     from .turntable import turntable_candidates
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..budget import check_training_points, settings_region_points, training_points
 from ..errors import MeshError
-from ..io import observation_from_record
+from ..io.wraps import observation_from_record
 from ..region import region_name
 from ..session.explore import CandidatePlane, Session
 from ..wrapping.planes import planes_for_region, wrapping_planes

@@ -19,7 +19,7 @@ import socket
 import time
 from pathlib import Path
 
-from .errors import FolderError
+from ..errors import FolderError
 
 #: Files whose presence means the folder holds a run.
 RUN_MARKERS = ("session.json", "wraps.json")

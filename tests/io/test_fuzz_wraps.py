@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from posecom.errors import DataError
 from posecom.io import read_wraps, wraps_document
-from posecom.recorded import check_in_region, check_planes
+from posecom.io.recorded import check_in_region, check_planes
 from posecom.region import WORKSPACE_REGION
 from posecom.simulator.session import candidate_planes
 from posecom.wrapping.planes import planes_for_region

@@ -1,4 +1,4 @@
-"""Session files: ``wraps.json`` and atomic JSON writes.
+"""``wraps.json``: recorded wraps in and out, one wrap record to and from a WrapObservation.
 
 ``wraps.json`` (one document per ``posecom wrap`` run, SI units, world frame)::
 
@@ -17,8 +17,6 @@ contacts with normals, arm points) for ``posecom estimate``.
 """
 
 import json
-import os
-import uuid
 from pathlib import Path
 
 WRAPS_FORMAT = "posecom.wraps/1"
@@ -42,22 +40,6 @@ def wraps_document(spec, obj, results, turntable=None):
     return document
 
 
-def write_json(path, document):
-    """Write JSON atomically (temporary file, then rename): a crash never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Opened with mode "x", not tempfile.mkstemp: the file's mode follows the umask (mkstemp
-    # makes 0600), like every other output.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "x") as f:
-            json.dump(document, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def observation_from_record(record, where="wrap"):
     """A :class:`~posecom.gpis.data.WrapObservation` from one ``wraps`` entry of the schema.
 
@@ -67,8 +49,8 @@ def observation_from_record(record, where="wrap"):
     """
     import numpy as np
 
-    from .errors import DataError
-    from .gpis.data import WrapObservation
+    from ..errors import DataError
+    from ..gpis.data import WrapObservation
 
     try:
         plane = record["plane"]
@@ -107,7 +89,7 @@ def observation_record(observation):
 def read_wraps(path):
     """Read a ``wraps.json`` (from ``posecom wrap`` or a real robot), checked.
 
-    The schema and the physical checks of :func:`posecom.recorded.check_document` come first:
+    The schema and the physical checks of :func:`posecom.io.recorded.check_document` come first:
     a bad document raises one :class:`~posecom.errors.DataError` naming its first bad field.
 
     Returns
@@ -115,7 +97,7 @@ def read_wraps(path):
     document : dict
     observations : list of WrapObservation
     """
-    from .errors import DataError
+    from ..errors import DataError
     from .recorded import check_document
 
     path = Path(path)
@@ -132,28 +114,3 @@ def read_wraps(path):
     check_document(document, str(path))
     return document, [observation_from_record(w, f"{path}: wraps[{i}]")
                       for i, w in enumerate(document["wraps"])]
-
-
-def write_points_npz(path, training_set):
-    """Write T as ``points.npz`` (X, y, kind, wrap), byte for byte reproducible.
-
-    ``numpy.savez`` stamps each member with the current time; here every member gets the zip
-    epoch, so the same T always gives the same file.
-    """
-    import io as _io
-    import zipfile
-
-    import numpy as np
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {"X": training_set.X, "y": training_set.y, "kind": training_set.kind,
-              "wrap": training_set.wrap}
-    tmp = path.with_suffix(".npz.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as z:
-        for name, a in arrays.items():
-            buf = _io.BytesIO()
-            np.lib.format.write_array(buf, np.ascontiguousarray(a), allow_pickle=False)
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            z.writestr(info, buf.getvalue())
-    os.replace(tmp, path)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import write_json, write_points_npz
+from .files import write_json, write_points_npz
 
 SESSION_FORMAT = "posecom.session/1"
 
@@ -66,19 +66,19 @@ class SessionWriter:
         self.write()
         write_points_npz(self.out / "points.npz", training_set)
         if self.report:
-            from .report.run_data import write_iteration_mesh
+            from ..report.run_data import write_iteration_mesh
 
             (self.out / "iterations").mkdir(exist_ok=True)
             write_iteration_mesh(isosurface, self.out / "iterations" /
                                  f"mesh_{record.number:02d}.npz", model=model)
         if self.save_iterations:
-            from .report.estimate import write_estimate_ply
+            from ..report.estimate import write_estimate_ply
 
             (self.out / "iterations").mkdir(exist_ok=True)
             write_estimate_ply(isosurface, self.out / "iterations" /
                                f"estimate_{record.number:02d}.ply", vmax=self.vmax)
         if figure:
-            from .report.estimate import plot_estimate
+            from ..report.estimate import plot_estimate
 
             self.vmax = STD_SCALE
             (self.out / "figures").mkdir(exist_ok=True)
@@ -88,13 +88,13 @@ class SessionWriter:
 
     def finish(self, isosurface, stop_reason):
         """Write the final estimate and close the session record."""
-        from .report.estimate import write_estimate_ply
+        from ..report.estimate import write_estimate_ply
 
         self.stop_reason = stop_reason
         write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
         self.write()
         if self.figures and self.report and len(self.iterations) > 1:
-            from .report.paper_figure import plot_run_series
+            from ..report.paper_figure import plot_run_series
 
             plot_run_series(self.out, self.n_initial, vmax=self.vmax)
 

@@ -1,6 +1,6 @@
 """Checking recorded wraps (``wraps.json``): the published schema, then physical checks.
 
-The schema (``posecom/schemas/wraps-1.schema.json``, JSON Schema 2020-12, checked with
+The schema (``posecom/io/schemas/wraps-1.schema.json``, JSON Schema 2020-12, checked with
 ``jsonschema``) fixes the shape of a document; the checks here add what a schema cannot say
 (docs/wraps-json.md, "Checks"). Every problem is one line naming the first bad field by its
 path, e.g. ``wraps[0].contacts[3].point: NaN``, and what to do.
@@ -23,7 +23,7 @@ from importlib import resources
 
 import numpy as np
 
-from .errors import DataError, DataWarning, ResourceError
+from ..errors import DataError, DataWarning, ResourceError
 
 WRAPS_FORMAT = "posecom.wraps/1"
 SCHEMA_FILE = "wraps-1.schema.json"
@@ -44,7 +44,7 @@ _MAX_ERRORS = 200
 @functools.cache
 def schema():
     """The published JSON Schema of ``wraps.json`` (format :data:`WRAPS_FORMAT`), a dict."""
-    text = resources.files("posecom").joinpath("schemas", SCHEMA_FILE).read_text()
+    text = resources.files("posecom.io").joinpath("schemas", SCHEMA_FILE).read_text()
     return json.loads(text)
 
 
@@ -225,7 +225,7 @@ def check_document(document, source="wraps.json"):
     _check_format(document, source)
     wraps = document.get("wraps")
     if isinstance(wraps, list):  # before the schema, which takes 0.2 ms a contact
-        from .budget import check_contact_count
+        from ..budget import check_contact_count
 
         try:
             check_contact_count(sum(len(w["contacts"]) for w in wraps if isinstance(w, dict)
