@@ -206,7 +206,7 @@ def test_an_address_nothing_answers_at_is_refused_at_once(run, tmp_path):
 
 
 def test_cluster_docs_use_options_bench_has():
-    from posecom.cli_bench import bench
+    from posecom.cli.bench import bench
 
     text = (ROOT / "docs" / "cluster.md").read_text()
     options = {opt for p in bench.params for opt in p.opts}

@@ -1,4 +1,4 @@
-"""Command-line interface: ``posecom`` and its commands (``bench`` in ``cli_bench``)."""
+"""Command-line interface: ``posecom`` and its commands (``bench`` in :mod:`posecom.cli.bench`)."""
 
 import math
 import sys
@@ -8,8 +8,9 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .cli_bench import bench
-from .cli_options import (
+from ..errors import MissingDependencyError, PosecomError, PosecomWarning
+from .bench import bench
+from .options import (
     load_scene_object,
     object_options,
     pop_session_options,
@@ -17,7 +18,6 @@ from .cli_options import (
     session_setup,
     turntable_options,
 )
-from .errors import MissingDependencyError, PosecomError, PosecomWarning
 
 _TABLE = "{:>5} {:>5} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
@@ -74,7 +74,7 @@ def main():
               help="Write the placed (world-frame) mesh of object NAME to FILE (.stl/.obj/.ply).")
 def objects(export):
     """List the built-in objects with their sizes, or export one."""
-    from .scene.objects import builtin_object, export_object, list_objects
+    from ..scene.objects import builtin_object, export_object, list_objects
 
     if export:
         name, path = export
@@ -115,12 +115,12 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     Prints one row per wrap and writes OUT/wraps.json (rewritten after every wrap, so an
     interrupted run keeps what it did) and OUT/wrap_<plane>_<direction>.png.
     """
-    from .budget import check_taxels
-    from .io.rundir import RunFolder
-    from .limits import check_tilts_degrees, check_wrap_choice
-    from .robot.spec import load_spec
-    from .scene.objects import check_placement
-    from .wrapping.planes import wrapping_planes
+    from ..budget import check_taxels
+    from ..io.rundir import RunFolder
+    from ..limits import check_tilts_degrees, check_wrap_choice
+    from ..robot.spec import load_spec
+    from ..scene.objects import check_placement
+    from ..wrapping.planes import wrapping_planes
 
     spec = load_spec(config)
     check_taxels(spec)
@@ -137,9 +137,9 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
 
 def _wrap_planes(obj, spec, planes, out, no_figures):
     """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
-    from .io.files import write_json
-    from .io.wraps import wraps_document
-    from .wrapping.planner import plan_wrap
+    from ..io.files import write_json
+    from ..io.wraps import wraps_document
+    from ..wrapping.planner import plan_wrap
 
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
                f" kappa <= {spec.kappa_max:g} 1/m; {len(planes)} wraps -> {out}/")
@@ -155,7 +155,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
                                  f"{result.time_ms:.1f}"))
         write_json(out / "wraps.json", wraps_document(spec, obj, results))
         if not no_figures:
-            from .report.figures import plot_wrap
+            from ..report.figures import plot_wrap
 
             plot_wrap(result, obj.mesh, spec, out / f"wrap_{plane.index}_{plane.direction}.png")
     done = sum(r.complete for r in results)
@@ -200,9 +200,9 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     with the estimate of the wraps finished (stop_reason "interrupted", exit status 130);
     `posecom run --resume --out OUT` continues it, or a killed run, from state.json.
     """
-    from .io.rundir import RunFolder
-    from .robot.spec import load_spec
-    from .simulator.runs import check_run, turntable_placement
+    from ..io.rundir import RunFolder
+    from ..robot.spec import load_spec
+    from ..simulator.runs import check_run, turntable_placement
 
     if resume:
         _resume(out, overwrite, not no_figures, save_iterations)
@@ -223,8 +223,8 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
 
 def _resume(out, overwrite, figures, save_iterations):
     """``posecom run --resume``: the run in OUT continued with its own options."""
-    from .io.rundir import RunFolder
-    from .simulator.runs import resume_run
+    from ..io.rundir import RunFolder
+    from ..simulator.runs import resume_run
 
     ctx = click.get_current_context()
     given = [p.opts[0] for p in ctx.command.params
@@ -245,8 +245,8 @@ def _resume(out, overwrite, figures, save_iterations):
 def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                  plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer and recorder."""
-    from .io.session import SessionWriter
-    from .simulator.runs import WrapRecorder, run_header
+    from ..io.session import SessionWriter
+    from ..simulator.runs import WrapRecorder, run_header
 
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
                            save_iterations=save_iterations)
@@ -260,10 +260,10 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 
-    from .io.session import summary_line
-    from .progress import Progress
-    from .simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
-    from .simulator.session import simulated_session
+    from ..io.session import summary_line
+    from ..progress import Progress
+    from ..simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
+    from ..simulator.session import simulated_session
 
     bar = Progress("wraps", total=len(planes), echo=click.echo)
 
@@ -314,14 +314,14 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     the wrap set's planes, points in the region) and so is the size of the work
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
-    from .budget import check_recorded, fit_seconds, human_seconds
-    from .io.recorded import check_in_region, check_planes
-    from .io.rundir import RunFolder, check_data_outside
-    from .io.session import SessionWriter
-    from .io.wraps import read_wraps
-    from .robot.spec import get_preset, spec_from_dict
-    from .session.explore import estimate_recorded
-    from .simulator.session import wrap_set_candidates
+    from ..budget import check_recorded, fit_seconds, human_seconds
+    from ..io.recorded import check_in_region, check_planes
+    from ..io.rundir import RunFolder, check_data_outside
+    from ..io.session import SessionWriter
+    from ..io.wraps import read_wraps
+    from ..robot.spec import get_preset, spec_from_dict
+    from ..session.explore import estimate_recorded
+    from ..simulator.session import wrap_set_candidates
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
@@ -349,7 +349,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
 
 def _report_estimate(r, writer, observations, settings, out):
     """Write and print the estimate of recorded wraps and its recommendation."""
-    from .simulator.runs import finish
+    from ..simulator.runs import finish
 
     if r.outside:
         click.echo(f"warning: {r.outside} recorded points lie outside the query region "
@@ -390,7 +390,7 @@ def evaluate(run_dir):
     wrap-configuration distance of the paper's Table 2 (every wrap replanned on the estimate
     against the same wrap on the true object, normalised; 0 is identical).
     """
-    from .evaluation.evaluate import evaluate_directory
+    from ..evaluation.evaluate import evaluate_directory
 
     r = evaluate_directory(run_dir)
     click.echo(f"{r['object']}: {r['wraps']} wraps")
@@ -414,8 +414,8 @@ def report(run_dir, path):
 
 def _write_report(run_dir, path=None):
     """Write the run folder's report.html and say where (posecom.report.run_page)."""
-    from .progress import Progress
-    from .report.run_page import write_run_report
+    from ..progress import Progress
+    from ..report.run_page import write_run_report
 
     with Progress("report", echo=click.echo) as bar:
         path, size = write_run_report(run_dir, path, step=bar.status)

@@ -2,12 +2,12 @@
 
 import click
 
-from .errors import ConfigError, PosecomError
+from ..errors import ConfigError, PosecomError
 
 
 def load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up):
     """The object a command works on: a built-in by name, or a mesh file with placement."""
-    from .scene.objects import DEFAULT_OBJECT, builtin_object, load_mesh
+    from ..scene.objects import DEFAULT_OBJECT, builtin_object, load_mesh
 
     if mesh is not None:
         if object_name is not None:
@@ -110,7 +110,7 @@ def session_options(f):
 
 def settings(options, **extra):
     """SessionSettings from the session options (the rules live in posecom.session.explore)."""
-    from .session.explore import settings_from_options
+    from ..session.explore import settings_from_options
 
     try:
         return settings_from_options(**options, **extra)
@@ -120,7 +120,7 @@ def settings(options, **extra):
 
 def session_setup(spec, options, **extra):
     """(settings, candidate planes) of a session from its options."""
-    from .simulator.session import planes_for
+    from ..simulator.session import planes_for
 
     plane_count = options.pop("plane_count")
     s = settings(options, **extra)

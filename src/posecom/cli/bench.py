@@ -10,8 +10,8 @@ from pathlib import Path
 
 import click
 
-from .errors import PosecomError
-from .evaluation.engines import ENGINES
+from ..errors import PosecomError
+from ..evaluation.engines import ENGINES
 
 _STRATEGIES = ("active", "random", "sequential", "probe")
 
@@ -47,10 +47,10 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
 def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
           test_set, out):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
-    from .evaluation.bench import load_scores, run_grid, write_reports
-    from .evaluation.engines import check_engine
-    from .progress import Progress
-    from .robot.spec import get_preset
+    from ..evaluation.bench import load_scores, run_grid, write_reports
+    from ..evaluation.engines import check_engine
+    from ..progress import Progress
+    from ..robot.spec import get_preset
 
     check_engine(engine, address)
     if seeds is not None and seeds < 1:
@@ -78,7 +78,7 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
 
 def _grid_choice(objects, strategies):
     """The objects and methods of ``--objects`` and ``--strategies``, checked."""
-    from .scene.objects import BUILTIN_OBJECTS
+    from ..scene.objects import BUILTIN_OBJECTS
 
     names = [o for o in objects.split(",") if o]
     bad = [o for o in names if o not in BUILTIN_OBJECTS]
@@ -99,7 +99,7 @@ def _where(engine, address, jobs):
 
 def _write_bench_report(out):
     """The bench folder's report.html (posecom.report.bench_page)."""
-    from .report.bench_page import write_bench_report
+    from ..report.bench_page import write_bench_report
 
     path, size = write_bench_report(out)
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
@@ -107,8 +107,8 @@ def _write_bench_report(out):
 
 def _bench_generality(out, jobs, seeds, engine, address):
     """``posecom bench --set generality``: the test set's table (docs/results.md)."""
-    from .evaluation.generality import run_set, write_table
-    from .scene.testset import generality_set
+    from ..evaluation.generality import run_set, write_table
+    from ..scene.testset import generality_set
 
     names = generality_set()
     click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "
