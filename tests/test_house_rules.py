@@ -6,6 +6,8 @@
 - Importing any module changes no global state: matplotlib backend, numpy print options, error
   handling and random state, Python's random state, warnings filters, logging, environment; and
   writes no file. ``import posecom`` loads no heavy dependency.
+- The estimator side imports nothing of the simulator side, directly or through the modules it
+  imports.
 - No reference to documents outside the project.
 """
 
@@ -26,7 +28,7 @@ MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 50
 
 # The allowlists hold what is too long today in modules that other work was changing at the
-# same time (cli.py, explore.py, io.py, gpis/*, stopping.py, report/*), so they were not
+# same time (cli/, session/, io/, gpis/*, report/*), so they were not
 # refactored with the rest. Shorten them there. Each test fails if a listed entry grows, if a
 # new one appears, and if a listed one is now shorter than its number (lower the number, or
 # remove the entry once it keeps the rule): the lists stay current and can only shrink.
@@ -207,9 +209,9 @@ def test_import_posecom_loads_no_heavy_dependency():
     assert out.stdout.strip() == "[]"
 
 
-def _module_imports(path):
+def _module_imports(path, src=SRC):
     """The absolute names of the posecom modules that ``path`` imports (anywhere in it)."""
-    package = path.relative_to(SRC.parent).with_suffix("").parts[:-1]
+    package = path.relative_to(src.parent).with_suffix("").parts[:-1]
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             yield from (a.name for a in node.names)
@@ -219,21 +221,76 @@ def _module_imports(path):
             yield from [module] + [f"{module}.{a.name}" for a in node.names]
 
 
-#: The estimator side and what it must not import: it sees wraps only as WrapObservation.
+#: The two sides of the paper's Fig. 3 (docs/architecture.md), as paths under src/posecom/. The
+#: estimator sees wraps only as WrapObservation: it imports nothing of the simulator, neither
+#: directly nor through the modules it imports (io/, budget.py, limits.py, ...).
 ESTIMATOR = ("gpis", "session", "region.py")
-SIMULATOR = ("posecom.robot", "posecom.scene", "posecom.wrapping", "posecom.sensing",
-             "posecom.simulator")
+SIMULATOR = ("robot", "scene", "wrapping", "sensing", "simulator")
+
+
+def _source(module, src):
+    """The file of a posecom module or package, or None (a name defined in a module)."""
+    path = src.parent.joinpath(*module.split("."))
+    return next((p for p in (path / "__init__.py", path.with_suffix(".py")) if p.is_file()),
+                None)
+
+
+def simulator_imports(src=SRC, estimator=ESTIMATOR, simulator=SIMULATOR):
+    """{estimator file: the chain of imports from it to the simulator side} for every file of
+    the estimator side that reaches it.
+
+    Every import of a posecom module is followed, at a module's top or inside a function (a
+    lazy import is an import when it runs), through the modules that are not of the simulator
+    side; a package's ``__init__`` counts where a name is imported from the package itself.
+    """
+    sides = [f"{src.name}.{name.removesuffix('.py')}" for name in simulator]
+
+    def simulator_module(name):
+        return any(name == side or name.startswith(f"{side}.") for side in sides)
+
+    files = [p for name in estimator for p in sorted((src / name).rglob("*.py"))
+             or [src / name]]
+    found = {}
+    for start in files:
+        queue, seen = [(start, [])], {start}
+        while queue and start not in found:
+            path, chain = queue.pop(0)
+            for name in _module_imports(path, src):
+                if simulator_module(name):
+                    found[start] = [*chain, name]
+                    break
+                source = _source(name, src) if name.split(".")[0] == src.name else None
+                if source is not None and source not in seen:
+                    seen.add(source)
+                    queue.append((source, [*chain, name]))
+    return {p.relative_to(src).as_posix(): chain for p, chain in found.items()}
 
 
 def test_estimator_side_imports_nothing_of_the_simulator_side():
-    files = [p for name in ESTIMATOR for p in sorted((SRC / name).rglob("*.py"))
-             or [SRC / name]]
-    bad = {p.relative_to(SRC).as_posix(): sorted(m for m in _module_imports(p)
-                                                 if m.startswith(SIMULATOR))
-           for p in files}
-    bad = {k: v for k, v in bad.items() if v}
-    assert not bad, f"the estimator side imports the simulator side: {bad}"
+    bad = simulator_imports()
+    assert not bad, f"the estimator side imports the simulator side (file: import chain): {bad}"
     assert "posecom.gpis.data" in set(_module_imports(SRC / "session" / "explore.py"))
+
+
+def test_simulator_imports_are_found_directly_and_through_other_modules(tmp_path):
+    src = tmp_path / "posecom"
+    files = {"__init__.py": "", "region.py": "from .limits import x\n",
+             "limits.py": "def f():\n    from .robot.spec import y\n",
+             "gpis/__init__.py": "", "gpis/data.py": "from ..region import z\n",
+             "gpis/model.py": "from posecom.errors import e\n", "errors.py": "",
+             "session/__init__.py": "", "session/engine.py": "from .. import simulator\n",
+             "session/settings.py": "from ..io import wraps\n", "io/__init__.py": "",
+             "io/wraps.py": "import posecom.sensing.skin as skin\n",
+             "robot/__init__.py": "", "robot/spec.py": "", "simulator/__init__.py": "",
+             "sensing/__init__.py": "", "sensing/skin.py": ""}
+    for name, text in files.items():
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        (src / name).write_text(text)
+    assert simulator_imports(src) == {
+        "gpis/data.py": ["posecom.region", "posecom.limits", "posecom.robot.spec"],
+        "region.py": ["posecom.limits", "posecom.robot.spec"],
+        "session/engine.py": ["posecom.simulator"],
+        "session/settings.py": ["posecom.io.wraps", "posecom.sensing.skin"]}
 
 
 def test_architecture_md_lists_every_module():
