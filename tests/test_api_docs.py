@@ -18,8 +18,9 @@ README_BLOCKS = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_tex
 
 #: The packages whose ``__all__`` is the public surface: import from these, not from the
 #: modules inside them (which may move; the names stay).
-PUBLIC = ("posecom", "posecom.evaluation.baselines", "posecom.gpis", "posecom.report",
-          "posecom.robot", "posecom.scene", "posecom.wrapping")
+PUBLIC = ("posecom", "posecom.cli", "posecom.evaluation", "posecom.evaluation.baselines",
+          "posecom.gpis", "posecom.io", "posecom.report", "posecom.robot", "posecom.scene",
+          "posecom.sensing", "posecom.session", "posecom.simulator", "posecom.wrapping")
 
 
 def _exports():

@@ -1,11 +1,15 @@
 """posecom: object shape estimation through touch-based continuum manipulation (POSE-CoM).
 
-The simulator side (:mod:`posecom.robot`, :mod:`posecom.scene`, :mod:`posecom.wrapping`)
-produces wraps; the estimator side (:mod:`posecom.gpis`) turns contacts and arm points from any
-source into a shape estimate; :class:`Explorer` (ask/tell) runs the loop of the paper's Fig. 3
-(wrap, fit, measure every plane, choose the next), driven by :class:`Session` on the simulator
-(:func:`simulated_session`) or on recorded wraps (:func:`estimate_recorded`). SI units
-everywhere; ``docs/api.md`` lists the public names with an example each.
+The subpackages are the paper's Fig. 3. The simulator side (:mod:`posecom.robot`,
+:mod:`posecom.scene`, :mod:`posecom.wrapping`, :mod:`posecom.sensing`,
+:mod:`posecom.simulator`) produces wraps; the estimator side (:mod:`posecom.gpis`,
+:mod:`posecom.session`) turns contacts and arm points from any source into a shape estimate:
+:class:`Explorer` (ask/tell) runs the loop (wrap, fit, measure every plane, choose the next),
+driven by :class:`Session` on the simulator (:func:`simulated_session`) or on recorded wraps
+(:func:`estimate_recorded`). Beside them: :mod:`posecom.io` (``wraps.json``, where the halves
+meet, and a run's files), :mod:`posecom.report`, :mod:`posecom.evaluation` (never steers a
+session) and :mod:`posecom.cli`. SI units everywhere; ``docs/api.md`` lists the public names
+with an example each.
 
 The names below are imported on first use (PEP 562), so ``import posecom`` stays fast.
 """
@@ -47,9 +51,10 @@ _EXPORTS = {
     # errors a user can act on
     "PosecomError": ".errors", "ConfigError": ".errors", "DataError": ".errors",
     "MeshError": ".errors", "MissingDependencyError": ".errors",
-    # subpackages
-    "baselines": ".evaluation", "gpis": None, "report": None, "robot": None, "scene": None,
-    "wrapping": None,
+    # subpackages, as the paper's Fig. 3 (docs/architecture.md); the baselines sit in evaluation
+    "robot": None, "scene": None, "wrapping": None, "sensing": None, "simulator": None,
+    "gpis": None, "session": None, "io": None, "report": None, "evaluation": None,
+    "baselines": ".evaluation", "cli": None,
 }
 
 __all__ = ["Assessment", "BUILTIN_STRATEGIES", "CandidatePlane", "ConfigError", "Contacts",
@@ -58,11 +63,11 @@ __all__ = ["Assessment", "BUILTIN_STRATEGIES", "CandidatePlane", "ConfigError", 
            "PosecomError", "RecordedEstimate", "STOP_RULES", "STRATEGIES", "Session",
            "SessionSettings", "SessionWriter", "Step", "Stop", "Strategy", "WORKSPACE_REGION",
            "assess", "baselines", "candidate_planes", "chamfer_distance", "check_object_in_region",
-           "check_stop", "config_distance", "estimate_recorded", "evaluate_directory",
-           "evaluate_run", "f_score", "gpis", "make_strategy", "mesh_f_score",
+           "check_stop", "cli", "config_distance", "estimate_recorded", "evaluate_directory",
+           "evaluate_run", "evaluation", "f_score", "gpis", "io", "make_strategy", "mesh_f_score",
            "observation_from_record", "perturb_contacts", "perturb_observation", "planes_for",
-           "read_wraps", "report", "resolve_region", "robot", "scene", "settings_from_options",
-           "simulated_session", "surface_scores", "volumetric_iou", "wrapping", "wraps_document",
-           "write_json"]
+           "read_wraps", "report", "resolve_region", "robot", "scene", "sensing", "session",
+           "settings_from_options", "simulated_session", "simulator", "surface_scores",
+           "volumetric_iou", "wrapping", "wraps_document", "write_json"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
