@@ -54,7 +54,7 @@ def mesh_scores(ply, mesh):
     import numpy as np
     import trimesh
 
-    from posecom import metrics
+    from posecom.evaluation import metrics
 
     est = trimesh.load(ply, process=False)
     args = (np.asarray(est.vertices), np.asarray(est.faces), np.asarray(mesh.vertices),
@@ -83,8 +83,8 @@ def recorded_row(taxel, work):
     from posecom.io import wraps_document, write_json
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
-    from posecom.settings import SessionSettings
-    from posecom.simulate import plan_wrap, planes_for
+    from posecom.session.settings import SessionSettings
+    from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")
     spec = get_preset("default").replace(taxel_spacing=taxel, name="custom")
@@ -113,14 +113,14 @@ def thinning_rows():
 
     import numpy as np
 
-    from posecom import metrics
-    from posecom.evaluate import surface_scores
-    from posecom.explore import assess, session_training_set
+    from posecom.evaluation import metrics
+    from posecom.evaluation.evaluate import surface_scores
     from posecom.io import observation_from_record
     from posecom.robot.spec import get_preset
     from posecom.scene.objects import builtin_object
-    from posecom.settings import SessionSettings
-    from posecom.simulate import plan_wrap, planes_for
+    from posecom.session.explore import assess, session_training_set
+    from posecom.session.settings import SessionSettings
+    from posecom.simulator.session import plan_wrap, planes_for
 
     obj = builtin_object("bottle")
     print("| taxel mm | thin | rows of T | sigma_f | l mm | sigma_n | F5 |")
@@ -142,7 +142,8 @@ def thinning_rows():
 
 
 class _Truth:
-    """What :func:`posecom.evaluate.surface_scores` needs of a truth: the outer surface."""
+    """What :func:`posecom.evaluation.evaluate.surface_scores` needs of a truth: the outer
+    surface."""
 
     def __init__(self, obj, contacts, metrics):
         import numpy as np

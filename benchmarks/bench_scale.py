@@ -84,8 +84,8 @@ def scaled_object(k):
 
 def problem(m):
     """(mesh, wraps, settings) of about m rows of T (module docstring)."""
-    from posecom.explore import session_training_set
-    from posecom.settings import SessionSettings
+    from posecom.session.explore import session_training_set
+    from posecom.session.settings import SessionSettings
 
     base = len(session_training_set(section_wraps(scaled_object(1.0)), SessionSettings()))
     k = float(np.sqrt(m / base))
@@ -104,7 +104,7 @@ def run_model(m, model_name, repeats, probe=None):
 
     from posecom.budget import check_training_points
     from posecom.errors import ResourceError
-    from posecom.explore import assess, session_training_set
+    from posecom.session.explore import assess, session_training_set
 
     mesh, wraps, s = problem(m)
     s = dataclasses.replace(s, gpis=model_name)
@@ -161,7 +161,7 @@ def _query(a, T, planes, s):
 
 
 def _f5(iso, mesh):
-    from posecom.metrics import mesh_f_score
+    from posecom.evaluation.metrics import mesh_f_score
 
     if not len(iso.faces):
         return 0.0
@@ -179,7 +179,7 @@ def in_fresh_process(fn, *args):
 
 def row(size, exact_max, repeats):
     """The table's cells for the target size ``size``."""
-    from posecom.metrics import mesh_f_score
+    from posecom.evaluation.metrics import mesh_f_score
 
     exact = in_fresh_process(run_model, size, "exact", repeats) if size <= exact_max else None
     probe = None if exact is None else exact["vertices"]

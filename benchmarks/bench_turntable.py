@@ -20,18 +20,18 @@ import time
 
 import numpy as np
 
-from posecom.bench import map_jobs
 from posecom.errors import PosecomError
+from posecom.evaluation.bench import map_jobs
 
 
 def score(name, angles_deg, seed, max_wraps):
     """One session on test-set member ``name`` (turntable at ``angles_deg``, or none)."""
-    from posecom.evaluate import GroundTruth, surface_scores
-    from posecom.explore import SessionSettings
+    from posecom.evaluation.evaluate import GroundTruth, surface_scores
     from posecom.robot.spec import get_preset
     from posecom.scene.testset import testset_object
-    from posecom.simulate import planes_for, simulated_session
-    from posecom.turntable import Turntable, TurntableScene, footprint_centre
+    from posecom.session.explore import SessionSettings
+    from posecom.simulator.session import planes_for, simulated_session
+    from posecom.simulator.turntable import Turntable, TurntableScene, footprint_centre
 
     row = {"object": name, "turntable": angles_deg, "wraps": 0, "stop": "", "f5": 0.0,
            "chamfer_mm": math.nan, "time_s": 0.0, "candidates": 0}

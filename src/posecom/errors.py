@@ -30,12 +30,12 @@ class ResourceError(ConfigError):
 
 
 class FolderError(PosecomError):
-    """An output folder that holds another run or is in use (:mod:`posecom.rundir`)."""
+    """An output folder that holds another run or is in use (:mod:`posecom.io.rundir`)."""
 
 
 class RunError(PosecomError):
     """A run of a sweep (``posecom bench``) raised; the message names the run and the error
-    (:mod:`posecom.engines`), the original error is its ``__cause__``."""
+    (:mod:`posecom.evaluation.engines`), the original error is its ``__cause__``."""
 
 
 class PosecomWarning(UserWarning):

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from ..sensing import Contacts
+from ..sensing.skin import Contacts
 from .planes import WrapPlane
 
 
@@ -34,7 +34,7 @@ class WrapResult:
         Wall time of planning and collision detection.
     turn : dict, optional
         The turntable's angle (rad), axis (m) and the robot's plane index of a wrap mapped
-        into the object frame (:mod:`posecom.turntable`); written as ``plane.turn``.
+        into the object frame (:mod:`posecom.simulator.turntable`); written as ``plane.turn``.
     """
 
     plane: WrapPlane
