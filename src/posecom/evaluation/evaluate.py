@@ -206,37 +206,6 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
                     time.perf_counter() - start)
 
 
-def object_from_record(record, data=None):
-    """The placed object a run recorded (``session.json``'s ``object``): built-in or file.
-
-    Raises DataError, saying there is no ground truth, for recorded data (``data``, the file
-    a ``posecom estimate`` read, or a JSON source) and a mesh file that is gone.
-    """
-    from ..errors import DataError
-    from ..scene.objects import SceneObject, builtin_object, load_mesh
-
-    source = record.get("source", "") if isinstance(record, dict) else ""
-    if source.startswith("builtin:"):
-        return builtin_object(source.split(":", 1)[1])
-    if not source:
-        raise DataError("the run does not record its object's source; cannot evaluate it")
-    from pathlib import Path
-
-    if Path(source).suffix.lower() == ".json" or source == data:
-        raise DataError(f"no ground truth: the object is recorded data ({source}), not a "
-                        f"simulated one; `posecom evaluate` scores a `posecom run` folder or "
-                        f"a `posecom estimate` of simulated wraps (`posecom wrap`)")
-    if not Path(source).is_file():
-        raise DataError(f"no ground truth: the object's mesh file {source} is not there any "
-                        f"more; put it back to evaluate the run")
-    loaded = load_mesh(source)
-    transform = np.asarray(record.get("transform", np.eye(4)), float)
-    mesh = loaded.mesh.copy()
-    mesh.apply_transform(transform @ np.linalg.inv(loaded.transform))
-    return SceneObject(record.get("name", loaded.name), source, mesh, transform,
-                       loaded.description)
-
-
 def evaluate_directory(run_dir, spec=None, samples=20000):
     """Metrics of a finished ``posecom run`` against its ground truth; writes metrics.json."""
     import json
@@ -258,6 +227,8 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
         raise DataError(f"{run_dir}/session.json is not a posecom session; run `posecom run`")
     spec = spec or spec_from_dict(session.get("robot", {}), source=str(run_dir))
     region = np.asarray(session["settings"]["region"], float)
+    from ..scene.record import object_from_record
+
     obj = object_from_record(session.get("object", {}), session.get("data"))
     truth = GroundTruth.of(obj, spec, samples, region=region)
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))

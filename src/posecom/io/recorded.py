@@ -24,8 +24,8 @@ from importlib import resources
 import numpy as np
 
 from ..errors import DataError, DataWarning, ResourceError
+from .wraps import WRAPS_FORMAT
 
-WRAPS_FORMAT = "posecom.wraps/1"
 SCHEMA_FILE = "wraps-1.schema.json"
 DOCS = "docs/wraps-json.md"
 

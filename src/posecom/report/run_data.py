@@ -177,8 +177,8 @@ def _wraps_of(run_dir, session):
 
 def _truth(session):
     """The true object's trimesh (simulation only), or None."""
-    from ..evaluation.evaluate import object_from_record
     from ..scene.objects import BUILTIN_OBJECTS
+    from ..scene.record import object_from_record
 
     record = session.get("object") or {}
     source = str(record.get("source", ""))

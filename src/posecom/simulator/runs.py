@@ -270,9 +270,9 @@ def resume_run(out, figures=True, save_iterations=False):
     """
     import json
 
-    from ..evaluation.evaluate import object_from_record
     from ..io.session import SessionWriter
     from ..robot.spec import spec_from_dict
+    from ..scene.record import object_from_record
     from ..session.engine import Explorer
     from ..session.settings import SessionSettings
     from .session import candidate_planes, planes_for

@@ -1,0 +1,38 @@
+"""The placed object a run recorded (``session.json``'s ``object``), rebuilt from its source.
+
+Used where a finished or interrupted run is read back: its evaluation against the truth, its
+report's true-mesh overlay and ``posecom run --resume``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataError
+from .objects import SceneObject, builtin_object, load_mesh
+
+
+def object_from_record(record, data=None):
+    """The placed object a run recorded (``session.json``'s ``object``): built-in or file.
+
+    Raises DataError, saying there is no ground truth, for recorded data (``data``, the file
+    a ``posecom estimate`` read, or a JSON source) and a mesh file that is gone.
+    """
+    source = record.get("source", "") if isinstance(record, dict) else ""
+    if source.startswith("builtin:"):
+        return builtin_object(source.split(":", 1)[1])
+    if not source:
+        raise DataError("the run does not record its object's source; cannot evaluate it")
+    if Path(source).suffix.lower() == ".json" or source == data:
+        raise DataError(f"no ground truth: the object is recorded data ({source}), not a "
+                        f"simulated one; `posecom evaluate` scores a `posecom run` folder or "
+                        f"a `posecom estimate` of simulated wraps (`posecom wrap`)")
+    if not Path(source).is_file():
+        raise DataError(f"no ground truth: the object's mesh file {source} is not there any "
+                        f"more; put it back to evaluate the run")
+    loaded = load_mesh(source)
+    transform = np.asarray(record.get("transform", np.eye(4)), float)
+    mesh = loaded.mesh.copy()
+    mesh.apply_transform(transform @ np.linalg.inv(loaded.transform))
+    return SceneObject(record.get("name", loaded.name), source, mesh, transform,
+                       loaded.description)
