@@ -71,3 +71,16 @@ def test_report_command_refuses_a_folder_that_is_no_run(run, tmp_path):
     result = run("report", tmp_path)
     assert result.exit_code == 2
     assert "no readable session.json" in result.output
+
+
+def test_an_iteration_before_any_contact_has_no_fit_in_the_report():
+    from posecom.report.run_page import _iteration
+
+    it = {"iteration": 1, "plane": {"index": 11, "direction": "cw"}, "why": "initial",
+          "status": "partial", "points": {"contact": 0, "arm": 0, "above": 0, "below": 0,
+                                          "region": 0},
+          "hyperparameters": {"sigma_f": None, "length_scale": None, "sigma_n": None},
+          "uncertainties": {"0ccw": None}, "chosen": None, "fit_time_s": 0.0,
+          "wrap_time_ms": 12.0, "continue_reason": ""}
+    page = _iteration(it, None, None, [], 32, 0.15)
+    assert page["info"].startswith("no fit (no contact yet)") and page["stop_level"] is None

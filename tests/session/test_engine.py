@@ -151,3 +151,49 @@ def test_recorded_wraps_then_the_robot(sphere):
         assert step.why == "active" and step.plane.key == r.next_plane.key
         explorer.tell(observation_from_record(records[step.plane.key]))
         assert explorer.iterations_[-1].why == "active" and len(explorer.observations_) == 5
+
+
+def missed(record):
+    """The observation of a wrap that touched nothing (a low object under a high plane)."""
+    import dataclasses
+
+    none = np.zeros((0, 3))
+    return dataclasses.replace(observation_from_record(record), contact_points=none,
+                               contact_normals=none, arm_points=none, complete=False)
+
+
+def test_wraps_that_touch_nothing_lead_to_the_lowest_plane_left(sphere):
+    records, candidates = sphere
+    lowest = min(c.tilt for c in candidates)
+    touching = {c.key for c in candidates if c.tilt == lowest}  # only the lowest plane touches
+    settings = SessionSettings(seed=0, max_wraps=8, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    assert not touching & {p.key for p in explorer.initial_}  # all four initial wraps miss
+    whys = []
+    while not (step := explorer.ask()).done:
+        whys.append(step.why)
+        if step.why == "search":  # the plane left of least tilt
+            assert step.plane.tilt == min(c.tilt for c in explorer.available_)
+            state = json.loads(json.dumps(explorer.state_dict()))  # mid-search, through JSON
+            loaded = Explorer.from_state(state).ask()
+            assert (loaded.plane.key, loaded.why) == (step.plane.key, "search")
+        record = records[step.plane.key]
+        explorer.tell(observation_from_record(record) if step.plane.key in touching
+                      else missed(record))
+    assert whys[:5] == ["initial"] * 4 + ["search"]
+    its = explorer.iterations_
+    assert [it.hyperparameters["sigma_f"] for it in its[:4]] == [None] * 4
+    assert all(it.log_marginal_likelihood is None and it.surface_vertices == 0
+               for it in its[:4])
+    assert its[4].points["contact"] > 0 and its[4].hyperparameters["sigma_f"] > 0
+    assert whys[5] == "active" and explorer.stop_reason_ == "max wraps"
+    assert not explorer.isosurfaces_[-1].empty
+
+
+def test_a_session_that_never_touches_says_so(sphere):
+    records, candidates = sphere
+    explorer = Explorer(candidates, SessionSettings(seed=0, max_wraps=6, **SETTINGS))
+    with pytest.raises(DataError, match="no contact in any of the 6 wraps"):
+        while not (step := explorer.ask()).done:
+            explorer.tell(missed(records[step.plane.key]))
+    assert len(explorer.observations_) == 6 and explorer.model_ is None

@@ -105,8 +105,10 @@ def _iteration(it, mesh, plane, arm, total, threshold):
     u = {k: (None if v is None else round(float(v), 5))
          for k, v in it.get("uncertainties", {}).items()}
     p = it["points"]
-    info = (f"sigma_f {h['sigma_f']:.3f}, l {h['length_scale'] * 1e3:.1f} mm, sigma_n "
-            f"{h['sigma_n']:.3f}; {sum(p.values())} points ({p['contact']} contacts, "
+    fit = ("no fit (no contact yet)" if h["sigma_f"] is None else
+           f"sigma_f {h['sigma_f']:.3f}, l {h['length_scale'] * 1e3:.1f} mm, sigma_n "
+           f"{h['sigma_n']:.3f}")
+    info = (f"{fit}; {sum(p.values())} points ({p['contact']} contacts, "
             f"{p['arm']} arm); fit {it['fit_time_s']:.2f} s, wrap {it['wrap_time_ms']:.0f} ms"
             + (f"; continue: {it['continue_reason']}" if it.get("continue_reason") else ""))
     return {"number": it["iteration"], "label": f"wrap {it['iteration']}/{total}: plane {key} "
@@ -114,7 +116,8 @@ def _iteration(it, mesh, plane, arm, total, threshold):
             "info": info, "mesh": None if mesh is None else _mesh(*mesh),
             "plane": None if plane is None else _polygon_mesh(plane),
             "arm": [[_ints(a[:, i], UNIT) for i in range(3)] for a in arm], "u": u,
-            "chosen": chosen, "stop_level": round(threshold * h["sigma_f"], 5),
+            "chosen": chosen, "stop_level": (None if h["sigma_f"] is None
+                                            else round(threshold * h["sigma_f"], 5)),
             "chart_title": f"u per plane after wrap {it['iteration']}"
                            + (f" (next: {chosen})" if chosen else "")}
 

@@ -8,6 +8,8 @@ refits the GPIS (warm-started from the previous fit), measures the uncertainty u
 left and decides the next step. The rules, in the order they are applied after each wrap:
 
 1. the first ``n_initial`` planes are drawn at random (``numpy.random.default_rng(seed)``);
+   while no wrap has touched the object there is nothing to fit, and after the initial planes
+   the plane left of least tilt is wrapped (``search``) until one does;
 2. no plane left: stop, ``planes exhausted``;
 3. ``max_wraps`` made: stop, ``max wraps``;
 4. the stopping rule (:mod:`posecom.session.stopping`) holds: stop, ``threshold``;
@@ -28,7 +30,15 @@ import numpy as np
 
 from ..errors import ConfigError, DataError
 from ..gpis.surface import plane_uncertainties
-from .explore import Assessment, Iteration, assess, hyperparameters, iteration_record, measure
+from .explore import (
+    Assessment,
+    Iteration,
+    assess,
+    blind_assessment,
+    hyperparameters,
+    iteration_record,
+    measure,
+)
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
 from .stopping import why_not_known
@@ -166,7 +176,8 @@ class Explorer:
         Raises
         ------
         DataError
-            If the plane is not an available candidate, or the wraps hold no contact yet.
+            If the plane is not an available candidate, or no wrap has touched anything and
+            none is left to try (:meth:`_search`).
         ConfigError
             If the session has stopped.
         """
@@ -178,6 +189,10 @@ class Explorer:
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
         self.observations_.append(observation)
         s = self.settings
+        if not any(len(o.contact_points) for o in self.observations_):
+            a = blind_assessment(self.observations_, self.available_, s)
+            return self._record(plane, why, observation, a, self._search(), None, None,
+                                wrap_time_ms)
         a = assess(self.observations_, self.available_, s, self.warm_start_, vertex_std=False,
                    step=s.steering_step)
         nxt, chosen, stop = self._decide(a)
@@ -225,6 +240,27 @@ class Explorer:
         done = any(o.key == key for o in self.observations_)
         raise DataError(f"plane {key} is {'wrapped already' if done else 'not a candidate'}; "
                         f"tell a wrap of one of the {len(self.available_)} planes left")
+
+    def _search(self):
+        """The next step while no wrap has touched the object: the initial planes not yet
+        wrapped, then the plane left of least tilt (the object rests on the table, so the
+        planes nearest to it meet it first), why ``search``.
+
+        Raises
+        ------
+        DataError
+            If no plane is left, or ``max_wraps`` are made, and none has touched anything.
+        """
+        keys = {c.key for c in self.available_}
+        pending = [p for p in self.initial_ if p.key in keys]
+        if pending:
+            return Step(pending[0], "initial")
+        done, limit = len(self.observations_), self.settings.max_wraps
+        if not self.available_ or (limit is not None and done >= limit):
+            raise DataError(f"no contact in any of the {done} wraps: the robot never touched "
+                            f"the object (is it within reach of the wrapping planes?)")
+        tilt = np.array([c.tilt for c in self.available_], dtype=float)
+        return Step(self.available_[int(np.argmin(np.nan_to_num(tilt, nan=np.inf)))], "search")
 
     def _decide(self, a):
         """(next step, chosen record, stop reason) after an assessment (the module's rules)."""
@@ -277,7 +313,8 @@ class Explorer:
     def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):
         """Keep an assessment as the fitted state and record its iteration."""
         self.assessment_, self.model_, self.training_set_ = a, a.model, a.training_set
-        self.warm_start_ = tuple(hyperparameters(a.model).values())
+        if a.model is not None:  # wraps that touched nothing leave no fit to start from
+            self.warm_start_ = tuple(hyperparameters(a.model).values())
         self.isosurfaces_.append(a.isosurface)
         record = iteration_record(len(self.observations_), plane, why, observation, a,
                                   self.available_, chosen, wrap_ms)

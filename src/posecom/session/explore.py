@@ -19,7 +19,7 @@ from ..errors import DataError
 from ..gpis.data import training_set
 from ..gpis.model import GPIS
 from ..gpis.prior import make_prior
-from ..gpis.surface import extract_isosurface, plane_uncertainties
+from ..gpis.surface import Isosurface, extract_isosurface, grid_axes, plane_uncertainties
 from .settings import (  # noqa: F401  (the session's names, re-exported from posecom.session.settings)
     COLD_RESTARTS,  # noqa: F401
     COLD_SUBSAMPLE,  # noqa: F401
@@ -169,23 +169,40 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
 
 
-def session_training_set(observations, settings):
+def session_training_set(observations, settings, require_contact=True):
     """T of a session's wraps on its settings (:func:`posecom.gpis.data.training_set`).
 
     Raises
     ------
     DataError
-        If the wraps hold no contact point.
+        If the wraps hold no contact point (and ``require_contact``).
     """
     s = settings
     T = training_set(observations, s.offset, s.use_arm_points,
                      region=s.region if s.region_points else None,
                      consistent=s.consistent_offsets, table=s.table_height,
                      thin_spacing=s.thin, below=s.below_points)
-    if T.counts()["contact"] == 0:
+    if require_contact and T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
     return T
+
+
+def blind_assessment(observations, available, settings):
+    """The :class:`Assessment` of wraps that have touched nothing yet: nothing to estimate.
+
+    T holds no contact (only the arm points of complete wraps, if any), so no GPIS is fitted:
+    ``model`` is None, the isosurface is empty (the grid all outside, +1) and every plane's u
+    is NaN. The engine then looks for the object (:class:`posecom.session.engine.Explorer`).
+    """
+    s = settings
+    T = session_training_set(observations, s, require_contact=False)
+    region, step = np.array(s.region), s.steering_step
+    axes = grid_axes(region, step)
+    spacing = (region[:, 1] - region[:, 0]) / (np.array([a.size for a in axes]) - 1)
+    iso = Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
+                     np.ones(tuple(a.size for a in axes)), region, step, spacing)
+    return Assessment(T, None, iso, np.full(len(available), np.nan), 0.0, 0.0)
 
 
 def refit(observations, settings, hyperparameters):
@@ -204,7 +221,10 @@ def refit(observations, settings, hyperparameters):
 
 
 def hyperparameters(model):
-    """The fitted hyperparameters of a GPIS as a record: sigma_f, length_scale (m), sigma_n."""
+    """The fitted hyperparameters of a GPIS as a record: sigma_f, length_scale (m), sigma_n
+    (None each without a model: wraps that touched nothing)."""
+    if model is None:
+        return {"sigma_f": None, "length_scale": None, "sigma_n": None}
     return {"sigma_f": model.sigma_f_, "length_scale": model.length_scale_,
             "sigma_n": model.sigma_n_}
 
@@ -233,7 +253,8 @@ def iteration_record(number, plane, why, observation, a, available, chosen, wrap
         status="complete" if observation.complete else "partial",
         points=a.training_set.counts(),
         hyperparameters=hyperparameters(model),
-        log_marginal_likelihood=float(model.log_marginal_likelihood_value_),
+        log_marginal_likelihood=(None if model is None
+                                 else float(model.log_marginal_likelihood_value_)),
         uncertainties={p.key: float(v) for p, v in zip(available, a.uncertainties,
                                                         strict=True)},
         chosen=chosen, surface_vertices=len(a.isosurface.vertices), wrap_time_ms=wrap_ms,
