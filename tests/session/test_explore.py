@@ -83,7 +83,8 @@ def test_no_contacts_is_a_clear_error(sphere_wraps):
         obs.contact_normals = obs.contact_normals[:0]
         return obs, 0.0
 
-    with pytest.raises(DataError, match="no contact points"):
+    # every plane is tried (the initial ones, then the search) before the session gives up
+    with pytest.raises(DataError, match=f"no contact in any of the {len(candidates)} wraps"):
         Session(candidates, empty).run()
 
 
