@@ -31,14 +31,18 @@ D = 0.005
 
 
 def ellipsoid_set(n, seed=0):
-    rng = np.random.default_rng(seed)
-    u = rng.normal(size=(n, 3))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    p = CENTRE + SEMI * u
-    normal = (p - CENTRE) / SEMI ** 2
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    X = np.vstack([p, p + D * normal, p - D * normal])
-    return X, np.concatenate([np.zeros(n), np.ones(n), -np.ones(n)])
+    """(X, y) of T (the session's rule, :func:`posecom.gpis.data.training_set`) of n contacts
+    spread over an ellipsoid, as one wrap with the surface normals."""
+    from posecom.gpis.data import WrapObservation, training_set
+
+    directions = np.random.default_rng(seed).normal(size=(n, 3))
+    contacts = CENTRE + SEMI * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    normals = (contacts - CENTRE) / SEMI ** 2
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    wrap = WrapObservation(0, "ccw", CENTRE, np.array([0.0, 0.0, 1.0]), contacts, normals,
+                           np.zeros((0, 3)), False)
+    T = training_set([wrap], offset=D)
+    return T.X, T.y
 
 
 def timed(func, repeats):
