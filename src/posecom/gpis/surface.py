@@ -64,6 +64,14 @@ class Isosurface:
     step: float
     spacing: np.ndarray
 
+    @classmethod
+    def without_surface(cls, grid_mean, region, step):
+        """An isosurface with no vertices over ``grid_mean``'s grid (nothing crosses 0)."""
+        region = np.asarray(region, dtype=np.float64)
+        spacing = (region[:, 1] - region[:, 0]) / (np.asarray(grid_mean.shape) - 1)
+        return cls(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0), grid_mean,
+                   region, step, spacing)
+
     @property
     def empty(self):
         """bool: True when the mean has no zero crossing in the region (no vertices)."""
@@ -129,17 +137,8 @@ def grid_axes(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
     return [np.linspace(lo, hi, n) for (lo, hi), n in zip(region, counts, strict=True)]
 
 
-#: Largest error (units of y) of the grid mean where the estimator can bound it
-#: (``predict_mean``, e.g. :meth:`posecom.gpis.model.GPIS.predict_mean`): about 0.5 um of
-#: surface position for a mean that changes by 1 over the offset d = 5 mm.
-GRID_MEAN_ATOL = 1e-4
-
-
 def _predict_chunk(estimator, points, return_std):
-    if not return_std and hasattr(estimator, "predict_mean"):
-        out = estimator.predict_mean(points, GRID_MEAN_ATOL)
-    else:
-        out = estimator.predict(points, return_std=return_std)
+    out = estimator.predict(points, return_std=return_std)
     mean, std = out if return_std else (out, None)
     k = points.shape[0]
     mean = np.asarray(mean, dtype=np.float64).reshape(-1)
@@ -260,8 +259,7 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
     volume = grid_mean.astype(np.float32)
     volume[volume == 0] = np.float32(ZERO_NUDGE)
     if volume.min() > 0 or volume.max() < 0:
-        return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
-                          grid_mean, region, step, spacing)
+        return Isosurface.without_surface(grid_mean, region, step)
     # With 'descent' skimage winds faces so that right-hand normals point toward increasing values
     # (its docs speak of a left-hand rule), i.e. outward here; the tests check the signed volume.
     origin = region[:, 0].copy()
@@ -278,8 +276,7 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
         radius = 2.0 * float(spacing.max()) if support_radius is None else float(support_radius)
         _, vertices, faces = supported_components(vertices, faces, np.asarray(support), radius)
         if len(vertices) == 0:
-            return Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
-                              grid_mean, region, step, spacing)
+            return Isosurface.without_surface(grid_mean, region, step)
     if vertex_std:
         _, std = _predict(estimator, vertices, True)
     else:

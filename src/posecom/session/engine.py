@@ -241,6 +241,12 @@ class Explorer:
         raise DataError(f"plane {key} is {'wrapped already' if done else 'not a candidate'}; "
                         f"tell a wrap of one of the {len(self.available_)} planes left")
 
+    def _pending_initial(self):
+        """The first initial plane not yet wrapped, as a Step, or None."""
+        keys = {c.key for c in self.available_}
+        pending = [p for p in self.initial_ if p.key in keys]
+        return Step(pending[0], "initial") if pending else None
+
     def _search(self):
         """The next step while no wrap has touched the object: the initial planes not yet
         wrapped, then the plane left of least tilt (the object rests on the table, so the
@@ -251,10 +257,9 @@ class Explorer:
         DataError
             If no plane is left, or ``max_wraps`` are made, and none has touched anything.
         """
-        keys = {c.key for c in self.available_}
-        pending = [p for p in self.initial_ if p.key in keys]
-        if pending:
-            return Step(pending[0], "initial")
+        pending = self._pending_initial()
+        if pending is not None:
+            return pending
         done, limit = len(self.observations_), self.settings.max_wraps
         if not self.available_ or (limit is not None and done >= limit):
             raise DataError(f"no contact in any of the {done} wraps: the robot never touched "
@@ -265,11 +270,8 @@ class Explorer:
     def _decide(self, a):
         """(next step, chosen record, stop reason) after an assessment (the module's rules)."""
         s, done, available = self.settings, len(self.observations_), self.available_
-        if done < len(self.initial_):
-            keys = {c.key for c in available}
-            pending = [p for p in self.initial_ if p.key in keys]
-            if pending:
-                return Step(pending[0], "initial"), None, None
+        if done < len(self.initial_) and (pending := self._pending_initial()) is not None:
+            return pending, None, None
         if not available:
             return None, None, "planes exhausted"
         if s.max_wraps is not None and done >= s.max_wraps:

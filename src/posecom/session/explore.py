@@ -198,10 +198,8 @@ def blind_assessment(observations, available, settings):
     s = settings
     T = session_training_set(observations, s, require_contact=False)
     region, step = np.array(s.region), s.steering_step
-    axes = grid_axes(region, step)
-    spacing = (region[:, 1] - region[:, 0]) / (np.array([a.size for a in axes]) - 1)
-    iso = Isosurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0),
-                     np.ones(tuple(a.size for a in axes)), region, step, spacing)
+    outside = np.ones(tuple(a.size for a in grid_axes(region, step)))
+    iso = Isosurface.without_surface(outside, region, step)
     return Assessment(T, None, iso, np.full(len(available), np.nan), 0.0, 0.0)
 
 
