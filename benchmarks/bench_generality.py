@@ -11,8 +11,10 @@ table is also written to ``--out`` if given.
 """
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 from posecom.evaluation.generality import format_table, run_set, write_table
 from posecom.region import resolve_region
@@ -45,6 +47,8 @@ def main(argv=None):
                    seed=args.seed, **kwargs)
     wall = time.perf_counter() - start
     text = write_table(rows, args.out) if args.out else format_table(rows)
+    if args.out:  # every score of every row, for what the table leaves out
+        Path(args.out).with_suffix(".json").write_text(json.dumps(rows, indent=1))
     extra = {k: v for k, v in kwargs.items() if k != "region"}
     print(text + f"\nWall time {wall:.0f} s with {args.jobs} job(s), region {args.region}, "
           f"settings {extra or 'default'}.")

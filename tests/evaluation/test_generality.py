@@ -46,7 +46,8 @@ def test_write_table(tmp_path):
     f5 = [0.91, 0.42, 0.75, 0.99, 0.0]
     stops = ["threshold", "threshold", "max wraps", "planes exhausted", "error: bad | mesh"]
     rows = [{"object": f"o{i}", "extents_cm": (1.0, 2.5, 3.0), "wraps": 6, "stop_reason": s,
-             "f5": f, "chamfer_mm": math.nan if s.startswith("error") else 3.21, "time_s": 4.56}
+             "f5": f, "chamfer_mm": math.nan if s.startswith("error") else 3.21,
+             "reach_f5": min(1.0, f + 0.05), "time_s": 4.56}
             for i, (f, s) in enumerate(zip(f5, stops, strict=True))]
     path = tmp_path / "generality.md"
     text = write_table(rows, path)
@@ -54,7 +55,7 @@ def test_write_table(tmp_path):
     lines = text.splitlines()
     assert lines[0].startswith("| object | extents (cm) | wraps | stop reason | F-score@5 mm")
     assert len([ln for ln in lines if ln.startswith("| o") and not ln.startswith("| object")]) == 5
-    assert "| o0 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.910 | 3.21 | 4.6 |" in lines
+    assert "| o0 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.910 | 3.21 | 0.960 | 4.6 |" in lines
     assert "error: bad / mesh" in text  # a '|' in a message does not break the table
     last = lines[-1]
     assert last == summary(rows)
@@ -65,13 +66,17 @@ def test_write_table(tmp_path):
 
 def test_table_has_a_seed_column_when_rows_hold_more_than_one_seed():
     row = {"object": "can", "extents_cm": (10.0, 10.0, 12.0), "wraps": 4,
-           "stop_reason": "max wraps", "f5": 0.5, "chamfer_mm": 3.0, "time_s": 2.0}
+           "stop_reason": "max wraps", "f5": 0.5, "chamfer_mm": 3.0, "reach_f5": 0.75,
+           "time_s": 2.0}
     one = format_table([dict(row, seed=0), dict(row, object="cone", seed=0)]).splitlines()
     assert one[0].startswith("| object | extents (cm) |")
     two = format_table([dict(row, seed=0), dict(row, seed=1, f5=0.25)]).splitlines()
     assert two[0].startswith("| object | seed | extents (cm) | wraps |")
-    assert two[2:4] == ["| can | 0 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.500 | 3.00 | 2.0 |",
-                        "| can | 1 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.250 | 3.00 | 2.0 |"]
+    assert two[2:4] == [
+        "| can | 0 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.500 | 3.00 | 0.750 | 2.0 |",
+        "| can | 1 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.250 | 3.00 | 0.750 | 2.0 |"]
+    no_reach = {k: v for k, v in row.items() if k != "reach_f5"}
+    assert format_table([no_reach]).splitlines()[2].endswith("| 3.00 | — | 2.0 |")
     assert two[-1].startswith("2 sessions: median F-score@5 mm 0.375")
 
 

@@ -89,3 +89,42 @@ def test_not_positive_definite_gives_minus_inf_and_zero_derivatives(data, monkey
     assert lik.value(np.log(HYPERS[0])) == -np.inf
     np.testing.assert_array_equal(lik.gradient(), np.zeros(3))
     np.testing.assert_array_equal(lik.hessian(), np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("hyper", HYPERS)
+def test_cholesky_state_is_fitted_state_bit_for_bit(data, hyper):
+    """The one-buffer factor of a fit equals the LML object's, and is a clean lower factor."""
+    from posecom.gpis.likelihood import cholesky_state
+
+    X, y = data
+    theta = np.log(hyper)
+    L, alpha, lml = cholesky_state(X, y, theta)
+    L_ref, alpha_ref, lml_ref = LogMarginalLikelihood(X, y).fitted_state(theta)
+    np.testing.assert_array_equal(L, L_ref)
+    np.testing.assert_array_equal(alpha, alpha_ref)
+    assert lml == lml_ref == pytest.approx(dense_reference(X, y, theta)[0], rel=1e-9)
+    assert L.flags.f_contiguous and not np.triu(L, 1).any()
+
+
+def test_cholesky_state_adds_jitter_to_a_singular_kernel(data, monkeypatch):
+    """Repeated rows and no noise: the jitter sequence of the LML object makes K positive
+    definite, the same values; beyond it, a clear error."""
+    import types
+
+    from posecom.errors import PosecomError
+    from posecom.gpis import likelihood
+    from posecom.gpis.likelihood import cholesky_state
+
+    X, y = data
+    X, y = np.vstack([X, X]), np.concatenate([y, y])
+    theta = np.log([1.0, 0.03, 1e-12])
+    L, alpha, _ = cholesky_state(X, y, theta)
+    L_ref, alpha_ref, _ = LogMarginalLikelihood(X, y).fitted_state(theta)
+    np.testing.assert_array_equal(L, L_ref)
+    np.testing.assert_array_equal(alpha, alpha_ref)
+    calls = []
+    failing = types.SimpleNamespace(dpotrf=lambda a, **k: calls.append(1) or (a, 1))
+    monkeypatch.setattr(likelihood, "lapack", failing)
+    with pytest.raises(PosecomError, match="positive definite"):
+        cholesky_state(X, y, theta)
+    assert len(calls) == 1 + len(likelihood._JITTER)  # every jitter was tried

@@ -228,20 +228,41 @@ def test_plane_cut_sphere_closed_form(icosphere, frac):
     circle = np.sqrt(RADIUS**2 - d**2)
     assert np.all(np.abs((points - foot) @ n) < 1e-9)
     # Cut points lie on chords of the icosphere: inside the circle by at most the mesh's sag.
+    # A sample is the centroid of the pieces in one cube of side `spacing`: inside the circle
+    # (convex), off it by at most the sag plus the sagitta of a cube's diagonal.
     rho = np.linalg.norm(points - foot, axis=1)
     assert np.all(rho <= circle + 1e-12)
-    assert np.all(rho > circle - 2e-4)
-    assert lengths.sum() == pytest.approx(2 * np.pi * circle, rel=0.01)
-    assert np.all(lengths <= spacing + 1e-12)
-    assert len(points) >= 2 * np.pi * circle / spacing
+    assert np.all(rho > circle - 2e-4 - (np.sqrt(3) * spacing) ** 2 / (8 * circle))
+    length = 2 * np.pi * circle
+    assert lengths.sum() == pytest.approx(length, rel=0.01)
+    # About one sample per `spacing` of arc: a curve of length L crosses between L / (sqrt(3) s)
+    # and sqrt(3) L / s cubes (plus a few where it turns).
+    assert length / (np.sqrt(3) * spacing) <= len(points) <= np.sqrt(3) * length / spacing + 8
 
 
-def test_plane_cut_short_segments_represented(icosphere):
+def test_plane_cut_one_sample_per_cube(icosphere):
+    """However short the mesh's segments, a cube gives one sample: the length-weighted centroid
+    of its pieces, standing for all of their length."""
     n = np.array([0.0, 0.0, 1.0])
-    d = (icosphere.vertices[icosphere.faces] - CENTRE) @ n
+    tri = icosphere.vertices[icosphere.faces]
+    d = (tri - CENTRE) @ n
     cut_faces = np.count_nonzero((d.max(axis=1) > 0) & (d.min(axis=1) <= 0))
-    points = plane_cut(icosphere.vertices, icosphere.faces, CENTRE, n, spacing=1.0)
-    assert len(points) == cut_faces > 0  # one midpoint per cut triangle however short
+    fine = plane_cut(icosphere.vertices, icosphere.faces, CENTRE, n, spacing=1e-5)
+    assert len(fine) > cut_faces  # pieces of 10 um: many per segment
+    points, lengths = plane_cut(icosphere.vertices, icosphere.faces, CENTRE, n, spacing=1.0,
+                                return_lengths=True)
+    assert points.shape == (1, 3)  # the whole cut lies in one 1 m cube
+    assert lengths[0] == pytest.approx(2 * np.pi * RADIUS, rel=0.01)
+    np.testing.assert_allclose(points[0], CENTRE, atol=1e-4)  # a great circle's centroid
+
+
+def test_plane_cut_touching_at_a_vertex_is_finite():
+    """A plane through a vertex only (pieces of zero length) still gives finite samples."""
+    vertices = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.01], [0.0, 0.01, 0.01]])
+    points, lengths = plane_cut(vertices, [[0, 1, 2]], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.002,
+                                return_lengths=True)
+    np.testing.assert_allclose(points, [[0.0, 0.0, 0.0]], atol=1e-15)
+    assert lengths.tolist() == [0.0]
 
 
 def test_plane_cut_misses(icosphere):

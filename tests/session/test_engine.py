@@ -197,3 +197,31 @@ def test_a_session_that_never_touches_says_so(sphere):
         while not (step := explorer.ask()).done:
             explorer.tell(missed(records[step.plane.key]))
     assert len(explorer.observations_) == 6 and explorer.model_ is None
+
+
+def test_a_wrap_that_adds_no_row_keeps_the_estimate(sphere):
+    """A wrap that touches nothing leaves T as it was: the engine keeps the estimate (no fit)
+    and drops that plane's u, which is what a refit from its optimum gives."""
+    from posecom.session.explore import assess
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, max_wraps=8, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=5)
+    before, model = explorer.iterations_[-1], explorer.model_
+    step = explorer.ask()
+    assert not step.done
+    it = explorer.tell(missed(records[step.plane.key]))
+    assert explorer.model_ is model and it.fit_time_s == 0.0
+    assert it.hyperparameters == before.hyperparameters and it.points == before.points
+    kept = {k: v for k, v in before.uncertainties.items() if k != step.plane.key}
+    assert list(it.uncertainties) == list(kept)
+    np.testing.assert_array_equal(list(it.uncertainties.values()), list(kept.values()))
+    refit = assess(explorer.observations_, explorer.available_, settings, explorer.warm_start_,
+                   vertex_std=False, step=settings.steering_step)
+    np.testing.assert_allclose(refit.uncertainties, list(kept.values()), rtol=1e-4)
+    # and through a saved state: the continuation keeps it too
+    loaded = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())))
+    nxt = loaded.ask()
+    again = loaded.tell(missed(records[nxt.plane.key]))
+    assert again.fit_time_s == 0.0 and again.hyperparameters == before.hyperparameters

@@ -25,7 +25,7 @@ COLUMNS = ("object", "extents_cm", "wraps", "stop_reason", "f5", "chamfer_mm", "
 #: F-score@5 mm below which a session that stopped on its threshold counts as stopped early.
 EARLY_F5 = 0.80
 _HEADER = ("object", "extents (cm)", "wraps", "stop reason", "F-score@5 mm", "Chamfer (mm)",
-           "time (s)")
+           "F-score@5 mm, reachable part", "time (s)")
 
 
 def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, samples=5000):
@@ -53,7 +53,9 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         The :data:`COLUMNS`: ``extents_cm`` (3,) tuple (cm), ``wraps`` made, ``stop_reason``
         (``"error: <message>"`` when a PosecomError stopped the session; then ``f5`` is 0 and
         ``chamfer_mm`` NaN), ``f5`` in [0, 1], ``chamfer_mm`` (mm) and ``time_s``, the session's
-        wall time (s); plus ``f2``, ``f10`` and ``reach_f5``.
+        wall time (s); plus ``f2``, ``f10`` and ``reach_f5`` (F-score@5 mm on the part of the
+        true surface within 5 mm of a contact of some wrap of the default candidate set of the
+        session's region on the true mesh, docs/metrics.md, "The reachable part").
     """
     from ..robot.spec import get_preset
     from ..session.explore import SessionSettings
@@ -72,7 +74,8 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         session, _ = simulated_session(obj, spec, settings, planes=planes)
         row["time_s"] = time.perf_counter() - start
         row["wraps"], row["stop_reason"] = len(session.iterations), session.stop_reason_
-        scores = surface_scores(session.isosurfaces_[-1], GroundTruth.of(obj, spec, samples))
+        truth = GroundTruth.of(obj, spec, samples, region=settings.region)  # the session's wraps
+        scores = surface_scores(session.isosurfaces_[-1], truth)
     except PosecomError as err:
         row["time_s"] = time.perf_counter() - start
         row["stop_reason"] = f"error: {err}"
@@ -188,7 +191,8 @@ def format_table(rows):
         ext = " x ".join(_cell(e, 1) for e in r["extents_cm"])
         cells = (r["object"], *((str(r.get("seed")),) * seeded), ext, str(r["wraps"]),
                  r["stop_reason"].replace("|", "/"), _cell(r["f5"], 3),
-                 _cell(r["chamfer_mm"], 2), _cell(r["time_s"], 1))
+                 _cell(r["chamfer_mm"], 2), _cell(r.get("reach_f5", math.nan), 3),
+                 _cell(r["time_s"], 1))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n\n" + summary(rows) + "\n"
 

@@ -14,7 +14,7 @@ line-search trial costs), :meth:`~LogMarginalLikelihood.gradient` adds one ``pot
 
 import numpy as np
 from scipy.linalg import lapack
-from scipy.spatial.distance import pdist, squareform
+from scipy.spatial.distance import cdist, pdist, squareform
 
 from posecom.errors import PosecomError
 
@@ -192,3 +192,48 @@ class LogMarginalLikelihood:
                                "bounds or remove duplicate training points")
         L = np.triu(self.K).T  # lower factor, Fortran-ordered as LAPACK likes it
         return L, self.alpha.copy(), lml
+
+
+def cholesky_state(X, y, theta):
+    """(L, alpha, lml) at ``theta`` on one (m, m) buffer: a fit's factor of all of T.
+
+    The same numbers as :meth:`LogMarginalLikelihood.fitted_state` (the same operations in the
+    same order, so the same bits), without its distance, exponential and copy buffers: a fit
+    that optimised on a subsample factorises all of T just once, and there the buffers (four
+    of 96 MB at m = 3,500) and their page faults cost as much as the factorisation.
+
+    Parameters
+    ----------
+    X : ndarray of shape (m, 3)
+    y : ndarray of shape (m,)
+    theta : ndarray of shape (3,)
+        log(sigma_f, length_scale, sigma_n).
+
+    Returns
+    -------
+    L : ndarray of shape (m, m)
+        Lower Cholesky factor of K (Fortran-ordered, zero above the diagonal).
+    alpha : ndarray of shape (m,)
+        K^-1 y.
+    lml : float
+    """
+    sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
+    m = len(y)
+    for jitter in (0.0, *_JITTER):
+        K = cdist(X, X, "sqeuclidean")  # symmetric: K.T is the Fortran array LAPACK takes
+        K *= -0.5 / l2
+        np.exp(K, out=K)
+        K *= sf2
+        np.einsum("ii->i", K)[...] += sn2 + jitter * sf2
+        c, info = lapack.dpotrf(K.T, lower=1, overwrite_a=1, clean=0)
+        if info == 0:
+            break
+    else:
+        raise PosecomError("Expected a positive definite kernel matrix; widen the sigma_n "
+                           "bounds or remove duplicate training points")
+    for i in range(1, m):  # clear the strict upper triangle of L (rows of K.T's transpose)
+        K[i, :i] = 0.0
+    L = K.T
+    alpha, _ = lapack.dpotrs(L, y, lower=1)
+    lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L)).sum() - 0.5 * m * _LOG_2PI)
+    return L, alpha, lml

@@ -20,7 +20,7 @@ from scipy.spatial.distance import cdist
 
 from posecom.errors import PosecomError
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_point_array
-from posecom.gpis.likelihood import LogMarginalLikelihood
+from posecom.gpis.likelihood import LogMarginalLikelihood, cholesky_state
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton
 from posecom.gpis.prior import make_prior
 from posecom.validation import check_array, check_points
@@ -235,9 +235,14 @@ class GPIS(Params):
         prior = make_prior(self.prior).fit(X, y)
         r = y - prior(X)  # the GP models the residual (the prior evaluated once)
         with _one_blas_thread():
-            lik = LogMarginalLikelihood(X, r)
-            theta = self._optimised_theta(X, r, theta0, warm_start is not None, lik)
-            self.L_, self.alpha_, self.log_marginal_likelihood_value_ = lik.fitted_state(theta)
+            if self.optimize and not _over(len(X), self.fit_subsample):
+                lik = LogMarginalLikelihood(X, r)  # the optimiser's, on all rows
+                theta = self._optimised_theta(X, r, theta0, warm_start is not None, lik)
+                state = lik.fitted_state(theta)
+            else:  # all rows are factorised once, at the optimum of a subsample (or as given)
+                theta = self._optimised_theta(X, r, theta0, warm_start is not None)
+                state = cholesky_state(X, r, theta)
+            self.L_, self.alpha_, self.log_marginal_likelihood_value_ = state
         self.X_train_, self.y_train_, self.prior_ = X, y, prior
         self.theta_ = np.asarray(theta, dtype=np.float64).copy()
         self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))

@@ -302,6 +302,8 @@ class HullMean(SphereMean):
         order = np.argsort(ids, kind="stable")
         new_cell = np.r_[True, ids[order][1:] != ids[order][:-1]]
         starts = np.flatnonzero(new_cell)
+        if len(starts) * MIN_POINTS_PER_CUBE > len(X):  # cubes cost more than the points
+            return np.zeros(len(X))
         cell = np.empty(len(X), dtype=np.int64)
         cell[order] = np.cumsum(new_cell) - 1
         lo = np.minimum.reduceat(X[order], starts, axis=0)
@@ -329,6 +331,11 @@ class HullMean(SphereMean):
 #: planes: most cubes of a region far larger than the object are decided whole at the first,
 #: most of the rest within a few millimetres of the hull at the second.
 HULL_CELLS = (0.032, 0.008)
+
+#: A level of cubes is used where they hold at least this many points each on average: a cube
+#: costs twice a point (its facet planes' range, not their value), and a grid as coarse as the
+#: cubes (the steering grid at 8 mm) has one point per cube.
+MIN_POINTS_PER_CUBE = 4
 
 #: The foot of an object on the table: the contacts within this many prior widths w (2 w =
 #: 2 d = 1 cm, the targets' step) of the lowest one, projected on the table by

@@ -288,8 +288,13 @@ def plane_cut(vertices, faces, plane_point, plane_normal, spacing, return_length
     """Points sampled along the intersection of a triangle mesh with a plane.
 
     Every cut triangle gives one segment, split into ``ceil(length / spacing)`` equal pieces
-    (at least one); the sample is the midpoint of each piece, so short segments are represented
-    and shared segment ends are not counted twice.
+    (at least one). The pieces are binned in cubes of side ``spacing`` (anchored at the
+    origin); each cube gives one sample, the length-weighted centroid of its pieces' midpoints,
+    standing for all the cut length in the cube (the midpoint rule of the integral along the
+    cut, per cube). So the samples are about ``spacing`` apart however finely the mesh is
+    triangulated (a marching-cubes mesh cuts into segments of a fraction of its step), every
+    piece of the cut is counted once, and a sample is within the sagitta of the cut's curve
+    (spacing^2 / 8 r at radius of curvature r: 0.2 mm at 8 mm and r = 4 cm) of the mesh.
 
     Parameters
     ----------
@@ -300,9 +305,9 @@ def plane_cut(vertices, faces, plane_point, plane_normal, spacing, return_length
     plane_normal : array-like, shape (3,)
         Unit normal of the plane.
     spacing : float
-        Largest distance (m) between consecutive samples along a segment.
+        Side (m) of the cubes in which the cut is sampled once.
     return_lengths : bool
-        Also return the length of cut each sample stands for.
+        Also return the length of cut each sample stands for (they sum to the cut's length).
 
     Returns
     -------
@@ -339,10 +344,23 @@ def plane_cut(vertices, faces, plane_point, plane_normal, spacing, return_length
     seg = np.repeat(rows, pieces)
     offset = np.cumsum(pieces) - pieces
     frac = (np.arange(seg.size) - offset[seg] + 0.5) / pieces[seg]
-    points = start[seg] + frac[:, None] * (stop[seg] - start[seg])
-    if return_lengths:
-        return points, (length / pieces)[seg]
-    return points
+    points, lengths = _one_per_cube(start[seg] + frac[:, None] * (stop[seg] - start[seg]),
+                                    (length / pieces)[seg], spacing)
+    return (points, lengths) if return_lengths else points
+
+
+def _one_per_cube(points, lengths, side):
+    """Per cube of ``side``: the length-weighted centroid of its pieces and their total length."""
+    if len(points) == 0:
+        return points, lengths
+    _, cube = np.unique(np.floor(points / side).astype(np.int64), axis=0, return_inverse=True)
+    cube = cube.reshape(-1)
+    # Weights never all zero (pieces of zero length where a vertex lies on the plane): a cube
+    # of only those gets their plain centroid; the tiny weight changes no other sum.
+    w = lengths + np.finfo(float).tiny
+    centroid = np.column_stack([np.bincount(cube, weights=w * points[:, k])
+                                for k in range(3)]) / np.bincount(cube, weights=w)[:, None]
+    return centroid, np.bincount(cube, weights=lengths)
 
 
 def _weighted_means(values, weights, counts):
@@ -367,7 +385,10 @@ def plane_uncertainties(estimator, isosurface, planes, spacing=None):
     planes : sequence of (point, normal)
         Each a point (3,) and a unit normal (3,).
     spacing : float, optional
-        Sample spacing along the cuts (m); default the isosurface's grid step.
+        Sample spacing along the cuts (m, :func:`plane_cut`), at most half the estimator's
+        length scale ``length_scale_``; default the isosurface's grid step. u of cubes of 4-8 mm
+        is within 0.005 sigma_f of u of 2 mm cubes, and of 5 mm cubes within 0.001
+        (``benchmarks/bench_cut.py``; docs/estimation.md, "Speed").
 
     Returns
     -------
@@ -376,7 +397,9 @@ def plane_uncertainties(estimator, isosurface, planes, spacing=None):
     counts : ndarray of int, shape (len(planes),)
         Number of cut points per plane (0 where ``u`` is NaN).
     """
-    spacing = isosurface.step if spacing is None else spacing
+    # The std varies on the scale of l: two cubes per l at least.
+    spacing = min(isosurface.step if spacing is None else spacing,
+                  0.5 * getattr(estimator, "length_scale_", np.inf))
     planes = list(planes)
     points, lengths, counts = [], [], np.zeros(len(planes), dtype=np.int64)
     for i, (point, normal) in enumerate(planes):
@@ -409,7 +432,7 @@ def plane_uncertainty(estimator, isosurface, plane_point, plane_normal, spacing=
     plane_normal : array-like, shape (3,)
         Unit normal.
     spacing : float, optional
-        Sample spacing along the cut (m); default the isosurface's grid step.
+        Sample spacing along the cut (m); default as :func:`plane_uncertainties`'.
 
     Returns
     -------

@@ -38,6 +38,8 @@ from .explore import (
     hyperparameters,
     iteration_record,
     measure,
+    same_training_set,
+    session_training_set,
 )
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
@@ -193,14 +195,25 @@ class Explorer:
             a = blind_assessment(self.observations_, self.available_, s)
             return self._record(plane, why, observation, a, self._search(), None, None,
                                 wrap_time_ms)
-        a = assess(self.observations_, self.available_, s, self.warm_start_, vertex_std=False,
-                   step=s.steering_step)
+        a = self._steering_assessment()
         nxt, chosen, stop = self._decide(a)
         if stop is not None:
             a, stop = self._final(a, stop)
             if stop is None:  # the final estimate is not known after all: go on from it
                 nxt, chosen, _ = self._decide(a)
         return self._record(plane, why, observation, a, nxt, chosen, stop, wrap_time_ms)
+
+    def _steering_assessment(self):
+        """The assessment after a wrap: the warm fit, or the estimate as it was if the wrap
+        added no row to T (:meth:`Assessment.restricted`)."""
+        s = self.settings
+        T = session_training_set(self.observations_, s)
+        if same_training_set(T, self.training_set_) and self.assessment_ is not None:
+            kept = self.assessment_.restricted(self.available_)
+            if kept is not None:
+                return kept
+        return assess(self.observations_, self.available_, s, self.warm_start_,
+                      vertex_std=False, step=s.steering_step, training=T)
 
     def tell_recorded(self, observations):
         """Add wraps made before (recorded data) and assess them with one cold fit.
@@ -305,7 +318,8 @@ class Explorer:
             return final, ("threshold" if final.check_stop(s)[0] else None)
         # Why the final estimate is not known, over every candidate plane.
         u, _ = plane_uncertainties(final.model, final.isosurface,
-                                   [(p.point, p.normal) for p in self.candidates])
+                                   [(p.point, p.normal) for p in self.candidates],
+                                   spacing=s.steering_step)
         left = {p.key for p in available}
         wrapped = np.array([p.key not in left for p in self.candidates])
         self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
@@ -415,6 +429,9 @@ class Explorer:
         if self.stop_reason_ is not None:  # the final estimate, for the Stop
             self.assessment_ = measure(T, model, self.available_, self.settings)
             self.isosurfaces_[-1] = self.assessment_.isosurface
+        else:  # the steering estimate, which a wrap that touches nothing keeps
+            self.assessment_ = measure(T, model, self.available_, self.settings,
+                                       vertex_std=False, step=self.settings.steering_step)
 
 
 def _candidate_record(c):

@@ -91,6 +91,22 @@ class Assessment:
     uncertainties: np.ndarray
     fit_time_s: float
     query_time_s: float
+    keys: tuple = ()  # the key of the plane of each u, when known
+
+    def restricted(self, available):
+        """This estimate with the u of ``available`` only (planes it measured), or None.
+
+        A wrap that added no row to T (it touched nothing) leaves the estimate as it was: a
+        refit would start from the optimum on the same T and find it again, so the engine keeps
+        the estimate and drops the wrapped plane's u instead of paying for a fit.
+        """
+        u = dict(zip(self.keys, self.uncertainties, strict=True))
+        if self.model is None or any(p.key not in u for p in available):
+            return None
+        return dataclasses.replace(self, uncertainties=np.array([u[p.key] for p in available],
+                                                                dtype=float),
+                                   fit_time_s=0.0, query_time_s=0.0,
+                                   keys=tuple(p.key for p in available))
 
     def best(self, available):
         """Index of the plane of largest u (NaN ranks last), or None if none is measurable."""
@@ -133,7 +149,8 @@ class Assessment:
                           settings.threshold, settings.stop)
 
 
-def assess(observations, available, settings, previous=None, vertex_std=True, step=None):
+def assess(observations, available, settings, previous=None, vertex_std=True, step=None,
+           training=None):
     """Build T, fit the GPIS, extract the isosurface, measure each available plane.
 
     The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
@@ -141,7 +158,8 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     the estimate is a function of T and the settings alone (the final estimate of a session and
     of ``posecom estimate`` on its wraps). ``vertex_std=False`` leaves the isosurface's
     vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`);
-    ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None.
+    ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None;
+    ``training`` is T of these wraps if the caller has built it already.
 
     Raises
     ------
@@ -149,7 +167,7 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
         If the wraps hold no contact point.
     """
     s = settings
-    T = session_training_set(observations, s)
+    T = session_training_set(observations, s) if training is None else training
     start = time.perf_counter()
     # A cold fit (no previous) depends on T alone: fixed restarts (not the session's seed)
     # on a subsample, then the full data from the best (GPIS.restart_subsample).
@@ -188,6 +206,12 @@ def session_training_set(observations, settings, require_contact=True):
     return T
 
 
+def same_training_set(a, b):
+    """Whether two training sets hold the same rows in the same order (X, y and kinds)."""
+    return (a is not None and b is not None and np.array_equal(a.X, b.X)
+            and np.array_equal(a.y, b.y) and np.array_equal(a.kind, b.kind))
+
+
 def blind_assessment(observations, available, settings):
     """The :class:`Assessment` of wraps that have touched nothing yet: nothing to estimate.
 
@@ -200,7 +224,8 @@ def blind_assessment(observations, available, settings):
     region, step = np.array(s.region), s.steering_step
     outside = np.ones(tuple(a.size for a in grid_axes(region, step)))
     iso = Isosurface.without_surface(outside, region, step)
-    return Assessment(T, None, iso, np.full(len(available), np.nan), 0.0, 0.0)
+    return Assessment(T, None, iso, np.full(len(available), np.nan), 0.0, 0.0,
+                      tuple(p.key for p in available))
 
 
 def refit(observations, settings, hyperparameters):
@@ -238,9 +263,10 @@ def measure(training_set, model, available, settings, fit_time=0.0, vertex_std=T
     iso = extract_isosurface(model, np.array(s.region), s.grid_step if step is None else step,
                              support=training_set.X[training_set.kind == "contact"],
                              vertex_std=vertex_std, closed_floor=s.table)
-    u, _ = plane_uncertainties(model, iso, [(p.point, p.normal) for p in available])
+    u, _ = plane_uncertainties(model, iso, [(p.point, p.normal) for p in available],
+                               spacing=s.steering_step)
     return Assessment(training_set, model, iso, np.asarray(u, float), fit_time,
-                      time.perf_counter() - start)
+                      time.perf_counter() - start, tuple(p.key for p in available))
 
 
 def iteration_record(number, plane, why, observation, a, available, chosen, wrap_ms):
