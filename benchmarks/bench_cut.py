@@ -42,15 +42,19 @@ def rows(name, wraps):
     a = explorer.assessment_
     planes = [(p.point, p.normal) for p in explorer.candidates]
     sf = a.model.sigma_f_
-    out, ref = [], None
+    out, ref, done = [], None, set()
     for spacing in SPACINGS:
+        spacing = min(spacing, 0.5 * a.model.length_scale_)  # plane_uncertainties' cap
+        if round(spacing, 6) in done:
+            continue
+        done.add(round(spacing, 6))
         start = time.perf_counter()
         u, counts = plane_uncertainties(a.model, a.isosurface, planes, spacing=spacing)
         seconds = time.perf_counter() - start
         ref = u if ref is None else ref
         d = np.abs(u - ref)[np.isfinite(ref)] / sf
         out.append(f"| {name} | {len(a.training_set):,} | {1e3 * a.model.length_scale_:.1f} | "
-                   f"{1e3 * spacing:.0f} | {int(counts.sum()):,} | {seconds:.2f} | "
+                   f"{1e3 * spacing:.1f} | {int(counts.sum()):,} | {seconds:.2f} | "
                    f"{d.max():.4f} | {np.median(d):.5f} |")
     return out
 

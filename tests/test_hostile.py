@@ -249,6 +249,33 @@ def test_sigint_keeps_the_wraps_and_writes_their_estimate(run, tmp_path, monkeyp
     assert not (out / ".posecom.lock").exists()
 
 
+def test_sigint_while_still_looking_for_the_object(run, tmp_path, monkeypatch):
+    """Interrupted after wraps that all missed: no estimate, and a message that says the
+    session was looking for the object, not that it is out of reach."""
+    import posecom.simulator.session as simulate
+    from posecom.scene.geometry import SurfaceDistance
+
+    far = trimesh.creation.icosphere(radius=0.01)
+    nothing = SurfaceDistance(far.vertices + 1.0, far.faces)  # 1 m away: every wrap misses
+    calls = []
+
+    def planner(distance, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return plan_wrap(nothing, *args, **kwargs)
+
+    monkeypatch.setattr(simulate, "plan_wrap", planner)
+    out = tmp_path / "r"
+    result = run(*SMALL_RUN, "--out", out)
+    assert result.exit_code == 130, result.output
+    last = result.output.strip().splitlines()[-1]
+    assert last.startswith("interrupted after 2 wraps, none of which has touched the object")
+    assert "--resume" in last and "Traceback" not in result.output
+    assert len(json.loads((out / "wraps.json").read_text())["wraps"]) == 2
+    assert json.loads((out / "session.json").read_text())["stop_reason"] == "interrupted"
+
+
 def test_sigint_before_the_first_wrap(run, tmp_path, monkeypatch):
     _interrupt_on_wrap(monkeypatch, 1)
     out = tmp_path / "r"

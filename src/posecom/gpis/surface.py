@@ -387,7 +387,7 @@ def plane_uncertainties(estimator, isosurface, planes, spacing=None):
     spacing : float, optional
         Sample spacing along the cuts (m, :func:`plane_cut`), at most half the estimator's
         length scale ``length_scale_``; default the isosurface's grid step. u of cubes of 4-8 mm
-        is within 0.005 sigma_f of u of 2 mm cubes, and of 5 mm cubes within 0.001
+        was within 0.003 sigma_f of u of 2 mm cubes on four sessions' estimates
         (``benchmarks/bench_cut.py``; docs/estimation.md, "Speed").
 
     Returns

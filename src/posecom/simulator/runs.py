@@ -190,6 +190,11 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.write()
         return "interrupted before the first wrap ended: nothing to estimate (wrote " \
                "session.json, stop_reason interrupted)"
+    if not any(len(o.contact_points) for o in observations):
+        writer.write()
+        return (f"interrupted after {len(observations)} wraps, none of which has touched the "
+                f"object yet (the session was still looking for it): kept wraps.json, no "
+                f"estimate; `posecom run --resume` goes on looking")
     try:
         r = estimate_recorded(observations, candidate_planes(planes), settings)
         a = r.assessment
