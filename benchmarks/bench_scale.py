@@ -111,7 +111,7 @@ def run_model(m, model_name, repeats, probe=None):
     planes = _planes(wraps)
     T = session_training_set(wraps, s)
     try:  # what posecom run and posecom estimate would refuse, the bench does not run either
-        if model_name == "local":  # (the exact GPIS is the reference, run up to --exact-max)
+        if model_name != "exact":  # (the exact GPIS is the reference, run up to --exact-max)
             check_training_points(len(T), "(the bench)", model=model_name)
     except ResourceError as err:
         return {"m": len(T), "refused": str(err)}
@@ -121,12 +121,13 @@ def run_model(m, model_name, repeats, probe=None):
         fits.append(a.fit_time_s)
         seconds, iso = _query(a, T, planes, s)
         queries.append(seconds)
-        if model_name == "local":
+        if model_name != "exact":
             before = assess(wraps[:-1], [], s, vertex_std=False).model
             updated = assess(wraps, [], s, previous=before, vertex_std=False)
             updates.append(updated.fit_time_s)
             u = updated.model
-            reuse = (u.n_reused_, u.n_extended_, u.n_factorised_)
+            reuse = ((u.n_reused_, u.n_extended_, u.n_factorised_) if model_name == "local"
+                     else None)
     out = {"m": len(T), "fit": statistics.median(fits),
            "query": [statistics.median(q) for q in zip(*queries, strict=True)],
            "update": statistics.median(updates) if updates else None,
@@ -134,8 +135,12 @@ def run_model(m, model_name, repeats, probe=None):
            # the exact model's mean at its own vertices is not 0 (marching cubes interpolates)
            "mean_at_probe": a.model.predict(iso.vertices if probe is None else probe)}
     if model_name == "local":
-        out.update(experts=len(a.model.experts_), largest=max(
-            len(e.X) for e in a.model.experts_.values()), voxel=a.model.voxel_, reuse=reuse)
+        out.update(structure=f"{len(a.model.experts_)} / "
+                   f"{max(len(e.X) for e in a.model.experts_.values())} / "
+                   f"{a.model.voxel_ * 1e3:.2g}", reuse="{} / {} / {}".format(*reuse))
+    elif model_name == "sparse":
+        out.update(structure=f"M = {a.model.n_inducing_:,}, {a.model.spacing_ * 1e3:.3g} mm, "
+                   f"l = {a.model.length_scale_ * 1e3:.3g} mm", reuse="—")
     out["rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return out
 
@@ -177,22 +182,27 @@ def in_fresh_process(fn, *args):
         return pool.submit(fn, *args).result()
 
 
-def row(size, exact_max, repeats):
-    """The table's cells for the target size ``size``."""
-    from posecom.evaluation.metrics import mesh_f_score
-
+def rows(size, exact_max, repeats, models):
+    """The table's rows for the target size ``size``: one per model of ``models``."""
     exact = in_fresh_process(run_model, size, "exact", repeats) if size <= exact_max else None
     probe = None if exact is None else exact["vertices"]
-    local = in_fresh_process(run_model, size, "local", repeats, probe)
+    return [row(in_fresh_process(run_model, size, name, repeats, probe), name, exact)
+            for name in models]
+
+
+def row(local, name, exact):
+    """The cells of one model's run ``local`` (against the exact run ``exact``, or None)."""
+    from posecom.evaluation.metrics import mesh_f_score
+
     if "refused" in local:
-        return [f"{local['m']:,}", f"refused: {local['refused'].split(':')[1].strip()}"] + \
-            ["—"] * (len(HEADER) - 2)
+        return [f"{local['m']:,}", name,
+                f"refused: {local['refused'].split(':', 1)[1].strip()}"] + \
+            ["—"] * (len(HEADER) - 3)
     grid, cuts, vertices = local["query"]
-    cells = [f"{local['m']:,}", f"{local['fit']:.2f}", f"{local['update']:.2f}",
+    cells = [f"{local['m']:,}", name, f"{local['fit']:.2f}", f"{local['update']:.2f}",
              f"{grid:.2f}", f"{cuts:.2f}", f"{local['update'] + grid + cuts:.2f}",
-             f"{vertices:.2f}", f"{local['rss'] / 1e9:.2f}",
-             f"{local['experts']} / {local['largest']} / {local['voxel'] * 1e3:.2g}",
-             "{} / {} / {}".format(*local["reuse"]), f"{local['f5']:.3f}"]
+             f"{vertices:.2f}", f"{local['rss'] / 1e9:.2f}", local["structure"],
+             local["reuse"], f"{local['f5']:.3f}"]
     if exact is None:
         return cells + ["—"] * 7
     diff = np.abs(local["mean_at_probe"] - exact["mean_at_probe"])
@@ -204,11 +214,12 @@ def row(size, exact_max, repeats):
                     f"{diff.max():.3f} / {np.percentile(diff, 99):.4f}", f"{f.f[0]:.3f}"]
 
 
-HEADER = ["m (T rows)", "local fit s", "update s", "grid + isosurface s", "cut std s",
-          "update + query s", "vertex std s", "peak GB", "experts / largest / voxel mm",
+HEADER = ["m (T rows)", "model", "fit s", "update s", "grid + isosurface s", "cut std s",
+          "update + query s", "vertex std s", "peak GB",
+          "experts / largest / voxel mm (local); inducing points (sparse)",
           "reused / extended / new",
-          "local F5", "exact fit s", "exact query s", "exact peak GB", "exact F5",
-          "F5 local - exact", "|mean diff| max / p99", "F5 local vs exact"]
+          "F5", "exact fit s", "exact query s", "exact peak GB", "exact F5",
+          "F5 model - exact", "|mean diff| max / p99", "F5 model vs exact"]
 
 
 def main(argv=None):
@@ -218,14 +229,18 @@ def main(argv=None):
     parser.add_argument("--exact-max", type=int, default=10000,
                         help="Largest target m the exact GPIS is run on.")
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--models", default="local,sparse",
+                        help="Comma-separated approximate models to run (local, sparse).")
     args = parser.parse_args(argv)
     sizes = [int(v) for v in args.m.split(",") if v]
     print(f"# {OBJECT} scaled, sections every {PLANE_SPACING * 100:g} cm, contacts every "
           f"{CONTACT_SPACING * 1e3:g} mm; goals: {GOALS}")
     print("| " + " | ".join(HEADER) + " |")
     print("|" + "---|" * len(HEADER))
+    models = [v for v in args.models.split(",") if v]
     for size in sizes:
-        print("| " + " | ".join(row(size, args.exact_max, args.repeats)) + " |", flush=True)
+        for cells in rows(size, args.exact_max, args.repeats, models):
+            print("| " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -47,6 +47,14 @@ GRID_SECONDS_PER_POINT_POINT = 2.6e-8
 #: (:func:`thinned_rows`).
 LOCAL_BYTES_PER_ROW = 200e3
 LOCAL_SECONDS_PER_ROW = 1.1e-3
+#: The sparse GPIS (:class:`posecom.gpis.sparse.SparseGPIS`): a fixed part, its inducing points'
+#: (at most ``MAX_INDUCING``: two M x M factors and the two matrices they are made of, 8 bytes
+#: an entry) and the hyperparameter fit on a subsample, plus a part linear in the rows of T
+#: (T, the prior, the grid sums' factors; docs/scale.md).
+SPARSE_BYTES_PER_ROW = 5e3
+SPARSE_FIXED_BYTES = 0.5e9
+SPARSE_SECONDS_PER_ROW = 1e-4
+SPARSE_FIXED_SECONDS = 40.0
 #: Bytes per grid point: coordinates, mean, marching-cubes work arrays.
 GRID_BYTES_PER_POINT = 100
 #: Training points a wrap adds, for the forecast of a session (the apple on the default
@@ -89,39 +97,70 @@ def time_budget():
     return value if math.isfinite(value) and value > 0 else TIME_BUDGET_S
 
 
+def _model(m, model):
+    """The GPIS model (``exact``, ``local`` or ``sparse``) of a fit on m rows under ``model``
+    (``SessionSettings.gpis``)."""
+    from .session.settings import chosen_model
+
+    return chosen_model(model, m)
+
+
 def _exact(m, model):
     """Whether a fit on m rows is the exact GPIS under ``model`` (``SessionSettings.gpis``)."""
-    from .session.settings import EXACT_MAX_ROWS
+    return _model(m, model) == "exact"
 
-    return model == "exact" or (model == "auto" and m <= EXACT_MAX_ROWS)
+
+def _sparse_fixed_bytes():
+    from .gpis.sparse import MAX_INDUCING
+
+    return SPARSE_FIXED_BYTES + 4 * 8.0 * MAX_INDUCING ** 2
 
 
 def fit_bytes(m, model="auto"):
-    """Peak bytes of one GPIS fit on m training points (the exact or the local model)."""
-    if _exact(m, model):
+    """Peak bytes of one GPIS fit on m training points (the exact, local or sparse model)."""
+    name = _model(m, model)
+    if name == "exact":
         return FIT_MATRICES * 8.0 * float(m) ** 2
+    if name == "sparse":
+        return _sparse_fixed_bytes() + SPARSE_BYTES_PER_ROW * float(m)
     return LOCAL_BYTES_PER_ROW * float(m)
 
 
 def fit_seconds(m, model="auto"):
     """Seconds of one cold GPIS fit on m training points (this machine class)."""
-    if _exact(m, model):
+    name = _model(m, model)
+    if name == "exact":
         return FIT_SECONDS_PER_M3 * float(m) ** 3
+    if name == "sparse":
+        return SPARSE_FIXED_SECONDS + SPARSE_SECONDS_PER_ROW * float(m)
     return LOCAL_SECONDS_PER_ROW * float(m)
 
 
-def max_training_points(model="auto"):
-    """The largest m whose fit fits :func:`memory_limit` and :func:`time_budget`."""
-    if model != "exact":
-        from .session.settings import EXACT_MAX_ROWS
-
-        local = int(min(memory_limit() / LOCAL_BYTES_PER_ROW,
-                        time_budget() / LOCAL_SECONDS_PER_ROW))
-        if model == "local" or local > EXACT_MAX_ROWS:
-            return local
-    by_memory = math.sqrt(memory_limit() / (FIT_MATRICES * 8.0))
-    by_time = (time_budget() / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
+def _limit(name):
+    """The largest m whose fit by the model ``name`` fits the memory and the time budget."""
+    memory, seconds = memory_limit(), time_budget()
+    if name == "local":
+        return int(min(memory / LOCAL_BYTES_PER_ROW, seconds / LOCAL_SECONDS_PER_ROW))
+    if name == "sparse":
+        return int(max(0.0, min((memory - _sparse_fixed_bytes()) / SPARSE_BYTES_PER_ROW,
+                                (seconds - SPARSE_FIXED_SECONDS) / SPARSE_SECONDS_PER_ROW)))
+    by_memory = math.sqrt(memory / (FIT_MATRICES * 8.0))
+    by_time = (seconds / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
     return int(min(by_memory, by_time))
+
+
+def max_training_points(model="auto"):
+    """The largest m such that a fit on any m' <= m fits :func:`memory_limit` and
+    :func:`time_budget` (under ``auto``, by the model each m' is given)."""
+    if model != "auto":
+        return _limit(model)
+    from .session.settings import EXACT_MAX_ROWS, LOCAL_MAX_ROWS
+
+    for name, top in (("exact", EXACT_MAX_ROWS), ("local", LOCAL_MAX_ROWS)):
+        limit = _limit(name)
+        if limit < top:
+            return max(limit, EXACT_MAX_ROWS) if name == "local" else limit
+    return max(_limit("sparse"), LOCAL_MAX_ROWS)
 
 
 def human_bytes(n):
@@ -161,10 +200,11 @@ def check_training_points(m, fix, what="training points", model="auto"):
     model : str
         The session's GPIS model (``SessionSettings.gpis``).
     """
-    limit = max_training_points(model)
+    limit = _limit(_model(m, model))  # m's own model (under auto, by its size)
     if m <= limit:
         return
-    name = "exact GPIS" if _exact(m, model) else "local-expert GPIS"
+    name = {"exact": "exact GPIS", "local": "local-expert GPIS",
+            "sparse": "sparse GPIS"}[_model(m, model)]
     raise ResourceError(f"{m:,} {what}: the {name} needs "
                         f"{human_bytes(fit_bytes(m, model))} and about "
                         f"{human_seconds(fit_seconds(m, model))} per fit ({_limits_text()}: "

@@ -203,7 +203,7 @@ def test_settings_choose_the_model_by_size():
     assert SessionSettings(gpis="local").gpis_model(10) is LocalGPIS
     assert SessionSettings(gpis="exact").gpis_model(10 ** 6) is GPIS
     with pytest.raises(ConfigError, match="gpis must be one of"):
-        SessionSettings(gpis="sparse")
+        SessionSettings(gpis="inducing")
     with pytest.raises(ConfigError, match="thin must be"):
         SessionSettings(thin=0.01)
 

@@ -50,10 +50,11 @@ def _training_set_options(f):
     f = click.option("--region-points/--no-region-points", default=None,
                      help="y = +1 points on the region's walls (docs/estimation.md); default "
                           "on with the zero prior only.")(f)
-    f = click.option("--gpis", type=click.Choice(["auto", "exact", "local"]), default="auto",
-                     show_default=True,
-                     help="GPIS model: 'auto' fits T exactly up to 4,000 rows and with local "
-                          "experts above (docs/scale.md).")(f)
+    f = click.option("--gpis", type=click.Choice(["auto", "exact", "local", "sparse"]),
+                     default="auto", show_default=True,
+                     help="GPIS model: 'auto' fits T exactly up to 4,000 rows, with local "
+                          "experts up to 30,000 and with inducing points above "
+                          "(docs/scale.md).")(f)
     return click.option("--offset", type=float, default=None,
                         help="d of the generated points along the contact normal (m); "
                              "default 0.005.")(f)

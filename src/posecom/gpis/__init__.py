@@ -4,7 +4,8 @@ uncertainty (paper sections 3.2-3.4).
 It knows nothing of the simulator: wraps arrive as :class:`WrapObservation` (from the simulated
 robot or a real one's ``wraps.json``), :func:`training_set` builds T (:func:`thin` merges dense
 rows), :class:`GPIS` fits it in the scikit-learn manner (``fit`` returns self, fitted state ends
-in ``_``; :class:`LocalGPIS`, local experts, above a few thousand rows),
+in ``_``; :class:`LocalGPIS`, local experts, above a few thousand rows, and
+:class:`SparseGPIS`, inducing points, above tens of thousands),
 :func:`extract_isosurface` gives the estimated shape and :func:`plane_uncertainties` the
 uncertainty measure u of each candidate plane. Metres in the world frame.
 """
@@ -24,6 +25,7 @@ from .local import LocalGPIS
 from .model import DEFAULT_BOUNDS, GPIS, NotFittedError
 from .optimize import maximize_lbfgsb, maximize_newton
 from .prior import PRIORS, EllipsoidMean, HullMean, SphereMean, ZeroMean, make_prior
+from .sparse import SparseGPIS
 from .surface import (
     DEFAULT_GRID_STEP,
     Isosurface,
@@ -36,7 +38,7 @@ from .surface import (
 
 __all__ = ["DEFAULT_BOUNDS", "DEFAULT_GRID_STEP", "DEFAULT_OFFSET", "GPIS", "KINDS", "PRIORS",
            "THIN_SPACING", "EllipsoidMean", "HullMean", "Isosurface", "LocalGPIS",
-           "LogMarginalLikelihood", "NotFittedError", "SphereMean", "TrainingSet",
+           "LogMarginalLikelihood", "NotFittedError", "SparseGPIS", "SphereMean", "TrainingSet",
            "WrapObservation", "ZeroMean", "extract_isosurface", "grid_points", "make_prior",
            "maximize_lbfgsb", "maximize_newton", "plane_cut", "plane_uncertainties",
            "plane_uncertainty", "region_points", "thin", "training_set"]

@@ -39,13 +39,27 @@ DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
 #: The GPIS models of a session (``SessionSettings.gpis``): ``exact``
-#: (:class:`posecom.gpis.model.GPIS`), ``local`` (:class:`posecom.gpis.local.LocalGPIS`) or
-#: ``auto``, the exact one up to :data:`EXACT_MAX_ROWS` rows of T and the local one above.
-GPIS_MODELS = ("auto", "exact", "local")
+#: (:class:`posecom.gpis.model.GPIS`), ``local`` (:class:`posecom.gpis.local.LocalGPIS`),
+#: ``sparse`` (:class:`posecom.gpis.sparse.SparseGPIS`) or ``auto``: the exact one up to
+#: :data:`EXACT_MAX_ROWS` rows of T, the local one up to :data:`LOCAL_MAX_ROWS`, the sparse one
+#: above (:func:`chosen_model`).
+GPIS_MODELS = ("auto", "exact", "local", "sparse")
 #: Largest T the ``auto`` model fits exactly: at m = 4000 the exact fit is one 4000^2
 #: Cholesky (0.5 s, 128 MB a matrix) and a std query costs m^2; above, the local experts are
 #: faster, and as accurate by F-score@5 mm (docs/scale.md).
 EXACT_MAX_ROWS = 4000
+#: Largest T the ``auto`` model fits with local experts; above, inducing points (docs/scale.md).
+LOCAL_MAX_ROWS = 30000
+
+
+def chosen_model(gpis, m):
+    """The name of the GPIS model (``exact``, ``local`` or ``sparse``) of a fit on ``m`` rows of T
+    under ``gpis`` (:data:`GPIS_MODELS`)."""
+    if gpis != "auto":
+        return gpis
+    if m <= EXACT_MAX_ROWS:
+        return "exact"
+    return "local" if m <= LOCAL_MAX_ROWS else "sparse"
 
 #: GPIS bounds of a session with the zero prior mean: the estimator's defaults (l from 3 mm).
 #: With the paper's T alone a lower bound of 2 cm was needed (the likelihood chose a few
@@ -170,8 +184,8 @@ class SessionSettings:
         per voxel, not once per taxel (docs/scale.md). None keeps every row (the paper's T).
     gpis : str
         The GPIS model (:data:`GPIS_MODELS`): ``auto`` (the exact GPIS up to
-        :data:`EXACT_MAX_ROWS` rows of T, local experts above; docs/scale.md), ``exact`` or
-        ``local``.
+        :data:`EXACT_MAX_ROWS` rows of T, local experts up to :data:`LOCAL_MAX_ROWS`, inducing
+        points above; docs/scale.md), ``exact``, ``local`` or ``sparse``.
     below_points : bool
         Generate the point at -d n (y = -1) below each contact (the paper's T); False leaves
         them out (measured in docs/estimation.md, "Normals and the points below").
@@ -253,11 +267,16 @@ class SessionSettings:
         return float(self.region[2][0]) if self.table else None
 
     def gpis_model(self, m):
-        """The GPIS class a fit on ``m`` rows of T uses (:attr:`gpis`)."""
-        if self.gpis == "local" or (self.gpis == "auto" and m > EXACT_MAX_ROWS):
+        """The GPIS class a fit on ``m`` rows of T uses (:attr:`gpis`, :func:`chosen_model`)."""
+        name = chosen_model(self.gpis, m)
+        if name == "local":
             from ..gpis.local import LocalGPIS
 
             return LocalGPIS
+        if name == "sparse":
+            from ..gpis.sparse import SparseGPIS
+
+            return SparseGPIS
         from ..gpis.model import GPIS
 
         return GPIS
