@@ -1,7 +1,8 @@
-"""Scale: the local-expert GPIS against the exact one, m = 1 k to 100 k training points.
+"""Scale: the local-expert and sparse GPIS against the exact one, m = 1 k to 100 k training points.
 
 Run ``python benchmarks/bench_scale.py`` (``--m 1000,4000`` for fewer sizes, ``--exact-max``
-for the largest m the exact GPIS is run on, 10 000 by default). One row per m:
+for the largest m the exact GPIS is run on, 10 000 by default, ``--models local,sparse`` the
+approximate models, one row each). One row per m and model:
 
 - the training set: a built-in object scaled by k = sqrt(m / m_1) (a larger object, the same
   skin), wrapped on plane sections every 2 cm in three families, contacts every 2 mm along
@@ -9,17 +10,17 @@ for the largest m the exact GPIS is run on, 10 000 by default). One row per m:
   session's T rules (:func:`posecom.gpis.data.training_set`: +-d points, consistent offsets,
   the table, 1 mm thinning). The region is the contacts' box grown by 2 cm (from the data, not
   the mesh);
-- **local**: cold fit (hyperparameters on a subsample, every expert), incremental update (the
-  fit on T without its last wrap, then the last wrap added), the queries of a steering step
-  (the mean on the grid and the isosurface; the std on every wrapping plane's cut), "update +
-  query" their sum (the goal's figure), the std on every isosurface vertex (the final
-  estimate's colours), peak memory of the process (``ru_maxrss``; each model runs in a fresh
-  process);
+- **the model** (``local``: :class:`posecom.gpis.local.LocalGPIS`, ``sparse``:
+  :class:`posecom.gpis.sparse.SparseGPIS`): cold fit (hyperparameters on a subsample, then the
+  experts or the inducing points), incremental update (the fit on T without its last wrap, then
+  the last wrap added), the queries of a steering step (the mean on the grid and the
+  isosurface; the std on every wrapping plane's cut), "update + query" their sum (the goal's
+  figure), the std on every isosurface vertex (the final estimate's colours), peak memory of
+  the process (``ru_maxrss``; each model runs in a fresh process);
 - **exact** (m <= ``--exact-max``): the same cold fit and queries (all three) with the exact
-  GPIS, and the
-  accuracy of local against it on the same T: the largest and the 99th-percentile |mean
-  difference| at the exact isosurface's vertices, F-score@5 mm of each against the true mesh,
-  and the F-score@5 mm of the local estimate against the exact one.
+  GPIS, and the accuracy of the model against it on the same T: the largest and the
+  99th-percentile |mean difference| at the exact isosurface's vertices, F-score@5 mm of each
+  against the true mesh, and the F-score@5 mm of the model's estimate against the exact one.
 
 Prints a Markdown table (docs/scale.md); times are medians over ``--repeats``.
 """

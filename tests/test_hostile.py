@@ -353,9 +353,11 @@ def test_resource_guards_are_quick_and_name_memory_and_time(default_spec):
     with pytest.raises(ResourceError, match=r"90,000 training points: the exact GPIS needs .* GB "
                                             r"and about .* per fit"):
         budget.check_training_points(90_000, "fix", model="exact")
-    budget.check_training_points(40_000, "fix")  # the local GPIS takes it
-    with pytest.raises(ResourceError, match=r"local-expert GPIS needs .* GB"):
+    budget.check_training_points(40_000, "fix")  # the sparse GPIS takes it
+    with pytest.raises(ResourceError, match=r"sparse GPIS needs .* GB"):
         budget.check_training_points(10 ** 8, "fix")
+    with pytest.raises(ResourceError, match=r"local-expert GPIS needs .* GB"):
+        budget.check_training_points(10 ** 7, "fix", model="local")
     with pytest.raises(ResourceError, match="taxel_spacing >="):
         budget.check_taxels(default_spec.replace(taxel_spacing=1e-6))
     assert time.perf_counter() - start < 1

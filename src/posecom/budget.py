@@ -8,7 +8,10 @@ time budget, with the estimated memory and time and a fix in a one-line
   float64 matrices (kernel, Cholesky factor, derivatives) and one fit costs about
   :data:`FIT_SECONDS_PER_M3` m^3 seconds; above :data:`posecom.session.settings.EXACT_MAX_ROWS` (the
   ``auto`` model) the local experts cost about :data:`LOCAL_BYTES_PER_ROW` bytes and
-  :data:`LOCAL_SECONDS_PER_ROW` seconds a row (docs/scale.md);
+  :data:`LOCAL_SECONDS_PER_ROW` seconds a row, and above
+  :data:`posecom.session.settings.LOCAL_MAX_ROWS` the sparse GPIS a fixed part (its inducing
+  points, at most ``MAX_INDUCING``) and :data:`SPARSE_BYTES_PER_ROW` bytes and
+  :data:`SPARSE_SECONDS_PER_ROW` seconds a row (docs/scale.md);
 - grid points of the isosurface (region volume / grid step^3): the mean is predicted on every
   grid point, about :data:`GRID_SECONDS_PER_POINT_POINT` seconds per grid point per training
   point, and :data:`GRID_BYTES_PER_POINT` bytes each;
@@ -54,7 +57,11 @@ LOCAL_SECONDS_PER_ROW = 1.1e-3
 SPARSE_BYTES_PER_ROW = 5e3
 SPARSE_FIXED_BYTES = 0.5e9
 SPARSE_SECONDS_PER_ROW = 1e-4
-SPARSE_FIXED_SECONDS = 40.0
+SPARSE_FIXED_SECONDS = 20.0
+#: Seconds per grid point of the sparse GPIS's grid mean (the separable sum over at most
+#: ``MAX_INDUCING`` points, and the hull prior, most of it): 9 s for the 1.67 M points of the
+#: bench's 109,110 rows (2,877 inducing points, a hull of 2,490 facets), twice that here.
+SPARSE_GRID_SECONDS_PER_POINT = 1.1e-5
 #: Bytes per grid point: coordinates, mean, marching-cubes work arrays.
 GRID_BYTES_PER_POINT = 100
 #: Training points a wrap adds, for the forecast of a session (the apple on the default
@@ -200,7 +207,7 @@ def check_training_points(m, fix, what="training points", model="auto"):
     model : str
         The session's GPIS model (``SessionSettings.gpis``).
     """
-    limit = _limit(_model(m, model))  # m's own model (under auto, by its size)
+    limit = max_training_points(_model(m, model))  # m's own model (under auto, by its size)
     if m <= limit:
         return
     name = {"exact": "exact GPIS", "local": "local-expert GPIS",
@@ -223,13 +230,16 @@ def check_grid(region, step, m, model="auto"):
     from .gpis.local import MAX_EXPERT_ROWS
 
     n = grid_count(region, step)
-    m = m if _exact(m, model) else min(m, 2 * MAX_EXPERT_ROWS)  # a grid point meets one expert
-    need, seconds = GRID_BYTES_PER_POINT * float(n), GRID_SECONDS_PER_POINT_POINT * n * max(m, 1)
+    name = _model(m, model)
+    m = m if name == "exact" else min(m, 2 * MAX_EXPERT_ROWS)  # a grid point meets one expert
+    per_point = GRID_SECONDS_PER_POINT_POINT * max(m, 1)
+    if name == "sparse":  # a separable sum over the inducing points, and the prior
+        per_point = SPARSE_GRID_SECONDS_PER_POINT
+    need, seconds = GRID_BYTES_PER_POINT * float(n), per_point * n
     if need <= memory_limit() and seconds <= time_budget():
         return
     volume = float(np.prod(np.ptp(np.asarray(region, float), axis=1)))
-    n_max = min(memory_limit() / GRID_BYTES_PER_POINT,
-                time_budget() / (GRID_SECONDS_PER_POINT_POINT * max(m, 1)))
+    n_max = min(memory_limit() / GRID_BYTES_PER_POINT, time_budget() / per_point)
     step_min = (volume / max(n_max, 1.0)) ** (1.0 / 3.0)
     raise ResourceError(f"{n:,} grid points (region {volume:.3g} m^3 at a {step * 1e3:g} mm "
                         f"step): the isosurface needs {human_bytes(need)} and about "

@@ -148,7 +148,10 @@ def test_the_cap_on_inducing_points_coarsens_the_lattice_and_warns_past_it():
     capped = _fixed(SparseGPIS, X, y, max_inducing=full.n_inducing_ // 2)
     assert capped.n_inducing_ <= full.n_inducing_ // 2
     assert capped.spacing_ > full.spacing_
-    with pytest.warns(PosecomWarning, match="inducing points"):
+    with pytest.warns(PosecomWarning, match="coarsened its lattice to 0.79"):
+        coarse = _fixed(SparseGPIS, X, y, max_inducing=full.n_inducing_ // 4)
+    assert coarse.spacing_ == pytest.approx(0.5 * 4 ** (1 / 3) * coarse.length_scale_)
+    with pytest.warns(PosecomWarning, match="inducing points at its coarsest"):
         _fixed(SparseGPIS, X, y, max_inducing=5)
 
 
@@ -179,3 +182,5 @@ def test_the_budget_takes_100k_rows_with_the_sparse_gpis_in_8_gb(monkeypatch):
     with pytest.raises(budget.ResourceError, match="local-expert GPIS needs"):
         budget.check_training_points(109_110, "fix", model="local")
     assert budget.max_training_points("sparse") > 109_110
+    # the bench's grid at 109,110 rows (0.43 x 0.43 x 0.61 m at 4 mm: 1.7 M points, 9 s)
+    budget.check_grid([[-0.2, 0.23], [-0.2, 0.23], [0.0, 0.61]], 0.004, 109_110)

@@ -53,7 +53,7 @@ def _training_set_options(f):
     f = click.option("--gpis", type=click.Choice(["auto", "exact", "local", "sparse"]),
                      default="auto", show_default=True,
                      help="GPIS model: 'auto' fits T exactly up to 4,000 rows, with local "
-                          "experts up to 30,000 and with inducing points above "
+                          "experts up to 20,000 and with inducing points above "
                           "(docs/scale.md).")(f)
     return click.option("--offset", type=float, default=None,
                         help="d of the generated points along the contact normal (m); "

@@ -52,12 +52,17 @@ SPACING = 0.5
 REACH = 1.0
 #: Most inducing points: the factors take 2 x 8 M^2 bytes (0.58 GB at 6000), a std query M^2.
 MAX_INDUCING = 6000
-#: Largest lattice side (length scales) the cap on M may push it to.
+#: Largest lattice side (length scales) the cap on M may push it to, and the side above which
+#: that is said: at 0.65 l the mean and std differ from the exact GPIS's by 0.002 and 0.003
+#: (99th percentiles, 10,985 rows of the bench), at 0.8 l by 0.02 and 0.03.
 MAX_SPACING = 1.0
+WARN_SPACING = 0.65
 #: Jitter added to Kuu, relative to sigma_f^2: the lattice's Kuu is singular to rounding.
 JITTER = 1e-8
 #: Relative jitters tried in turn on Sigma's scaled diagonal (:func:`scaled_cholesky`).
 SIGMA_JITTERS = (1e-12, 1e-10, 1e-8, 1e-6)
+#: Grid points per call of the prior in :meth:`SparseGPIS.predict_grid`.
+_PRIOR_POINTS = 200_000
 #: Rows per block of the queries and of Kuf in the generic (explicit inducing points) path.
 _CHUNK = 2048
 
@@ -341,6 +346,11 @@ class SparseGPIS(Params):
                           f"max_inducing = {self.max_inducing:,}: it takes more memory and "
                           f"time than its budget; use --gpis local", PosecomWarning,
                           stacklevel=4)
+        elif spacing > WARN_SPACING * (1 + 1e-9):
+            warnings.warn(f"the sparse GPIS coarsened its lattice to {spacing:.2g} length "
+                          f"scales to keep to {self.max_inducing:,} inducing points: its mean "
+                          f"and std may differ from the exact GPIS's by 0.01-0.05 (docs/"
+                          f"scale.md); use --gpis local", PosecomWarning, stacklevel=4)
         return index, spacing * ell
 
     def _posterior(self, r, spacing=None):
@@ -416,11 +426,17 @@ class SparseGPIS(Params):
         """
         self._check_fitted()
         axes = check_axes(axes)
-        shape = tuple(a.size for a in axes)
         with _one_blas_thread():
             mean = grid_kernel_sum(axes, self.inducing_, self.w_, self.sigma_f_ ** 2,
                                    -0.5 / self.length_scale_ ** 2)
-        return mean + self.prior_(grid_point_array(axes)).reshape(shape)
+        # the prior slab by slab of x: a hull prior's work arrays grow with the points at once
+        # (3.8 GB for the 1.7 M points of the bench's 109,110-row grid, 0.4 GB by slabs)
+        step = max(1, _PRIOR_POINTS // (axes[1].size * axes[2].size))
+        for i in range(0, axes[0].size, step):
+            slab = (axes[0][i:i + step], axes[1], axes[2])
+            mean[i:i + step] += self.prior_(grid_point_array(slab)).reshape(
+                tuple(a.size for a in slab))
+        return mean
 
     def predict_mean(self, X, atol=1e-4):
         """Posterior mean (``atol`` is accepted for the API of GPIS; the mean is exact)."""
