@@ -103,14 +103,28 @@ def lattice_nodes(X, side, reach):
 
 
 def lattice_sigma(index, side, X, weights, sf2, ell):
-    """(Kuu, Kuf diag(weights) Kfu) of lattice nodes ``index`` (M, 3) of side ``side`` (m).
+    """(Kuu, Kuf diag(weights) Kfu) of lattice nodes: the second by the midpoint identity of
+    the module notes, G on the half-spacing lattice by one separable grid sum over X.
 
-    Kuu = sf2 exp(-|a - b|^2 / 2 l^2); the second by the midpoint identity of the module notes,
-    with G on the half-spacing lattice by one separable grid sum over X (m, 3).
+    Parameters
+    ----------
+    index : ndarray of int, shape (M, 3)
+        Lattice nodes (:func:`lattice_nodes`); node i is at ``side * i``.
+    side : float
+        Lattice side (m).
+    X : ndarray of shape (m, 3)
+        Training points (m).
+    weights : ndarray of shape (m,)
+        1 / noise variance of each row (1 / units of y^2).
+    sf2 : float
+        sigma_f^2 (units of y^2).
+    ell : float
+        Length scale l (m).
 
     Returns
     -------
     Kuu, P : ndarray of shape (M, M)
+        sf2 exp(-|a - b|^2 / 2 l^2) and sum_i weights_i k(x_i, a) k(x_i, b).
     """
     lo = index.min(axis=0)
     J = index - lo
@@ -135,7 +149,8 @@ def lattice_sigma(index, side, X, weights, sf2, ell):
 
 
 def lattice_projection(index, side, X, values, sf2, ell):
-    """Kuf values for lattice nodes ``index``: sum_i values_i k(x_i, u_j), shape (M,)."""
+    """Kuf values at the lattice nodes ``index`` (M, 3) of side ``side`` (m): sum_i values_i
+    k(x_i, u_j) for X (m, 3) and values (m,), by one separable grid sum; shape (M,)."""
     lo = index.min(axis=0)
     J = index - lo
     n = J.max(axis=0) + 1
@@ -145,7 +160,8 @@ def lattice_projection(index, side, X, values, sf2, ell):
 
 
 def dense_sigma(U, X, weights, values, sf2, ell):
-    """(Kuu, Kuf diag(weights) Kfu, Kuf values) of any inducing points U, by blocks of T."""
+    """(Kuu, Kuf diag(weights) Kfu, Kuf values) of any inducing points U (M, 3), by blocks of
+    the rows of X (m, 3), weights and values (m,); shapes (M, M), (M, M), (M,). O(m M^2)."""
     scale = -0.5 / ell ** 2
     Kuu = kernel(U, U, sf2, scale)
     P, b = np.zeros_like(Kuu), np.zeros(len(U))
@@ -439,7 +455,8 @@ class SparseGPIS(Params):
         return mean
 
     def predict_mean(self, X, atol=1e-4):
-        """Posterior mean (``atol`` is accepted for the API of GPIS; the mean is exact)."""
+        """Posterior mean at X (n, 3), shape (n,): :meth:`predict`'s (``atol`` > 0, units of
+        y, is accepted for the API of :meth:`posecom.gpis.model.GPIS.predict_mean`)."""
         if not (np.isfinite(atol) and atol > 0):
             raise ValueError(f"Expected atol > 0, got {atol}")
         return self.predict(X)
