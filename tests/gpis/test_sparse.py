@@ -184,3 +184,18 @@ def test_the_budget_takes_100k_rows_with_the_sparse_gpis_in_8_gb(monkeypatch):
     assert budget.max_training_points("sparse") > 109_110
     # the bench's grid at 109,110 rows (0.43 x 0.43 x 0.61 m at 4 mm: 1.7 M points, 9 s)
     budget.check_grid([[-0.2, 0.23], [-0.2, 0.23], [0.0, 0.61]], 0.004, 109_110)
+
+
+def test_a_session_on_the_sparse_gpis_gives_the_exact_estimate(scene_objects, default_spec):
+    from posecom.simulator.session import simulated_session
+
+    obj = scene_objects("apple")
+    sessions = {name: simulated_session(obj, default_spec, SessionSettings(
+        max_wraps=4, region="paper", gpis=name))[0] for name in ("exact", "sparse")}
+    exact, sparse = sessions["exact"], sessions["sparse"]
+    assert isinstance(sparse.model_, SparseGPIS) and isinstance(exact.model_, GPIS)
+    assert [o.key for o in sparse.observations] == [o.key for o in exact.observations]
+    np.testing.assert_allclose(sparse.model_.theta_, exact.model_.theta_, atol=1e-9)
+    a, b = exact.isosurfaces_[-1], sparse.isosurfaces_[-1]
+    f = mesh_f_score(b.vertices, b.faces, a.vertices, a.faces, thresholds=0.002)
+    assert f.f[0] > 0.99

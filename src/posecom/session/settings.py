@@ -51,7 +51,7 @@ EXACT_MAX_ROWS = 4000
 #: Largest T the ``auto`` model fits with local experts; above, inducing points. The local
 #: experts meet the 20 k goal (a steering step <= 10 s: 8.4 s at 21,601 rows of the bench) and
 #: their cells follow any length scale; above, their factors grow past the memory (10.9 GB at
-#: 54,622 rows), while the sparse GPIS takes 0.9-1.1 GB at 21,601-109,110 rows. Its lattice
+#: 54,622 rows), while the sparse GPIS takes 0.9-1.6 GB at 21,601-109,110 rows. Its lattice
 #: grows as (size / l)^2, which the bench's objects (l growing with them) do not exercise: on
 #: the 21,601 rows with l = 1 cm it would need 29,408 nodes (docs/scale.md).
 LOCAL_MAX_ROWS = 20000
