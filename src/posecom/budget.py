@@ -52,12 +52,15 @@ LOCAL_BYTES_PER_ROW = 200e3
 LOCAL_SECONDS_PER_ROW = 1.1e-3
 #: The sparse GPIS (:class:`posecom.gpis.sparse.SparseGPIS`): a fixed part, its inducing points'
 #: (at most ``MAX_INDUCING``: two M x M factors and the two matrices they are made of, 8 bytes
-#: an entry) and the hyperparameter fit on a subsample, plus a part linear in the rows of T
-#: (T, the prior, the grid sums' factors; docs/scale.md).
+#: an entry, and their two Cholesky factorisations, about 5 s each at 6,000) and the
+#: hyperparameter fit on a subsample, plus a part linear in the rows of T (T, the prior, the
+#: grid sums' factors). Measured (``benchmarks/bench_scale.py``, docs/scale.md): peaks of
+#: 0.9-1.6 GB and cold fits of 2.1-9.0 s from 21,601 to 109,110 rows (M = 1,894-2,877); these
+#: constants forecast 1.8-2.2 GB and 12-21 s there.
 SPARSE_BYTES_PER_ROW = 5e3
 SPARSE_FIXED_BYTES = 0.5e9
 SPARSE_SECONDS_PER_ROW = 1e-4
-SPARSE_FIXED_SECONDS = 20.0
+SPARSE_FIXED_SECONDS = 10.0
 #: Seconds per grid point of the sparse GPIS's grid mean (the separable sum over at most
 #: ``MAX_INDUCING`` points, and the hull prior, most of it): 9 s for the 1.67 M points of the
 #: bench's 109,110 rows (2,877 inducing points, a hull of 2,490 facets), twice that here.

@@ -338,7 +338,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
         writer = SessionWriter(out, header, figures=not no_figures,
                                save_iterations=save_iterations)
         click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
-                   f"(about {human_seconds(fit_seconds(m))})...")
+                   f"(about {human_seconds(fit_seconds(m, settings.gpis))})...")
         try:
             r = estimate_recorded(observations, candidates, settings)
         except PosecomError as err:
