@@ -345,3 +345,30 @@ def test_bad_warm_start_and_queries_raise(fitted):
         fitted.log_marginal_likelihood(np.zeros(2))
     with pytest.raises(ValueError, match="Expected"):
         GPIS().set_params(sigma=1.0)
+
+
+def test_round_trip_theta_is_a_fixed_point_of_log_exp():
+    from posecom.gpis.model import round_trip
+
+    theta = np.random.default_rng(0).uniform(-7.0, 2.5, 20000)
+    assert np.any(np.log(np.exp(theta)) != theta)  # the case it is for
+    snapped = round_trip(theta)
+    np.testing.assert_array_equal(np.log(np.exp(snapped)), snapped)
+    assert np.max(np.abs(snapped - theta)) <= 4 * np.finfo(float).eps * np.max(np.abs(theta))
+
+
+def test_a_refit_at_the_recorded_hyperparameters_is_the_same_model(data, monkeypatch):
+    """A session records (sigma_f_, length_scale_, sigma_n_) and a resumed one refits there
+    without optimising: the same factor and weights, bit for bit, also where the optimum the
+    optimiser found is not a fixed point of log(exp(.))."""
+    X, y = data
+    rng = np.random.default_rng(1)
+    optimum = next(t for t in (np.log([0.8, 0.02, 0.05]) + rng.normal(0, 0.01, 3)
+                               for _ in range(1000)) if np.any(np.log(np.exp(t)) != t))
+    monkeypatch.setattr(GPIS, "_best_of", lambda self, lik, starts, bounds: optimum.copy())
+    fitted = GPIS(n_restarts=0).fit(X, y)
+    again = GPIS(optimize=False).fit(X, y, warm_start=(fitted.sigma_f_, fitted.length_scale_,
+                                                       fitted.sigma_n_))
+    np.testing.assert_array_equal(again.theta_, fitted.theta_)
+    np.testing.assert_array_equal(again.L_, fitted.L_)
+    np.testing.assert_array_equal(again.alpha_, fitted.alpha_)

@@ -67,6 +67,22 @@ def subsample_rows(X, k):
     return order[np.linspace(0, len(X) - 1, int(k)).round().astype(int)]
 
 
+def round_trip(theta):
+    """``theta`` moved (by an ulp or so) to where log(exp(theta)) == theta.
+
+    A session records the hyperparameters exp(theta), and a resumed one refits at
+    log(hyperparameters) (:func:`posecom.session.explore.refit`); at such a theta that refit is
+    the same model to the bit, whether or not the session went on from it.
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    for _ in range(4):  # a fixed point of the rounding, in one or two steps
+        back = np.log(np.exp(theta))
+        if np.array_equal(back, theta):
+            break
+        theta = back
+    return theta
+
+
 def _over(m, k):
     """Whether ``m`` rows exceed a subsample size ``k`` (None: no subsampling)."""
     return k is not None and m > k
@@ -291,9 +307,10 @@ class GPIS(Params):
             starts = self._subsample_starts(X, r, starts, log_bounds)
         if _over(len(X), self.fit_subsample):
             rows = subsample_rows(X, self.fit_subsample)
-            return self._best_of(LogMarginalLikelihood(X[rows], r[rows]), starts, log_bounds)
-        return self._best_of(LogMarginalLikelihood(X, r) if lik is None else lik, starts,
-                             log_bounds)
+            lik = LogMarginalLikelihood(X[rows], r[rows])
+        elif lik is None:
+            lik = LogMarginalLikelihood(X, r)
+        return round_trip(self._best_of(lik, starts, log_bounds))
 
     def _subsample_starts(self, X, r, starts, log_bounds):
         """The starts of the full fit: all of them, or the best of them on a subsample
