@@ -56,7 +56,7 @@ from posecom.gpis.cells import (
     plan_experts,
 )
 from posecom.gpis.gridsum import cell_ranges, check_axes, grid_kernel_sum, grid_point_array
-from posecom.gpis.model import GPIS, NotFittedError, Params, _one_blas_thread
+from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
 from posecom.gpis.prior import make_prior
 
 #: An expert holds the rows within this many length scales of its cell, to start with: the
@@ -161,10 +161,7 @@ class LocalGPIS(Params):
 
     def _hyper_estimator(self):
         """The exact GPIS whose hyperparameter fit this model shares."""
-        return GPIS(sigma_f=self.sigma_f, length_scale=self.length_scale, sigma_n=self.sigma_n,
-                    optimize=self.optimize, bounds=self.bounds, n_restarts=self.n_restarts,
-                    random_state=self.random_state, optimizer=self.optimizer, prior="zero",
-                    restart_subsample=self.restart_subsample, fit_subsample=self.fit_subsample)
+        return hyperparameter_estimator(self)
 
     def _check_own(self):
         if not (np.isfinite(self.overlap) and self.overlap > 0):

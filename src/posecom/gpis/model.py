@@ -53,6 +53,13 @@ def _one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
+def hyperparameter_estimator(model):
+    """The exact GPIS whose hyperparameter fit ``model`` shares (a scalable model's: its
+    parameters of the same names, on the residuals of its own prior, hence ``prior="zero"``)."""
+    return GPIS(**{name: getattr(model, name) for name in _PARAM_NAMES if name != "prior"},
+                prior="zero")
+
+
 class NotFittedError(PosecomError, AttributeError):
     """A :class:`GPIS` was used before ``fit``."""
 

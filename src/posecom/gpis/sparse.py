@@ -44,7 +44,7 @@ from scipy.linalg import cho_solve, cholesky, solve_triangular
 from posecom.errors import PosecomWarning
 from posecom.gpis.cells import kernel
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_point_array
-from posecom.gpis.model import GPIS, NotFittedError, Params, _one_blas_thread
+from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
 from posecom.gpis.prior import make_prior
 
 #: Lattice side (length scales) and reach of the inducing points around T (length scales).
@@ -288,10 +288,7 @@ class SparseGPIS(Params):
 
     def _hyper_estimator(self):
         """The exact GPIS whose hyperparameter fit this model shares."""
-        return GPIS(sigma_f=self.sigma_f, length_scale=self.length_scale, sigma_n=self.sigma_n,
-                    optimize=self.optimize, bounds=self.bounds, n_restarts=self.n_restarts,
-                    random_state=self.random_state, optimizer=self.optimizer, prior="zero",
-                    restart_subsample=self.restart_subsample, fit_subsample=self.fit_subsample)
+        return hyperparameter_estimator(self)
 
     # -- fitting ----------------------------------------------------------------------------
 
