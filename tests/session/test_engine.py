@@ -225,3 +225,35 @@ def test_a_wrap_that_adds_no_row_keeps_the_estimate(sphere):
     nxt = loaded.ask()
     again = loaded.tell(missed(records[nxt.plane.key]))
     assert again.fit_time_s == 0.0 and again.hyperparameters == before.hyperparameters
+
+
+def test_a_scalable_model_goes_on_from_the_previous_one(sphere):
+    """With local experts the next fit starts from the fitted model, not only its
+    hyperparameters: they stay until T has grown by 25 % (the model's schedule), also across a
+    saved state."""
+    from posecom.gpis.local import REOPTIMISE_GROWTH
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, max_wraps=7, gpis="local", **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=6)
+    its = explorer.iterations_
+    rows = [sum(it.points.values()) for it in its]
+    kept = 0
+    for k in range(1, len(its)):
+        grew = rows[k] >= REOPTIMISE_GROWTH * _optimised_rows(its, rows, k)
+        if not grew:
+            assert its[k].hyperparameters == its[k - 1].hyperparameters
+            kept += 1
+    assert kept >= 1  # the schedule kept them at least once here
+    at = explorer.model_.optimised_at_
+    loaded = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())))
+    assert loaded.model_.optimised_at_ == at
+
+
+def _optimised_rows(its, rows, k):
+    """Rows of T when the hyperparameters in force before iteration k were last optimised."""
+    j = k - 1
+    while j > 0 and its[j].hyperparameters == its[j - 1].hyperparameters:
+        j -= 1
+    return rows[j]

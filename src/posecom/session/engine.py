@@ -212,8 +212,12 @@ class Explorer:
             kept = self.assessment_.restricted(self.available_)
             if kept is not None:
                 return kept
-        return assess(self.observations_, self.available_, s, self.warm_start_,
-                      vertex_std=False, step=s.steering_step, training=T)
+        # A scalable model goes on from the previous one (its experts or inducing points, its
+        # schedule of re-optimisations); the exact GPIS from the hyperparameters.
+        scalable = getattr(self.model_, "optimised_at_", None) is not None
+        return assess(self.observations_, self.available_, s,
+                      self.model_ if scalable else self.warm_start_, vertex_std=False,
+                      step=s.steering_step, training=T)
 
     def tell_recorded(self, observations):
         """Add wraps made before (recorded data) and assess them with one cold fit.
@@ -346,7 +350,8 @@ class Explorer:
 
         Holds the settings, the candidates, the wraps told (``wraps.json`` records,
         :func:`posecom.io.observation_record`), the generator's state, the hyperparameters the
-        next fit starts from, the iteration records and the next step or the stop.
+        next fit starts from (and, for a scalable model, the size of T they were optimised on),
+        the iteration records and the next step or the stop.
         """
         from ..io.wraps import observation_record
 
@@ -361,7 +366,8 @@ class Explorer:
                 "warm_start": None if self.warm_start_ is None else list(self.warm_start_),
                 "iterations": [it.to_dict() for it in self.iterations_],
                 "next": None if nxt is None else {"plane": nxt.plane.key, "why": nxt.why},
-                "stop_reason": self.stop_reason_, "continue_reason": self.continue_reason_}
+                "stop_reason": self.stop_reason_, "continue_reason": self.continue_reason_,
+                "optimised_at": getattr(self.model_, "optimised_at_", None)}
 
     @classmethod
     def from_state(cls, state, strategy=None, candidates=None):
@@ -416,15 +422,19 @@ class Explorer:
             explorer.continue_reason_ = state["continue_reason"]
         except (KeyError, TypeError, ValueError) as err:
             raise DataError(f"a malformed engine state ({type(err).__name__}: {err})") from None
-        explorer._rebuild()
+        explorer._rebuild(state.get("optimised_at"))
         return explorer
 
-    def _rebuild(self):
-        """T and the model of the saved state, refitted at its hyperparameters."""
+    def _rebuild(self, optimised_at=None):
+        """T and the model of the saved state, refitted at its hyperparameters (a scalable
+        model with the size of T its hyperparameters were last optimised on, so its schedule
+        goes on as before)."""
         self.isosurfaces_ = [None] * len(self.iterations_)
         if self.warm_start_ is None:
             return
         T, model = refit_model(self.observations_, self.settings, self.warm_start_)
+        if optimised_at is not None and hasattr(model, "optimised_at_"):
+            model.optimised_at_ = int(optimised_at)
         self.training_set_, self.model_ = T, model
         if self.stop_reason_ is not None:  # the final estimate, for the Stop
             self.assessment_ = measure(T, model, self.available_, self.settings)
