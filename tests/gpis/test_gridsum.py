@@ -110,3 +110,18 @@ def test_a_bad_grid_method_is_refused():
     X, y = ellipsoid_set(50)
     with pytest.raises(ValueError, match="finite grid mean of shape"):
         extract_isosurface(Broken(GPIS(optimize=False).fit(X, y, warm_start=HYPER)), REGION)
+
+
+def test_grid_prior_in_slabs_is_the_prior_at_every_point(monkeypatch):
+    """The prior on a grid, slab by slab of x, equals it evaluated at all grid points at once
+    (here the hull prior, whose cube bounds depend on the points of each call)."""
+    from posecom.gpis import gridsum
+    from posecom.gpis.prior import HullMean
+
+    X, y = ellipsoid_set(200)
+    prior = HullMean().fit(X, y)
+    axes = [np.linspace(0.0, 0.1, 26), np.linspace(0.0, 0.1, 21), np.linspace(0.0, 0.08, 17)]
+    whole = prior(grid_point_array(axes)).reshape(26, 21, 17)
+    monkeypatch.setattr(gridsum, "PRIOR_POINTS", 3 * 21 * 17)  # slabs of 3 x-planes
+    np.testing.assert_array_equal(gridsum.grid_prior(prior, axes), whole)
+    assert np.count_nonzero(np.abs(whole) < 1) > 0 and np.count_nonzero(whole == 1) > 0

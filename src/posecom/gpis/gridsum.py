@@ -17,6 +17,11 @@ import numpy as np
 #: enough to stay in memory beside T's factor.
 BLOCK_BYTES = 64e6
 
+#: Grid points per call of a prior mean in :func:`grid_prior`: a hull prior's work arrays grow
+#: with the points of one call (3.8 GB for the 1.7 M points of a 109,110-row bench grid at once,
+#: 0.4 GB in slabs of this many).
+PRIOR_POINTS = 200_000
+
 
 def check_axes(axes):
     """Three 1-D, finite, increasing grid axes (m), as float arrays."""
@@ -81,6 +86,18 @@ def grid_point_array(axes):
     """The points of the grid ``axes`` as rows (nx ny nz, 3), in C order."""
     mesh = np.meshgrid(*axes, indexing="ij")
     return np.stack([m.ravel() for m in mesh], axis=1)
+
+
+def grid_prior(prior, axes):
+    """A prior mean on the grid ``axes``, shape (nx, ny, nz), evaluated in slabs of x of at
+    most about :data:`PRIOR_POINTS` points (the same values as at all of them at once)."""
+    shape = tuple(a.size for a in axes)
+    out = np.empty(shape)
+    step = max(1, PRIOR_POINTS // (shape[1] * shape[2]))
+    for i in range(0, shape[0], step):
+        slab = (axes[0][i:i + step], axes[1], axes[2])
+        out[i:i + step] = prior(grid_point_array(slab)).reshape(out[i:i + step].shape)
+    return out
 
 
 def cell_ranges(axis, side):

@@ -55,7 +55,7 @@ from posecom.gpis.cells import (
     p99,
     plan_experts,
 )
-from posecom.gpis.gridsum import cell_ranges, check_axes, grid_kernel_sum, grid_point_array
+from posecom.gpis.gridsum import cell_ranges, check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
 from posecom.gpis.prior import make_prior
 
@@ -440,7 +440,7 @@ class LocalGPIS(Params):
         self._check_fitted()
         axes = check_axes(axes)
         sf2, scale = self.sigma_f_ ** 2, -0.5 / self.length_scale_ ** 2
-        mean = self.prior_(grid_point_array(axes)).reshape(tuple(a.size for a in axes))
+        mean = grid_prior(self.prior_, axes)
         runs = [cell_ranges(a, side) for a, side in zip(axes, np.broadcast_to(self.cell_, 3),
                                                         strict=True)]
         with _one_blas_thread():

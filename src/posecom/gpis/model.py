@@ -19,7 +19,7 @@ from scipy.linalg import solve_triangular
 from scipy.spatial.distance import cdist
 
 from posecom.errors import PosecomError
-from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_point_array
+from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.likelihood import LogMarginalLikelihood, cholesky_state
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton
 from posecom.gpis.prior import make_prior
@@ -437,10 +437,9 @@ class GPIS(Params):
         """
         self._check_fitted()
         axes = check_axes(axes)
-        shape = tuple(a.size for a in axes)
         mean = grid_kernel_sum(axes, self.X_train_, self.alpha_, self.sigma_f_ ** 2,
                                -0.5 / self.length_scale_ ** 2)
-        return mean + self.prior_(grid_point_array(axes)).reshape(shape)
+        return mean + grid_prior(self.prior_, axes)
 
     def predict(self, X, return_std=False):
         """Posterior mean (paper eq. 3) and, optionally, standard deviation (eq. 4).

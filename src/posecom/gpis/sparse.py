@@ -43,7 +43,7 @@ from scipy.linalg import cho_solve, cholesky, solve_triangular
 
 from posecom.errors import PosecomWarning
 from posecom.gpis.cells import kernel
-from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_point_array
+from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
 from posecom.gpis.prior import make_prior
 
@@ -61,8 +61,6 @@ WARN_SPACING = 0.65
 JITTER = 1e-8
 #: Relative jitters tried in turn on Sigma's scaled diagonal (:func:`scaled_cholesky`).
 SIGMA_JITTERS = (1e-12, 1e-10, 1e-8, 1e-6)
-#: Grid points per call of the prior in :meth:`SparseGPIS.predict_grid`.
-_PRIOR_POINTS = 200_000
 #: Rows per block of the queries and of Kuf in the generic (explicit inducing points) path.
 _CHUNK = 2048
 
@@ -442,13 +440,7 @@ class SparseGPIS(Params):
         with _one_blas_thread():
             mean = grid_kernel_sum(axes, self.inducing_, self.w_, self.sigma_f_ ** 2,
                                    -0.5 / self.length_scale_ ** 2)
-        # the prior slab by slab of x: a hull prior's work arrays grow with the points at once
-        # (3.8 GB for the 1.7 M points of the bench's 109,110-row grid, 0.4 GB by slabs)
-        step = max(1, _PRIOR_POINTS // (axes[1].size * axes[2].size))
-        for i in range(0, axes[0].size, step):
-            slab = (axes[0][i:i + step], axes[1], axes[2])
-            mean[i:i + step] += self.prior_(grid_point_array(slab)).reshape(
-                tuple(a.size for a in slab))
+        mean += grid_prior(self.prior_, axes)
         return mean
 
     def predict_mean(self, X, atol=1e-4):
