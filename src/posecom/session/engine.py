@@ -320,12 +320,16 @@ class Explorer:
             final = measure(a.training_set, a.model, available, s, a.fit_time_s)
         if stop == "threshold":
             return final, ("threshold" if final.check_stop(s)[0] else None)
-        # Why the final estimate is not known, over every candidate plane.
-        u, _ = plane_uncertainties(final.model, final.isosurface,
-                                   [(p.point, p.normal) for p in self.candidates],
-                                   spacing=s.steering_step)
-        left = {p.key for p in available}
+        # Why the final estimate is not known, over every candidate plane: the planes left
+        # are measured already (final.uncertainties), the wrapped ones here.
+        left = dict(zip(final.keys, final.uncertainties, strict=True))
         wrapped = np.array([p.key not in left for p in self.candidates])
+        u = np.array([left.get(p.key, np.nan) for p in self.candidates])
+        if wrapped.any():
+            u[wrapped], _ = plane_uncertainties(
+                final.model, final.isosurface,
+                [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],
+                spacing=s.steering_step)
         self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
                                               final.isosurface.grid_mean, s.threshold, s.stop)
         return final, stop
