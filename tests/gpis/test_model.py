@@ -357,6 +357,17 @@ def test_round_trip_theta_is_a_fixed_point_of_log_exp():
     assert np.max(np.abs(snapped - theta)) <= 4 * np.finfo(float).eps * np.max(np.abs(theta))
 
 
+def test_round_trip_values_that_do_not_settle_take_a_neighbouring_fixed_point(monkeypatch):
+    import posecom.gpis.model as model
+
+    monkeypatch.setattr(model, "_ROUND_TRIP_STEPS", 1)  # most values need 1-6 steps
+    theta = np.random.default_rng(3).uniform(-7.0, 2.5, 5000)
+    assert np.count_nonzero(np.log(np.exp(np.log(np.exp(theta)))) != np.log(np.exp(theta))) > 0
+    snapped = model.round_trip(theta)
+    assert np.mean(np.log(np.exp(snapped)) == snapped) > 0.999
+    assert np.max(np.abs(snapped - theta)) <= 4 * np.finfo(float).eps * np.max(np.abs(theta))
+
+
 def test_a_refit_at_the_recorded_hyperparameters_is_the_same_model(data, monkeypatch):
     """A session records (sigma_f_, length_scale_, sigma_n_) and a resumed one refits there
     without optimising: the same factor and weights, bit for bit, also where the optimum the
