@@ -219,12 +219,11 @@ def cholesky_state(X, y, theta):
     """
     sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
     m = len(y)
+    K = np.empty((m, m))
     for jitter in (0.0, *_JITTER):
-        K = cdist(X, X, "sqeuclidean")  # symmetric: K.T is the Fortran array LAPACK takes
-        K *= -0.5 / l2
-        np.exp(K, out=K)
-        K *= sf2
+        _upper_kernel(X, sf2, l2, K)
         np.einsum("ii->i", K)[...] += sn2 + jitter * sf2
+        # K.T is Fortran-ordered; its lower triangle (K's upper one) is all dpotrf reads
         c, info = lapack.dpotrf(K.T, lower=1, overwrite_a=1, clean=0)
         if info == 0:
             break
@@ -237,3 +236,23 @@ def cholesky_state(X, y, theta):
     alpha, _ = lapack.dpotrs(L, y, lower=1)
     lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L)).sum() - 0.5 * m * _LOG_2PI)
     return L, alpha, lml
+
+
+#: Rows of K per block in :func:`_upper_kernel`.
+_KERNEL_ROWS = 256
+
+
+def _upper_kernel(X, sf2, l2, K):
+    """sf2 exp(-|x_i - x_j|^2 / 2 l2) into the upper triangle of ``K`` (row blocks from their
+    diagonal on; the strict lower triangle is left partly unset).
+
+    Element by element the operations of the full matrix, so the same bits, at half the
+    distance and exponential work.
+    """
+    m = len(X)
+    for i in range(0, m, _KERNEL_ROWS):
+        block = cdist(X[i:i + _KERNEL_ROWS], X[i:], "sqeuclidean")
+        block *= -0.5 / l2
+        np.exp(block, out=block)
+        block *= sf2
+        K[i:i + _KERNEL_ROWS, i:] = block
