@@ -43,7 +43,7 @@ from .explore import (
 )
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
-from .stopping import why_not_known
+from .stopping import reads_wrapped_u, why_not_known
 from .strategies import BUILTIN_STRATEGIES, make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
@@ -195,6 +195,10 @@ class Explorer:
             a = blind_assessment(self.observations_, self.available_, s)
             return self._record(plane, why, observation, a, self._search(), None, None,
                                 wrap_time_ms)
+        forced = self._forced_stop()
+        if forced is not None and s.final_fit == "cold":  # a steering fit would go unused
+            a, stop = self._final(None, forced)
+            return self._record(plane, why, observation, a, None, None, stop, wrap_time_ms)
         a = self._steering_assessment()
         nxt, chosen, stop = self._decide(a)
         if stop is not None:
@@ -284,6 +288,19 @@ class Explorer:
         tilt = np.array([c.tilt for c in self.available_], dtype=float)
         return Step(self.available_[int(np.argmin(np.nan_to_num(tilt, nan=np.inf)))], "search")
 
+    def _forced_stop(self):
+        """The stop :meth:`_decide` makes whatever the assessment ("planes exhausted", "max
+        wraps"), or None; with a cold final fit, the steering fit after the last wrap is then
+        not made (the final estimate is a fit on T alone)."""
+        s, done = self.settings, len(self.observations_)
+        if done < len(self.initial_) and self._pending_initial() is not None:
+            return None
+        if not self.available_:
+            return "planes exhausted"
+        if s.max_wraps is not None and done >= s.max_wraps:
+            return "max wraps"
+        return None
+
     def _decide(self, a):
         """(next step, chosen record, stop reason) after an assessment (the module's rules)."""
         s, done, available = self.settings, len(self.observations_), self.available_
@@ -321,11 +338,12 @@ class Explorer:
         if stop == "threshold":
             return final, ("threshold" if final.check_stop(s)[0] else None)
         # Why the final estimate is not known, over every candidate plane: the planes left
-        # are measured already (final.uncertainties), the wrapped ones here.
+        # are measured already (final.uncertainties), the wrapped ones here if the reason
+        # depends on them (a (v x m) triangular solve on their cuts otherwise unused).
         left = dict(zip(final.keys, final.uncertainties, strict=True))
         wrapped = np.array([p.key not in left for p in self.candidates])
         u = np.array([left.get(p.key, np.nan) for p in self.candidates])
-        if wrapped.any():
+        if wrapped.any() and reads_wrapped_u(u, wrapped, final.isosurface.grid_mean, s.stop):
             u[wrapped], _ = plane_uncertainties(
                 final.model, final.isosurface,
                 [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],

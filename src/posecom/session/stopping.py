@@ -109,3 +109,14 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     u = np.asarray(final_u, float).copy()
     u[np.asarray(wrapped, bool) & ~np.isfinite(u)] = 0.0
     return check_stop(u, sigma_f, grid_mean, threshold, rule)[1]
+
+
+def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP):
+    """Whether :func:`why_not_known` reads the u of the wrapped planes, or its answer is
+    decided without them (``final_u`` NaN there): under ``coverage`` an estimate that runs
+    into the walls, or a plane left that does not cut it, is the reason whatever they are.
+    """
+    if rule != "coverage":
+        return True
+    left = np.asarray(final_u, float)[~np.asarray(wrapped, bool)]
+    return surface_closed(grid_mean) and bool(np.all(np.isfinite(left)))
