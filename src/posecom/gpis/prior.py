@@ -312,13 +312,22 @@ class HullMean(SphereMean):
         cell[order] = np.cumsum(new_cell) - 1
         lo = np.minimum.reduceat(X[order], starts, axis=0)
         hi = np.maximum.reduceat(X[order], starts, axis=0)
+        return self._box_values(lo, hi)[cell]
+
+    def _box_values(self, lo, hi):
+        """+1 / -1 where the box (``lo``, ``hi``) lies wholly outside / inside the band of
+        width w about the hull, else 0; (boxes x facets) blocks of :data:`_HULL_CHUNK` rows,
+        which stay in cache."""
         n, b = self.equations_[:, :3], self.equations_[:, 3]
-        mid = 0.5 * (lo + hi) @ n.T + b
-        spread = 0.5 * (hi - lo) @ np.abs(n).T
-        value = np.zeros(len(starts))
-        value[(mid - spread).max(axis=1) >= self.width] = 1.0
-        value[(mid + spread).max(axis=1) <= -self.width] = -1.0
-        return value[cell]
+        abs_n = np.abs(n).T
+        value = np.zeros(len(lo))
+        for i in range(0, len(lo), _HULL_CHUNK):
+            low, high, v = lo[i:i + _HULL_CHUNK], hi[i:i + _HULL_CHUNK], value[i:i + _HULL_CHUNK]
+            mid = 0.5 * (low + high) @ n.T + b
+            spread = 0.5 * (high - low) @ abs_n
+            v[(mid - spread).max(axis=1) >= self.width] = 1.0
+            v[(mid + spread).max(axis=1) <= -self.width] = -1.0
+        return value
 
     def to_dict(self):
         d = {"name": self.name, "width": self.width}
