@@ -400,7 +400,20 @@ def plane_uncertainties(estimator, isosurface, planes, spacing=None):
     # The std varies on the scale of l: two cubes per l at least.
     spacing = min(isosurface.step if spacing is None else spacing,
                   0.5 * getattr(estimator, "length_scale_", np.inf))
-    planes = list(planes)
+    # Planes of the same point and normal (one plane's two wrapping directions) have the same
+    # cut: its std is predicted once (a triangular solve per point), the same u for each.
+    distinct, which = {}, []
+    for point, normal in planes:
+        key = tuple((np.shape(v), np.asarray(v, float).tobytes()) for v in (point, normal))
+        which.append(distinct.setdefault(key, (len(distinct), (point, normal)))[0])
+    u, counts = _distinct_uncertainties(estimator, isosurface,
+                                        [plane for _, plane in distinct.values()], spacing)
+    which = np.asarray(which, dtype=np.int64)
+    return u[which], counts[which]
+
+
+def _distinct_uncertainties(estimator, isosurface, planes, spacing):
+    """:func:`plane_uncertainties` of planes, each cut and measured, at the given spacing."""
     points, lengths, counts = [], [], np.zeros(len(planes), dtype=np.int64)
     for i, (point, normal) in enumerate(planes):
         p, w = plane_cut(isosurface.vertices, isosurface.faces, point, normal, spacing,
