@@ -128,3 +128,18 @@ def test_cholesky_state_adds_jitter_to_a_singular_kernel(data, monkeypatch):
     with pytest.raises(PosecomError, match="positive definite"):
         cholesky_state(X, y, theta)
     assert len(calls) == 1 + len(likelihood._JITTER)  # every jitter was tried
+
+
+@pytest.mark.parametrize("m", [255, 256, 257, 600])
+def test_cholesky_state_in_row_blocks_is_fitted_state_bit_for_bit(m):
+    """The upper triangle of K filled block by block gives the factor of the full matrix."""
+    from posecom.gpis.likelihood import cholesky_state
+
+    rng = np.random.default_rng(m)
+    X, y = rng.uniform(0.0, 0.1, (m, 3)), rng.normal(size=m)
+    theta = np.log([0.8, 0.02, 0.05])
+    L, alpha, lml = cholesky_state(X, y, theta)
+    L_ref, alpha_ref, lml_ref = LogMarginalLikelihood(X, y).fitted_state(theta)
+    np.testing.assert_array_equal(L, L_ref)
+    np.testing.assert_array_equal(alpha, alpha_ref)
+    assert lml == lml_ref

@@ -220,3 +220,20 @@ def test_hull_mean_on_a_table_reaches_down_to_it():
     np.testing.assert_allclose(on_table(np.array([[0.155, 0.1, 0.01]])), [1.0])  # overhang
     np.testing.assert_allclose(alone(np.array([[0.14, 0.1, 0.085]])), [-1.0])  # within hull
     assert on_table.to_dict()["table"] == 0.0
+
+
+def test_hull_mean_blocks_give_the_same_values(monkeypatch):
+    """Blocks of any size (of rows, of cubes) give the values of one block of all of them."""
+    import posecom.gpis.prior as prior_module
+    from posecom.gpis.prior import HullMean
+
+    rng = np.random.default_rng(5)
+    t, z = rng.uniform(0, 2 * np.pi, 500), rng.uniform(0, 0.09, 500)
+    P = np.column_stack([0.1 + 0.04 * np.cos(t), 0.1 + 0.04 * np.sin(t), z])
+    prior = HullMean().fit(P, np.zeros(len(P)))
+    Q = rng.uniform(-0.05, 0.25, (20000, 3))
+    monkeypatch.setattr(prior_module, "_HULL_CHUNK", 10**9)
+    whole, distance = prior(Q), prior.signed_distance(Q)
+    monkeypatch.setattr(prior_module, "_HULL_CHUNK", 37)
+    np.testing.assert_array_equal(prior(Q), whole)
+    np.testing.assert_array_equal(prior.signed_distance(Q), distance)

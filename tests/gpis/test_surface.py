@@ -393,3 +393,18 @@ def test_closed_floor_caps_the_estimate_with_the_table_plane():
                                                                          closed_floor=True)
     np.testing.assert_array_equal(a.faces, b.faces)
     np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-8)  # float32 grid coordinates
+
+
+def test_plane_uncertainties_measures_a_repeated_plane_once(sphere_iso):
+    """A plane given twice (its two wrapping directions) is cut and predicted once."""
+    n = np.array([0.0, 0.0, 1.0])
+    other = (CENTRE + [0.0, 0.0, 0.3 * RADIUS], n)
+    planes = [(CENTRE, n), other, (CENTRE.copy(), n.copy()), (CENTRE + [0.0, 0.0, 2 * RADIUS], n)]
+    est = FakeSphere()
+    u, counts = plane_uncertainties(est, sphere_iso, planes)
+    single, single_counts = plane_uncertainties(FakeSphere(), sphere_iso, planes[:2])
+    assert est.calls[0][0] == single_counts.sum()  # the repeated plane's points once
+    np.testing.assert_array_equal(u[:3], [single[0], single[1], single[0]])
+    np.testing.assert_array_equal(counts[:3], [single_counts[0], single_counts[1],
+                                               single_counts[0]])
+    assert np.isnan(u[3]) and counts[3] == 0

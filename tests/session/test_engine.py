@@ -257,3 +257,25 @@ def _optimised_rows(its, rows, k):
     while j > 0 and its[j].hyperparameters == its[j - 1].hyperparameters:
         j -= 1
     return rows[j]
+
+
+def test_a_stop_decided_by_the_count_makes_no_steering_fit(sphere, monkeypatch):
+    """At max wraps (or planes exhausted) with a cold final fit, the last wrap gets the final
+    estimate only: a steering fit there would go unused."""
+    from posecom.session.explore import assess
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, max_wraps=5, **SETTINGS)
+    calls = []
+    steer = Explorer._steering_assessment
+    monkeypatch.setattr(Explorer, "_steering_assessment",
+                        lambda self: calls.append(len(self.observations_)) or steer(self))
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records)
+    assert explorer.stop_reason_ == "max wraps" and len(explorer.observations_) == 5
+    assert 5 not in calls and calls
+    final = assess(explorer.observations_, explorer.available_, settings)
+    assert explorer.iterations_[-1].hyperparameters == {
+        "sigma_f": final.model.sigma_f_, "length_scale": final.model.length_scale_,
+        "sigma_n": final.model.sigma_n_}
+    np.testing.assert_array_equal(explorer.isosurfaces_[-1].vertices, final.isosurface.vertices)

@@ -56,3 +56,23 @@ def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
     open_ = closed.copy()
     open_[0, 0, 0] = -1.0
     assert "walls" in why_not_known(u, [True, True, True], 1.0, open_, 0.15)
+
+
+def test_reads_wrapped_u_only_where_the_reason_depends_on_them():
+    from posecom.session.stopping import reads_wrapped_u, why_not_known
+
+    closed = np.ones((4, 4, 4))
+    closed[1:3, 1:3, 0:3] = -1.0
+    open_ = closed.copy()
+    open_[0, 0, 0] = -1.0
+    wrapped = np.array([True, False, True])
+    assert reads_wrapped_u(np.array([np.nan, 0.01, np.nan]), wrapped, closed)
+    assert not reads_wrapped_u(np.array([np.nan, 0.01, np.nan]), wrapped, open_)
+    assert not reads_wrapped_u(np.array([np.nan, np.nan, np.nan]), wrapped, closed)
+    assert reads_wrapped_u(np.array([np.nan, np.nan, np.nan]), wrapped, open_, "paper")
+    # where it does not read them, any u of the wrapped planes gives the same reason
+    for grid, u in ((open_, [np.nan, 0.01, np.nan]), (closed, [np.nan, np.nan, np.nan])):
+        u = np.array(u)
+        reasons = {why_not_known(np.where(wrapped, v, u), wrapped, 1.0, grid, 0.15)
+                   for v in (np.nan, 0.0, 0.9)}
+        assert len(reasons) == 1
