@@ -1,12 +1,16 @@
 """Dense sessions end to end: the ``dense`` robot (1 mm taxels) and 20 k recorded contacts.
 
 Run ``python benchmarks/bench_dense.py`` (``--objects bottle`` for one object, ``--skip-session``
-or ``--skip-recorded`` for one half). Two tables (docs/scale.md):
+or ``--skip-recorded`` for one half, ``--seeds N`` for the sessions with seeds 0..N-1 and
+``--jobs 2`` to run two at a time). Two tables (docs/scale.md):
 
 1. **Dense session** per object: ``posecom run --object NAME --config dense --planes 12`` (24
    candidate wraps) beside the same with ``--config default``: wraps, T rows, session seconds,
    F-score@5 mm and Chamfer of ``posecom evaluate``. Goal: the dense session within 2 minutes
-   and at least as accurate as the default one.
+   and at least as accurate as the default one. With ``--seeds N`` (N > 1) a row per seed,
+   then per object and preset the median wraps, T rows, seconds, F5 and Chamfer over the
+   seeds and the least F5, and per object the paired difference dense - default of F5 seed
+   by seed: its median and on how many seeds the dense session is at least as accurate.
 2. **Recorded high-rate data**: the bottle wrapped on the 24 wraps of 12 planes by a skin of
    ``--taxel`` spacing (0.03 mm: about 20 k contacts), written as ``wraps.json``, then
    ``posecom estimate --data wraps.json --planes 12``: contacts, seconds, peak memory of the
@@ -23,7 +27,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from statistics import median
 
 POSECOM = [sys.executable, "-c", "from posecom.cli import main; main()"]
 SESSION_GOAL_S = 120.0
@@ -63,20 +69,59 @@ def mesh_scores(ply, mesh):
             1e3 * float(metrics.mesh_chamfer(*args)))
 
 
-def session_rows(objects, work):
-    print("| object | robot | wraps | T rows | session s | F5 | Chamfer mm |")
-    print("|---|---|---|---|---|---|---|")
+def session(name, config, seed, work):
+    """``posecom run`` of one object, preset and seed, then ``posecom evaluate``: a row."""
+    out = work / f"{name}-{config}-{seed}"
+    seconds, _ = posecom("run", "--object", name, "--config", config, "--planes", 12,
+                         "--seed", seed, "--no-figures", "--out", out)
+    iterations = json.loads((out / "session.json").read_text())["iterations"]
+    f5, chamfer = scores(out)
+    return {"object": name, "robot": config, "seed": seed, "wraps": len(iterations),
+            "rows": sum(iterations[-1]["points"].values()), "seconds": seconds, "f5": f5,
+            "chamfer": chamfer}
+
+
+def session_rows(objects, work, seeds=1, jobs=1):
+    """One row per object, preset and seed (a ``seed`` column with more than one seed), in
+    that order; ``jobs`` sessions at a time (their seconds then share the cores)."""
+    runs = [(name, config, seed) for name in objects for seed in range(seeds)
+            for config in ("default", "dense")]
+    seed_col = ("| seed ", "|---") if seeds > 1 else ("", "")
+    print(f"| object | robot {seed_col[0]}| wraps | T rows | session s | F5 | Chamfer mm |")
+    print(f"|---|---{seed_col[1]}|---|---|---|---|---|")
+    rows = []
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for r in pool.map(lambda run: session(*run, work), runs):
+            seed = f"| {r['seed']} " if seeds > 1 else ""
+            print(f"| {r['object']} | {r['robot']} {seed}| {r['wraps']} | {r['rows']:,} | "
+                  f"{r['seconds']:.1f} | {r['f5']:.3f} | {r['chamfer']:.2f} |", flush=True)
+            rows.append(r)
+    return rows
+
+
+def seed_summary(rows):
+    """Over the seeds: per object and preset the medians (and the least F5), then per object
+    the paired difference dense - default of F5, seed by seed."""
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    runs = {(r["object"], r["robot"], r["seed"]): r for r in rows}
+    seeds = sorted({r["seed"] for r in rows})
+    print(f"\nOver seeds {seeds[0]}..{seeds[-1]} (medians):\n")
+    print("| object | robot | wraps | T rows | session s | F5 | min F5 | Chamfer mm |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in objects:
         for config in ("default", "dense"):
-            out = work / f"{name}-{config}"
-            seconds, _ = posecom("run", "--object", name, "--config", config, "--planes", 12,
-                                 "--no-figures", "--out", out)
-            session = json.loads((out / "session.json").read_text())
-            last = session["iterations"][-1]
-            f5, chamfer = scores(out)
-            print(f"| {name} | {config} | {len(session['iterations'])} | "
-                  f"{sum(last['points'].values()):,} | {seconds:.1f} | {f5:.3f} | "
-                  f"{chamfer:.2f} |", flush=True)
+            of = [runs[name, config, s] for s in seeds]
+            med = {k: median(r[k] for r in of) for k in ("wraps", "rows", "seconds", "f5",
+                                                          "chamfer")}
+            print(f"| {name} | {config} | {med['wraps']:g} | {med['rows']:,.0f} | "
+                  f"{med['seconds']:.1f} | {med['f5']:.3f} | {min(r['f5'] for r in of):.3f} "
+                  f"| {med['chamfer']:.2f} |")
+    print("\n| object | F5 dense - default, seed by seed | median | dense >= default |")
+    print("|---|---|---|---|")
+    for name in objects:
+        diff = [runs[name, "dense", s]["f5"] - runs[name, "default", s]["f5"] for s in seeds]
+        print(f"| {name} | {', '.join(f'{d:+.3f}' for d in diff)} | {median(diff):+.3f} | "
+              f"{sum(d >= 0 for d in diff)} of {len(diff)} |")
 
 
 def recorded_row(taxel, work):
@@ -163,6 +208,11 @@ def main(argv=None):
     parser.add_argument("--objects", default="bottle,apple,sphere,bunny,pentagon,vase")
     parser.add_argument("--taxel", type=float, default=3e-5,
                         help="taxel spacing (m) of the recorded skin")
+    parser.add_argument("--seeds", type=int, default=1,
+                        help="sessions with seeds 0..N-1 (posecom run --seed); N > 1 adds "
+                        "the medians over the seeds and the paired dense - default F5")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="sessions at a time (their seconds then share the cores)")
     parser.add_argument("--skip-session", action="store_true")
     parser.add_argument("--skip-recorded", action="store_true")
     parser.add_argument("--thinning", action="store_true",
@@ -174,7 +224,10 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         if not args.skip_session:
-            session_rows([o for o in args.objects.split(",") if o], work)
+            objects = [o for o in args.objects.split(",") if o]
+            rows = session_rows(objects, work, args.seeds, args.jobs)
+            if args.seeds > 1:
+                seed_summary(rows)
             print(f"goal: the dense session within {SESSION_GOAL_S:.0f} s, F5 >= the default's")
         if not args.skip_recorded:
             recorded_row(args.taxel, work)
