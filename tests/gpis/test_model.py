@@ -348,7 +348,7 @@ def test_bad_warm_start_and_queries_raise(fitted):
 
 
 def test_round_trip_theta_is_a_fixed_point_of_log_exp():
-    from posecom.gpis.model import round_trip
+    from posecom.gpis.optimize import round_trip
 
     theta = np.random.default_rng(0).uniform(-7.0, 2.5, 20000)
     assert np.any(np.log(np.exp(theta)) != theta)  # the case it is for
@@ -358,7 +358,7 @@ def test_round_trip_theta_is_a_fixed_point_of_log_exp():
 
 
 def test_round_trip_values_that_do_not_settle_take_a_neighbouring_fixed_point(monkeypatch):
-    import posecom.gpis.model as model
+    import posecom.gpis.optimize as model
 
     monkeypatch.setattr(model, "_ROUND_TRIP_STEPS", 1)  # most values need 1-6 steps
     theta = np.random.default_rng(3).uniform(-7.0, 2.5, 5000)

@@ -34,6 +34,20 @@ def test_coverage_rule():
     assert not stop and "walls" in why
 
 
+def test_coverage_rule_refuses_a_fit_pinned_at_the_sigma_f_bound():
+    closed, u = _grid(), np.array([0.05, 0.1])
+    assert check_stop(u, 1.0, closed, 0.15, sigma_f_max=2.0) == (True, "")
+    # u / sigma_f = 0.05 would pass, but sigma_f sits at its bound: an overfit
+    stop, why = check_stop(u, 2.0, closed, 0.15, sigma_f_max=2.0)
+    assert not stop and "upper bound" in why
+    assert check_stop(u, 2.0, closed, 0.15) == (True, "")  # no bound given: not checked
+    assert check_stop(u, 2.0, closed, 0.15, "paper", sigma_f_max=2.0) == (True, "")
+    from posecom.session.stopping import why_not_known
+
+    assert "upper bound" in why_not_known(u, [True, True], 2.0, closed, 0.15,
+                                          sigma_f_max=2.0)
+
+
 def test_paper_rule_ignores_planes_without_a_cut_and_uses_absolute_u():
     u = np.array([0.05, np.nan])
     assert check_stop(u, 0.01, _grid(inside_box=False), 0.15, "paper") == (True, "")

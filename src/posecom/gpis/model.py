@@ -21,7 +21,7 @@ from scipy.spatial.distance import cdist
 from posecom.errors import PosecomError
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.likelihood import LogMarginalLikelihood, cholesky_state
-from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton
+from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton, round_trip
 from posecom.gpis.prior import make_prior
 from posecom.validation import check_array, check_points
 
@@ -72,43 +72,6 @@ def subsample_rows(X, k):
     """
     order = np.lexsort(np.asarray(X).T[::-1])
     return order[np.linspace(0, len(X) - 1, int(k)).round().astype(int)]
-
-
-def round_trip(theta):
-    """``theta`` moved (by a few ulps at most) to where log(exp(theta)) == theta.
-
-    A session records the hyperparameters exp(theta), and a resumed one refits at
-    log(hyperparameters) (:func:`posecom.session.explore.refit`); at such a theta that refit is
-    the same model to the bit, whether or not the session went on from it. Iterating
-    log(exp(.)) reaches a fixed point in a few steps (up to 6 measured, depending on the CPU's
-    exp and log); the few values that do not settle take the nearest neighbouring double that
-    is one.
-    """
-    theta = np.array(theta, dtype=np.float64)
-    for _ in range(_ROUND_TRIP_STEPS):
-        back = np.log(np.exp(theta))
-        if np.array_equal(back, theta):
-            return theta
-        theta = back
-    for i in np.flatnonzero(np.log(np.exp(theta)) != theta):
-        theta.flat[i] = _nearest_fixed_point(float(theta.flat[i]))
-    return theta
-
-
-#: Steps of log(exp(.)) tried before the neighbours of a value are searched.
-_ROUND_TRIP_STEPS = 16
-
-
-def _nearest_fixed_point(x, reach=8):
-    """A value near ``x`` with log(exp(v)) == v: the log of one of the doubles within ``reach``
-    ulps of exp(x) (the values log(exp(.)) can take), the nearest to ``x``; ``x`` if none."""
-    best, y_up, y_down = x, np.exp(x), np.exp(x)
-    for _ in range(reach + 1):
-        for v in (np.log(y_up), np.log(y_down)):
-            if np.log(np.exp(v)) == v and (best == x or abs(v - x) < abs(best - x)):
-                best = float(v)
-        y_up, y_down = np.nextafter(y_up, np.inf), np.nextafter(y_down, 0.0)
-    return best
 
 
 def _over(m, k):

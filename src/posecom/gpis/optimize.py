@@ -11,7 +11,8 @@ Two methods, both taking a :class:`~posecom.gpis.likelihood.LogMarginalLikelihoo
 - :func:`maximize_lbfgsb`: scipy's L-BFGS-B (what scikit-learn uses), kept as the reference.
 
 Both return ``(theta, lml, counts)`` with ``counts`` the numbers of iterations, LML values
-(Cholesky factorisations), gradients and Hessians.
+(Cholesky factorisations), gradients and Hessians. :func:`round_trip` moves an optimum to where
+log(exp(theta)) == theta, so a model refitted at its recorded hyperparameters is the same.
 """
 
 import contextlib
@@ -171,3 +172,40 @@ def maximize_lbfgsb(lik, theta0, log_bounds):
     counts["n_jev"] = counts["n_fev"]
     lml, theta = run["best"]
     return theta, lml, counts
+
+
+def round_trip(theta):
+    """``theta`` moved (by a few ulps at most) to where log(exp(theta)) == theta.
+
+    A session records the hyperparameters exp(theta), and a resumed one refits at
+    log(hyperparameters) (:func:`posecom.session.explore.refit`); at such a theta that refit is
+    the same model to the bit, whether or not the session went on from it. Iterating
+    log(exp(.)) reaches a fixed point in a few steps (up to 6 measured, depending on the CPU's
+    exp and log); the few values that do not settle take the nearest neighbouring double that
+    is one.
+    """
+    theta = np.array(theta, dtype=np.float64)
+    for _ in range(_ROUND_TRIP_STEPS):
+        back = np.log(np.exp(theta))
+        if np.array_equal(back, theta):
+            return theta
+        theta = back
+    for i in np.flatnonzero(np.log(np.exp(theta)) != theta):
+        theta.flat[i] = _nearest_fixed_point(float(theta.flat[i]))
+    return theta
+
+
+#: Steps of log(exp(.)) tried before the neighbours of a value are searched.
+_ROUND_TRIP_STEPS = 16
+
+
+def _nearest_fixed_point(x, reach=8):
+    """A value near ``x`` with log(exp(v)) == v: the log of one of the doubles within ``reach``
+    ulps of exp(x) (the values log(exp(.)) can take), the nearest to ``x``; ``x`` if none."""
+    best, y_up, y_down = x, np.exp(x), np.exp(x)
+    for _ in range(reach + 1):
+        for v in (np.log(y_up), np.log(y_down)):
+            if np.log(np.exp(v)) == v and (best == x or abs(v - x) < abs(best - x)):
+                best = float(v)
+        y_up, y_down = np.nextafter(y_up, np.inf), np.nextafter(y_down, 0.0)
+    return best

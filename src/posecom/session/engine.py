@@ -349,7 +349,8 @@ class Explorer:
                 [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],
                 spacing=s.steering_step)
         self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
-                                              final.isosurface.grid_mean, s.threshold, s.stop)
+                                              final.isosurface.grid_mean, s.threshold, s.stop,
+                                              s.bounds[0][1])
         return final, stop
 
     def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):

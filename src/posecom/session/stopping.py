@@ -12,6 +12,9 @@ is fitted far below 1, and every std is small whether or not the shape is known.
 
 - the estimate is a closed surface inside the query region: the posterior mean is positive
   (outside) at every grid point of the region's walls and ceiling (the floor is the table);
+- the fitted sigma_f is below its upper bound: a fit pinned at the bound is an overfit the
+  bound stopped (the likelihood would raise sigma_f further), and u / sigma_f then shrinks
+  with the bound, not with what is known (docs/estimation.md, "Stopping");
 - every available plane has a measured u: its cut of the estimate is not empty;
 - the largest u, relative to the fitted sigma_f (the prior std, so u / sigma_f is 1 where the
   data say nothing), is below the threshold.
@@ -47,7 +50,12 @@ def relative_uncertainties(u, sigma_f):
     return np.asarray(u, float) / float(sigma_f)
 
 
-def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
+#: sigma_f within this relative distance of its upper bound counts as at the bound.
+AT_BOUND = 1e-6
+
+
+def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
+               sigma_f_max=None):
     """Whether a session may stop on the threshold, and why not if it may not.
 
     Parameters
@@ -61,6 +69,8 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
         Posterior mean on the region's grid.
     threshold : float
     rule : {"coverage", "paper"}
+    sigma_f_max : float, optional
+        Upper bound of sigma_f in the fit; None skips that condition.
 
     Returns
     -------
@@ -78,6 +88,8 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
         raise ValueError(f"Expected a stop rule among {STOP_RULES}, got {rule!r}")
     if not surface_closed(grid_mean):
         return False, "the estimate runs into the region's walls"
+    if sigma_f_max is not None and sigma_f >= sigma_f_max * (1.0 - AT_BOUND):
+        return False, "the fit's sigma_f is at its upper bound (an overfit)"
     if not np.all(np.isfinite(u)):
         return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
     if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
@@ -85,7 +97,8 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
     return True, ""
 
 
-def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP):
+def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
+                  sigma_f_max=None):
     """Why a session's final estimate is not known, over every candidate plane ("" if it is).
 
     At a stop other than the threshold (planes exhausted, ``--max-wraps``) the rule is checked
@@ -99,7 +112,7 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
         u of every candidate on the final estimate; NaN where a plane does not cut it.
     wrapped : ndarray of bool, shape (p,)
         Which candidates the session wrapped.
-    sigma_f, grid_mean, threshold, rule
+    sigma_f, grid_mean, threshold, rule, sigma_f_max
         As :func:`check_stop`.
 
     Returns
@@ -108,7 +121,7 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     """
     u = np.asarray(final_u, float).copy()
     u[np.asarray(wrapped, bool) & ~np.isfinite(u)] = 0.0
-    return check_stop(u, sigma_f, grid_mean, threshold, rule)[1]
+    return check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max)[1]
 
 
 def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP):
