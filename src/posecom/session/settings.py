@@ -81,11 +81,13 @@ SESSION_BOUNDS = DEFAULT_BOUNDS
 LENGTH_SCALE_FLOOR_OFFSETS = 2.0
 
 
-#: With a geometric prior, sigma_f stays <= the range of the residual y - m(x): the targets are
-#: in {-1, 0, +1} and the prior in [-1, 1], so |y - m| <= 2. Above it the likelihood buys
-#: sharpness the length-scale floor forbids with amplitude (the cone: sigma_f 9.4 at l = 1 cm),
-#: and the mean swings far from the data into the region's walls.
-RESIDUAL_SIGMA_F_MAX = 2.0
+#: With a geometric prior, 2 sigma_f stays <= the range of the residual y - m(x): the targets
+#: are in {-1, 0, +1} and the prior in [-1, 1], so |y - m| <= 2, and a GP prior of std sigma_f
+#: puts 32 % of its mass beyond that at sigma_f = 2, 5 % at 1. Above it the likelihood buys
+#: sharpness the length-scale floor forbids with amplitude (the cone: sigma_f 9.4 at l = 1 cm;
+#: the vase on 12 planes: a second optimum at the cap 2 with sheets in the region's walls), and
+#: the mean swings far from the data (docs/estimation.md, "Length scale and signal std").
+RESIDUAL_SIGMA_F_MAX = 1.0
 
 #: Steering assessments run on a grid this many times coarser than the final one: an eighth of
 #: the grid points, where the mean on the grid is most of an assessment's time over a region
