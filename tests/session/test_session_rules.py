@@ -69,3 +69,19 @@ def test_an_object_the_region_does_not_hold_is_refused(run, tmp_path):
     result = run("run", "--object", "sphere", "--region", "0,0.05,0,0.1,0,0.08", "--out",
                  tmp_path / "r")
     assert result.exit_code == 2 and "does not fit the query region" in result.output
+
+
+def test_the_vase_on_twelve_planes_does_not_end_on_an_overfit(scene_objects, default_spec):
+    """With sigma_f capped at 2 this session's cold final fit ran to the cap (a second optimum
+    of the likelihood: sheets in the region's walls, F5 0.48); at the cap of 1 it is sound."""
+    from posecom.evaluation.evaluate import GroundTruth, surface_scores
+    from posecom.simulator.session import planes_for, simulated_session
+
+    settings = SessionSettings(seed=2)
+    assert settings.bounds[0][1] == 1.0
+    planes = planes_for(default_spec, np.asarray(settings.region), count=12)
+    session, _ = simulated_session(scene_objects("vase"), default_spec, settings, planes=planes)
+    truth = GroundTruth.of(scene_objects("vase"), default_spec, 2000, region=settings.region)
+    assert surface_scores(session.isosurfaces_[-1], truth)["f5"] > 0.85
+    if session.model_.sigma_f_ >= 1.0 * (1 - 1e-6):  # at the cap: the stop must say so
+        assert "upper bound" in session.continue_reason_
