@@ -306,10 +306,8 @@ class Explorer:
         s, done, available = self.settings, len(self.observations_), self.available_
         if done < len(self.initial_) and (pending := self._pending_initial()) is not None:
             return pending, None, None
-        if not available:
-            return None, None, "planes exhausted"
-        if s.max_wraps is not None and done >= s.max_wraps:
-            return None, None, "max wraps"
+        if (forced := self._forced_stop()) is not None:
+            return None, None, forced
         stop, self.continue_reason_ = a.check_stop(s)
         if stop:
             return None, None, "threshold"
