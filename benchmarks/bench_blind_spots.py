@@ -34,18 +34,25 @@ STEP = 0.001
 
 
 def perimeter(mesh, plane):
-    """Samples (k, 3) of the true cross-section on ``plane``, about STEP apart."""
+    """Samples (k, 3) of the true cross-section on ``plane`` and the length (k,) each stands for.
+
+    Each segment of the section gets ceil(length / STEP) evenly spaced samples that share its
+    length, so a finely triangulated part weighs by its length, not by its triangles.
+    """
     section = mesh.section(plane_origin=plane.origin, plane_normal=plane.normal)
     if section is None:
-        return np.zeros((0, 3))
-    pieces = []
+        return np.zeros((0, 3)), np.zeros(0)
+    pieces, weights = [], []
     for line in section.discrete:
         seg = np.diff(line, axis=0)
         length = np.linalg.norm(seg, axis=1)
-        for a, d, n in zip(line[:-1], seg, np.maximum(1, np.ceil(length / STEP)).astype(int),
-                           strict=True):
+        for a, d, n, w in zip(line[:-1], seg, np.maximum(1, np.ceil(length / STEP)).astype(int),
+                              length, strict=True):
             pieces.append(a + d * (np.arange(n)[:, None] / n))
-    return np.concatenate(pieces) if pieces else np.zeros((0, 3))
+            weights.append(np.full(n, w / n))
+    if not pieces:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.concatenate(pieces), np.concatenate(weights)
 
 
 def untouched(name):
@@ -67,12 +74,13 @@ def untouched(name):
     total = free = facing = 0
     for index in sorted({p.index for p in planes}):
         pair = [p for p in planes if p.index == index]
-        samples = perimeter(mesh, pair[0])
+        samples, weight = perimeter(mesh, pair[0])
         if len(samples):  # only the outer surface, as the F-scores (docs/metrics.md)
             _, _, face = obj.distance.query(samples)
             n = mesh.face_normals[face] * OUTER_FACE_OFFSET
-            samples = samples[~(inside(obj.vertices, obj.faces, samples + n)
-                                & inside(obj.vertices, obj.faces, samples - n))]
+            outer = ~(inside(obj.vertices, obj.faces, samples + n)
+                      & inside(obj.vertices, obj.faces, samples - n))
+            samples, weight = samples[outer], weight[outer]
         if len(samples) == 0:
             continue
         contacts = np.concatenate([plan_wrap(obj.distance, spec, p).contacts.point
@@ -81,9 +89,10 @@ def untouched(name):
                else np.zeros(len(samples), bool))
         _, _, face = obj.distance.query(samples[~hit])
         normal = mesh.face_normals[face]
-        total, free = total + len(samples), free + int((~hit).sum())
-        facing += int(np.count_nonzero(np.sum(normal * (base - samples[~hit]), axis=1) > 0))
-    return name, total * STEP, free / max(total, 1), facing / max(free, 1)
+        faces_base = np.sum(normal * (base - samples[~hit]), axis=1) > 0
+        total, free = total + weight.sum(), free + weight[~hit].sum()
+        facing += weight[~hit][faces_base].sum()
+    return name, total, free / max(total, 1e-12), facing / max(free, 1e-12)
 
 
 def mug_ceiling():
