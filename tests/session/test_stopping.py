@@ -84,6 +84,12 @@ def test_reads_wrapped_u_only_where_the_reason_depends_on_them():
     assert not reads_wrapped_u(np.array([np.nan, 0.01, np.nan]), wrapped, open_)
     assert not reads_wrapped_u(np.array([np.nan, np.nan, np.nan]), wrapped, closed)
     assert reads_wrapped_u(np.array([np.nan, np.nan, np.nan]), wrapped, open_, "paper")
+    left_cut = np.array([np.nan, 0.01, np.nan])
+    assert reads_wrapped_u(left_cut, wrapped, closed, sigma_f=0.5, sigma_f_max=1.0)
+    assert not reads_wrapped_u(left_cut, wrapped, closed, sigma_f=1.0, sigma_f_max=1.0)
+    reasons = {why_not_known(np.where(wrapped, v, left_cut), wrapped, 1.0, closed, 0.15,
+                             sigma_f_max=1.0) for v in (np.nan, 0.0, 0.9)}
+    assert reasons == {"the fit's sigma_f is at its upper bound (an overfit)"}
     # where it does not read them, any u of the wrapped planes gives the same reason
     for grid, u in ((open_, [np.nan, 0.01, np.nan]), (closed, [np.nan, np.nan, np.nan])):
         u = np.array(u)

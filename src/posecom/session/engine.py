@@ -341,7 +341,8 @@ class Explorer:
         left = dict(zip(final.keys, final.uncertainties, strict=True))
         wrapped = np.array([p.key not in left for p in self.candidates])
         u = np.array([left.get(p.key, np.nan) for p in self.candidates])
-        if wrapped.any() and reads_wrapped_u(u, wrapped, final.isosurface.grid_mean, s.stop):
+        if wrapped.any() and reads_wrapped_u(u, wrapped, final.isosurface.grid_mean, s.stop,
+                                             final.model.sigma_f_, s.bounds[0][1]):
             u[wrapped], _ = plane_uncertainties(
                 final.model, final.isosurface,
                 [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],

@@ -88,7 +88,7 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
         raise ValueError(f"Expected a stop rule among {STOP_RULES}, got {rule!r}")
     if not surface_closed(grid_mean):
         return False, "the estimate runs into the region's walls"
-    if sigma_f_max is not None and sigma_f >= sigma_f_max * (1.0 - AT_BOUND):
+    if sigma_f_max is not None and _at_bound(sigma_f, sigma_f_max):
         return False, "the fit's sigma_f is at its upper bound (an overfit)"
     if not np.all(np.isfinite(u)):
         return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
@@ -124,12 +124,21 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     return check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max)[1]
 
 
-def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP):
+def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP, sigma_f=None,
+                    sigma_f_max=None):
     """Whether :func:`why_not_known` reads the u of the wrapped planes, or its answer is
     decided without them (``final_u`` NaN there): under ``coverage`` an estimate that runs
-    into the walls, or a plane left that does not cut it, is the reason whatever they are.
+    into the walls, a fit at sigma_f's upper bound, or a plane left that does not cut it, is
+    the reason whatever they are.
     """
     if rule != "coverage":
         return True
+    if sigma_f_max is not None and sigma_f is not None and _at_bound(sigma_f, sigma_f_max):
+        return False
     left = np.asarray(final_u, float)[~np.asarray(wrapped, bool)]
     return surface_closed(grid_mean) and bool(np.all(np.isfinite(left)))
+
+
+def _at_bound(sigma_f, sigma_f_max):
+    """Whether sigma_f sits at its upper bound (within :data:`AT_BOUND`, relative)."""
+    return sigma_f >= sigma_f_max * (1.0 - AT_BOUND)
