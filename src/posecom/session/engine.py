@@ -342,14 +342,14 @@ class Explorer:
         wrapped = np.array([p.key not in left for p in self.candidates])
         u = np.array([left.get(p.key, np.nan) for p in self.candidates])
         if wrapped.any() and reads_wrapped_u(u, wrapped, final.isosurface.grid_mean, s.stop,
-                                             final.model.sigma_f_, s.bounds[0][1]):
+                                             final.model.sigma_f_, s.sigma_f_max):
             u[wrapped], _ = plane_uncertainties(
                 final.model, final.isosurface,
                 [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],
                 spacing=s.steering_step)
         self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
                                               final.isosurface.grid_mean, s.threshold, s.stop,
-                                              s.bounds[0][1])
+                                              s.sigma_f_max)
         return final, stop
 
     def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):

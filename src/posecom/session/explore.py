@@ -146,7 +146,7 @@ class Assessment:
         """(stop, why not) on the settings' threshold and rule
         (:func:`posecom.session.stopping.check_stop`)."""
         return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
-                          settings.threshold, settings.stop, settings.bounds[0][1])
+                          settings.threshold, settings.stop, settings.sigma_f_max)
 
 
 def assess(observations, available, settings, previous=None, vertex_std=True, step=None,

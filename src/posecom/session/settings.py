@@ -269,6 +269,12 @@ class SessionSettings:
         return self.grid_step * self.steering_grid_factor
 
     @property
+    def sigma_f_max(self):
+        """Upper bound of the fit's sigma_f (:data:`RESIDUAL_SIGMA_F_MAX` with a geometric
+        prior), which the coverage stop checks (:mod:`posecom.session.stopping`)."""
+        return self.bounds[0][1]
+
+    @property
     def table_height(self):
         """Height (m) of the table the object rests on (the region's floor), or None."""
         return float(self.region[2][0]) if self.table else None

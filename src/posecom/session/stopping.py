@@ -86,10 +86,8 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
         return False, "no measured plane" if not finite.size else "u above the threshold"
     if rule != "coverage":
         raise ValueError(f"Expected a stop rule among {STOP_RULES}, got {rule!r}")
-    if not surface_closed(grid_mean):
-        return False, "the estimate runs into the region's walls"
-    if sigma_f_max is not None and _at_bound(sigma_f, sigma_f_max):
-        return False, "the fit's sigma_f is at its upper bound (an overfit)"
+    if reason := _fit_reason(sigma_f, grid_mean, sigma_f_max):
+        return False, reason
     if not np.all(np.isfinite(u)):
         return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
     if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
@@ -133,12 +131,19 @@ def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP, sigma_f=None
     """
     if rule != "coverage":
         return True
-    if sigma_f_max is not None and sigma_f is not None and _at_bound(sigma_f, sigma_f_max):
+    if _fit_reason(sigma_f, grid_mean, sigma_f_max):
         return False
     left = np.asarray(final_u, float)[~np.asarray(wrapped, bool)]
-    return surface_closed(grid_mean) and bool(np.all(np.isfinite(left)))
+    return bool(np.all(np.isfinite(left)))
 
 
-def _at_bound(sigma_f, sigma_f_max):
-    """Whether sigma_f sits at its upper bound (within :data:`AT_BOUND`, relative)."""
-    return sigma_f >= sigma_f_max * (1.0 - AT_BOUND)
+def _fit_reason(sigma_f, grid_mean, sigma_f_max):
+    """The coverage rule's reasons that need no plane's u ("" if neither holds): an estimate
+    that runs into the region's walls, a fit at sigma_f's upper bound (within
+    :data:`AT_BOUND`, relative; not checked if either is None)."""
+    if not surface_closed(grid_mean):
+        return "the estimate runs into the region's walls"
+    if sigma_f_max is not None and sigma_f is not None and sigma_f >= sigma_f_max * (
+            1.0 - AT_BOUND):
+        return "the fit's sigma_f is at its upper bound (an overfit)"
+    return ""
