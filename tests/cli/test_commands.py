@@ -115,3 +115,22 @@ def test_two_meshes_of_different_sizes_get_the_same_region(run, tmp_path):
         assert result.exit_code == 0, result.output
         regions.append(json.loads((out / "session.json").read_text())["settings"]["region"])
     assert regions[0] == regions[1] == [[0.0, 0.2], [0.0, 0.2], [0.0, 0.3]]
+
+
+def test_a_ctrl_c_in_estimate_is_one_line_and_status_130(run, tmp_path, monkeypatch):
+    """`estimate` keeps nothing of its own to save (its input is the recorded wraps): a
+    Ctrl-C says so in one line, exit status 130, no traceback."""
+    import posecom.session.explore as explore
+
+    made = run("run", "--object", "sphere", "--max-wraps", 4, "--no-figures",
+               "--out", tmp_path / "r")
+    assert made.exit_code == 0, made.output
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(explore, "estimate_recorded", interrupted)
+    result = run("estimate", "--data", tmp_path / "r" / "wraps.json", "--out", tmp_path / "e")
+    assert result.exit_code == 130
+    assert result.output.strip().splitlines()[-1] == "error: interrupted"
+    assert "Traceback" not in result.output

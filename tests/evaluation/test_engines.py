@@ -218,3 +218,27 @@ def test_cluster_docs_use_options_bench_has():
     for needed in ('pip install "posecom[ray]"', "ray start --head",
                    "ray start --address=HEAD:6379"):
         assert needed in text, needed
+
+
+def _nap(seconds):
+    """A run that takes ``seconds`` (module level: the pool's workers import it)."""
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_a_ctrl_c_stops_the_local_pools_runs_in_flight():
+    """A Ctrl-C (here raised where the first result is reported) ends the sweep at once: the
+    worker still in a 120 s run is stopped, not waited for."""
+    import time
+
+    from posecom.evaluation.engines import map_jobs
+
+    def report(i, result):
+        raise KeyboardInterrupt
+
+    start = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        map_jobs(_nap, [(0.0,), (120.0,)], 2, report)
+    assert time.perf_counter() - start < 60.0

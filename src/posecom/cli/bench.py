@@ -5,6 +5,9 @@ The command parses, calls :mod:`posecom.evaluation.bench` or
 :mod:`posecom.evaluation.engines`' (``docs/cluster.md``).
 """
 
+import contextlib
+import json
+import sys
 import time
 from pathlib import Path
 
@@ -12,6 +15,7 @@ import click
 
 from ..errors import PosecomError
 from ..evaluation.engines import ENGINES
+from ..evaluation.runlog import open_run_log
 
 _STRATEGIES = ("active", "random", "sequential", "probe")
 
@@ -44,9 +48,17 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
                    "'generality': 24 objects nobody tuned on, in the default workspace "
                    "(docs/results.md).")
 @click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
+@click.option("--resume", is_flag=True,
+              help="Continue the interrupted bench in --out (the same options): the runs it "
+                   "finished are kept, not run again.")
+@click.option("--overwrite", is_flag=True,
+              help="Start afresh even if --out holds an interrupted bench.")
 def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
-          test_set, out):
-    """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations."""
+          test_set, out, resume, overwrite):
+    """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations.
+
+    Every run is kept in OUT/runs.log.jsonl as it finishes: after a Ctrl-C or a kill, the same
+    command with --resume runs only the rest."""
     from ..evaluation.bench import load_scores, run_grid, write_reports
     from ..evaluation.engines import check_engine
     from ..progress import Progress
@@ -55,8 +67,11 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     check_engine(engine, address)
     if seeds is not None and seeds < 1:
         raise PosecomError(f"--seeds {seeds}: give 1 or more")
+    if resume and overwrite:
+        raise PosecomError("--resume keeps the runs in --out, --overwrite drops them: give one")
     if test_set == "generality":
-        _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address)
+        _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address,
+                          (resume, overwrite))
         return
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
@@ -65,12 +80,18 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
         return
     names, methods = _grid_choice(objects, strategies)
     seeds = 1 if quick else 5 if seeds is None else seeds
+    log = open_run_log(out, {"set": "paper", "objects": names, "methods": methods,
+                             "seeds": seeds, "quick": quick, "noise_object": noise_object},
+                       resume, overwrite)
+    if log.done:
+        click.echo(f"{len(log.done)} finished runs kept from {log.path}")
     start = time.perf_counter()
-    with Progress("bench runs", echo=click.echo) as bar:
+    with _kept_on_interrupt(log), Progress("bench runs", echo=click.echo) as bar:
         scores = run_grid(names, methods, list(range(seeds)), get_preset("default"),
                           quick=quick, noise_object=noise_object or None, echo=bar.step,
-                          jobs=max(jobs, 1), engine=engine, address=address)
+                          jobs=max(jobs, 1), engine=engine, address=address, log=log)
     write_reports(scores, out, get_preset("default"))
+    log.remove()
     _write_bench_report(out)
     click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s "
                f"({_where(engine, address, jobs)}); wrote {out}/")
@@ -90,6 +111,17 @@ def _grid_choice(objects, strategies):
     return names, methods
 
 
+@contextlib.contextmanager
+def _kept_on_interrupt(log):
+    """A Ctrl-C says where the finished runs are and how to go on (exit status 130)."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        click.echo(f"\ninterrupted: {len(log.done)} finished runs kept in {log.path}; the same "
+                   "command with --resume runs the rest", err=True)
+        sys.exit(130)
+
+
 def _where(engine, address, jobs):
     """Where the runs went, in words."""
     if engine == "local":
@@ -105,19 +137,25 @@ def _write_bench_report(out):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-def _bench_generality(out, jobs, seeds, engine, address):
+def _bench_generality(out, jobs, seeds, engine, address, resume_overwrite):
     """``posecom bench --set generality``: the test set's table (docs/results.md)."""
     from ..evaluation.generality import run_set, write_table
     from ..scene.testset import generality_set
 
     names = generality_set()
+    log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds},
+                       *resume_overwrite)
     click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "
-               f"settings, {_where(engine, address, jobs)}")
+               f"settings, {_where(engine, address, jobs)}"
+               + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))
     start = time.perf_counter()
-    rows = run_set(names, jobs=max(jobs, 1), echo=click.echo,
-                   seed=0 if seeds == 1 else range(seeds), engine=engine, address=address)
+    with _kept_on_interrupt(log):
+        rows = run_set(names, jobs=max(jobs, 1), echo=click.echo,
+                       seed=0 if seeds == 1 else range(seeds), engine=engine,
+                       address=address, log=log)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    (out / "generality.json").write_text(json.dumps(rows, indent=1))
+    log.remove()
     text = write_table(rows, out / "generality.md")
     click.echo(text.strip().splitlines()[-1])
     click.echo(f"{len(rows)} sessions in {time.perf_counter() - start:.0f} s; wrote "

@@ -61,6 +61,8 @@ class _Group(click.Group):
                 _fail(str(err))
             except OSError as err:
                 _fail(f"{err.strerror or err}: {err.filename or ''}".rstrip(": "))
+            except KeyboardInterrupt:  # `run` and `bench` keep their work and say so first
+                _fail("interrupted", 130)
 
 
 @click.group(cls=_Group)

@@ -31,19 +31,21 @@ _EXPORTS = {
     "run_grid": ".bench", "write_reports": ".bench", "load_scores": ".bench",
     "PAPER_TABLE1": ".bench", "PAPER_TABLE2": ".bench", "run_set": ".generality",
     "score_object": ".generality",
-    # where a sweep's runs execute
+    # where a sweep's runs execute, and its finished runs kept (posecom bench --resume)
     "ENGINES": ".engines", "check_engine": ".engines", "map_jobs": ".engines",
+    "RunLog": ".runlog", "open_run_log": ".runlog",
     # subpackages
     "baselines": None,
 }
 
-__all__ = ["DEFAULT_REACH_RADIUS", "DEFAULT_THRESHOLDS", "ENGINES", "FScore", "GroundTruth",
-           "PAPER_TABLE1", "PAPER_TABLE2", "RunScore", "baselines", "chamfer_distance",
-           "check_engine", "config_distance", "evaluate_directory", "evaluate_probe",
-           "evaluate_run", "f_score", "inside", "iou_of_masks", "load_scores", "map_jobs",
-           "mean_config_distance", "mesh_chamfer", "mesh_f_score", "nearest_distance",
-           "normalized_config", "reachable_mask", "run_grid", "run_set", "sample_surface",
-           "score_object", "scores_from_distances", "surface_distances", "surface_scores",
-           "volumetric_iou", "voxel_centres", "write_reports"]
+__all__ = ["DEFAULT_REACH_RADIUS", "DEFAULT_THRESHOLDS", "ENGINES", "FScore",
+           "GroundTruth", "PAPER_TABLE1", "PAPER_TABLE2", "RunLog", "RunScore",
+           "baselines", "chamfer_distance", "check_engine", "config_distance",
+           "evaluate_directory", "evaluate_probe", "evaluate_run", "f_score", "inside",
+           "iou_of_masks", "load_scores", "map_jobs", "mean_config_distance",
+           "mesh_chamfer", "mesh_f_score", "nearest_distance", "normalized_config",
+           "open_run_log", "reachable_mask", "run_grid", "run_set", "sample_surface",
+           "score_object", "scores_from_distances", "surface_distances",
+           "surface_scores", "volumetric_iou", "voxel_centres", "write_reports"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

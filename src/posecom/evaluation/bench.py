@@ -22,7 +22,7 @@ import numpy as np
 
 from ..session.explore import PAPER_METHOD
 from .engines import map_jobs
-from .evaluate import GroundTruth, evaluate_probe, evaluate_run
+from .evaluate import GroundTruth, RunScore, evaluate_probe, evaluate_run
 
 # Paper Table 1 (contact points, arm points, wraps, T_wrap ms) and Table 2 (wraps, distance).
 PAPER_TABLE1 = {"bottle": (143, 150, 12, 135), "apple": (259, 172, 12, 425),
@@ -78,9 +78,12 @@ def _one(item, spec, grid_step, samples, quick):
 
 
 def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo=print,
-             arm_ablation=True, jobs=1, engine="local", address=None):
+             arm_ablation=True, jobs=1, engine="local", address=None, log=None):
     """Every run of the grid, in plan order (RunScore each); ``jobs`` worker processes, or
-    Ray tasks with ``engine="ray"`` (:func:`posecom.evaluation.engines.map_jobs`: same scores)."""
+    Ray tasks with ``engine="ray"`` (:func:`posecom.evaluation.engines.map_jobs`: same scores).
+
+    With a ``log`` (:class:`posecom.evaluation.runlog.RunLog`) each run is recorded as it
+    finishes and the runs it holds already are not run again (``posecom bench --resume``)."""
     grid_step = 0.006 if quick else None
     samples = 2000 if quick else 5000
     plan = [(o, m, s, True, (0.0, 0.0)) for o in objects for m in methods for s in seeds]
@@ -89,21 +92,27 @@ def run_grid(objects, methods, seeds, spec, quick=False, noise_object=None, echo
     if noise_object:
         plan += [(noise_object, "active", s, True, n) for n in NOISE_LEVELS[1:] for s in seeds]
     start = time.perf_counter()
-    scores = [None] * len(plan)
+    names = [_run_name(*p) for p in plan]
+    done = {} if log is None else log.done
+    scores = [score_from_dict(done[n]) if n in done else None for n in names]
+    todo = [i for i, n in enumerate(names) if n not in done]
 
-    def report(i, score):
+    def report(j, score):
+        i = todo[j]
         name, method, seed, arm, noise = plan[i]
         scores[i] = score
+        if log is not None:
+            log.add(names[i], score.to_dict())
         last = score.curve[-1] if score.curve else {}
-        done = sum(s is not None for s in scores)
-        echo(f"[{done:>3}/{len(plan)}] {name:<9} {method:<10} seed {seed} "
+        count = sum(s is not None for s in scores)
+        echo(f"[{count:>3}/{len(plan)}] {name:<9} {method:<10} seed {seed} "
              f"{'arm' if arm else 'no-arm':<6} noise {noise[0] * 1e3:.1f} mm "
              f"{noise[1]:.2f} rad: {score.wraps:>3} motions, F@5mm "
              f"{last.get('f5', float('nan')):.3f}, {score.time_s:5.1f} s "
              f"(total {time.perf_counter() - start:6.1f} s)")
 
-    map_jobs(_one, [(p, spec, grid_step, samples, quick) for p in plan], jobs, report,
-             engine=engine, address=address, names=[_run_name(*p) for p in plan])
+    map_jobs(_one, [(plan[i], spec, grid_step, samples, quick) for i in todo], jobs, report,
+             engine=engine, address=address, names=[names[i] for i in todo])
     return scores
 
 
@@ -210,10 +219,12 @@ def _write_noise(noisy, objects, out):
 
 def load_scores(path):
     """The RunScores of an earlier grid's ``runs.json``."""
-    from .evaluate import RunScore
+    return [score_from_dict(d) for d in json.loads(Path(path).read_text())]
 
-    return [RunScore(**dict(d, noise=tuple(d["noise"])))
-            for d in json.loads(Path(path).read_text())]
+
+def score_from_dict(d):
+    """A RunScore from its :meth:`~posecom.evaluation.evaluate.RunScore.to_dict`."""
+    return RunScore(**dict(d, noise=tuple(d["noise"])))
 
 
 def _noise_plot(noisy, out):

@@ -128,8 +128,22 @@ def _map_pool(fn, args, jobs, report, names):
             except Exception as err:
                 raise _run_error(names[i], err) from err
             report(i, result)
+    except KeyboardInterrupt:  # the calls in flight are lost either way: stop them now
+        _stop_workers(pool)
+        raise
     finally:  # on an error (or Ctrl-C) the calls not started are dropped, not run
         pool.shutdown(cancel_futures=True)
+
+
+def _stop_workers(pool):
+    """Terminate a process pool's workers (a Ctrl-C sent to this process alone would else
+    wait for the runs in flight to finish, minutes of silence)."""
+    stop = getattr(pool, "terminate_workers", None)  # Python 3.14
+    if stop is not None:
+        stop()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
 
 
 def _map_ray(fn, args, jobs, report, address, names):

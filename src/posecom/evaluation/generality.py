@@ -103,7 +103,7 @@ def _score_named(name, settings_kwargs, seed, spec, planes_factory):
 
 
 def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, engine="local",
-            address=None, **settings_kwargs):
+            address=None, log=None, **settings_kwargs):
     """Score a session on each member of the test set, in ``jobs`` worker processes.
 
     Parameters
@@ -122,6 +122,9 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     engine, address
         Where the sessions run: ``"local"`` processes or ``"ray"`` tasks
         (:func:`posecom.evaluation.engines.map_jobs`); the rows are the same, ``time_s`` aside.
+    log : RunLog, optional
+        Records each row as its session finishes; the rows it holds already are not run again
+        (:mod:`posecom.evaluation.runlog`, ``posecom bench --resume``).
     **settings_kwargs
         Passed to :class:`~posecom.session.explore.SessionSettings` unchanged.
 
@@ -149,21 +152,28 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
                               f"{', '.join(valid)}")
     seeds = [seed] if isinstance(seed, int | np.integer) else list(seed)
     plan = [(n, s) for n in names for s in seeds]
-    rows = [None] * len(plan)
+    runs = [f"{n}/seed {s}" for n, s in plan]
+    done = {} if log is None else log.done
+    rows = [dict(done[r], extents_cm=tuple(done[r]["extents_cm"])) if r in done else None
+            for r in runs]
+    todo = [i for i, r in enumerate(runs) if r not in done]
     start = time.perf_counter()
 
-    def report(i, row):
+    def report(j, row):
+        i = todo[j]
         rows[i] = row
+        if log is not None:
+            log.add(runs[i], row)
         if echo is not None:
-            done = sum(r is not None for r in rows)
+            count = sum(r is not None for r in rows)
             which = row["object"] + (f" seed {row['seed']}" if len(seeds) > 1 else "")
-            echo(f"[{done:>2}/{len(plan)}] {which:<14} {row['wraps']:>2} wraps, "
+            echo(f"[{count:>2}/{len(plan)}] {which:<14} {row['wraps']:>2} wraps, "
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 
-    map_jobs(_score_named, [(n, settings_kwargs, s, spec, planes_factory) for n, s in plan],
-             jobs, report, engine=engine, address=address,
-             names=[f"{n}/seed {s}" for n, s in plan])
+    map_jobs(_score_named, [(plan[i][0], settings_kwargs, plan[i][1], spec, planes_factory)
+                            for i in todo], jobs, report, engine=engine, address=address,
+             names=[runs[i] for i in todo])
     return rows
 
 

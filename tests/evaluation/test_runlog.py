@@ -1,0 +1,129 @@
+"""An interrupted sweep keeps its finished runs, and a resume runs only the rest, to the same
+tables (posecom.evaluation.runlog; ``posecom bench --resume``)."""
+
+import json
+import math
+
+import pytest
+
+from posecom.errors import FolderError
+from posecom.evaluation import bench, generality
+from posecom.evaluation.evaluate import RunScore
+from posecom.evaluation.runlog import LOG_NAME, open_run_log
+
+SWEEP = {"set": "paper", "objects": ["sphere"], "seeds": 2}
+
+
+def test_a_log_reopened_holds_its_runs_and_refuses_another_sweep(tmp_path):
+    log = open_run_log(tmp_path, SWEEP)
+    log.add("a/seed 0", {"f5": 0.5})
+    log.add("b/seed 0", {"f5": math.nan})
+    back = open_run_log(tmp_path, SWEEP, resume=True)
+    assert back.done.keys() == {"a/seed 0", "b/seed 0"} and back.done["a/seed 0"] == {"f5": 0.5}
+    assert math.isnan(back.done["b/seed 0"]["f5"])
+    with pytest.raises(FolderError, match="another sweep"):
+        open_run_log(tmp_path, dict(SWEEP, seeds=3), resume=True)
+    with pytest.raises(FolderError, match="unfinished bench \\(2 runs done"):
+        open_run_log(tmp_path, SWEEP)  # neither --resume nor --overwrite: nothing is dropped
+    assert open_run_log(tmp_path, SWEEP, overwrite=True).done == {}
+    assert open_run_log(tmp_path, SWEEP, resume=True).done == {}
+    log.remove()
+    with pytest.raises(FolderError, match="holds no unfinished bench"):
+        open_run_log(tmp_path, SWEEP, resume=True)
+
+
+def test_a_line_cut_short_by_a_kill_is_run_again_and_another_version_refused(tmp_path):
+    log = open_run_log(tmp_path, SWEEP)
+    log.add("a/seed 0", {"f5": 0.5})
+    with (tmp_path / LOG_NAME).open("a") as fh:
+        fh.write('{"run": "b/seed 0", "resu')
+    assert open_run_log(tmp_path, SWEEP, resume=True).done.keys() == {"a/seed 0"}
+    lines = (tmp_path / LOG_NAME).read_text().splitlines()
+    header = dict(json.loads(lines[0]), posecom="0.0.1")
+    (tmp_path / LOG_NAME).write_text("\n".join([json.dumps(header)] + lines[1:]))
+    with pytest.raises(FolderError, match="another sweep \\(posecom 0.0.1\\)"):
+        open_run_log(tmp_path, SWEEP, resume=True)
+    (tmp_path / LOG_NAME).write_text("not a log\n")
+    with pytest.raises(FolderError, match="not a posecom bench log"):
+        open_run_log(tmp_path, SWEEP, resume=True)
+
+
+def _fake_grid_run(calls, interrupt_at=None):
+    """A stand-in for one run of the grid whose score is a function of its arguments."""
+
+    def one(item, spec, grid_step, samples, quick):
+        name, method, seed, arm, noise = item
+        if interrupt_at is not None and len(calls) == interrupt_at:
+            raise KeyboardInterrupt
+        calls.append(item)
+        f5 = 0.5 + 0.1 * seed + (0.01 if arm else 0.0)
+        return RunScore(name, method, seed, arm, tuple(noise), 4 + seed, "threshold", 10, 5,
+                        1.0, [{"motions": 4, "f5": f5}], [], 0.1)
+
+    return one
+
+
+def test_an_interrupted_grid_resumes_to_the_uninterrupted_scores(tmp_path, monkeypatch):
+    args = (["sphere", "cone"], ["active", "random"], [0, 1], None)
+    calls = []
+    monkeypatch.setattr(bench, "_one", _fake_grid_run(calls))
+    whole = [s.to_dict() for s in bench.run_grid(*args, echo=lambda line: None)]
+    assert len(calls) == len(whole) == 12  # 2 objects x (2 methods + the arm ablation) x 2
+
+    calls.clear()
+    monkeypatch.setattr(bench, "_one", _fake_grid_run(calls, interrupt_at=5))
+    log = open_run_log(tmp_path, SWEEP)
+    with pytest.raises(KeyboardInterrupt):
+        bench.run_grid(*args, echo=lambda line: None, log=log)
+    assert len(open_run_log(tmp_path, SWEEP, resume=True).done) == 5
+    first = list(calls)
+
+    calls.clear()
+    monkeypatch.setattr(bench, "_one", _fake_grid_run(calls))
+    log = open_run_log(tmp_path, SWEEP, resume=True)
+    resumed = [s.to_dict() for s in bench.run_grid(*args, echo=lambda line: None, log=log)]
+    assert len(calls) == 7 and not set(calls) & set(first)  # only the rest ran
+    assert resumed == whole
+    assert len(open_run_log(tmp_path, SWEEP, resume=True).done) == 12
+
+
+def _fake_session(calls, interrupt_at=None):
+    def score(name, settings_kwargs, seed, spec, planes_factory):
+        if interrupt_at is not None and len(calls) == interrupt_at:
+            raise KeyboardInterrupt
+        calls.append((name, seed))
+        row = generality._blank_row(name, (1.0, 2.0, 3.0), "max wraps")
+        return dict(row, f5=0.9 - 0.1 * seed, chamfer_mm=math.nan if seed else 1.5, seed=seed)
+
+    return score
+
+
+def test_an_interrupted_bench_of_the_generality_set_resumes_from_the_cli(run, tmp_path,
+                                                                          monkeypatch):
+    from posecom.scene.testset import generality_set
+
+    calls = []
+    monkeypatch.setattr(generality, "_score_named", _fake_session(calls, interrupt_at=3))
+    out = tmp_path / "bench"
+    first = run("bench", "--set", "generality", "--seeds", 2, "--jobs", 1, "--out", out)
+    assert first.exit_code == 130, first.output
+    assert "interrupted: 3 finished runs kept in" in first.output and "--resume" in first.output
+    assert not (out / "generality.md").exists()
+    refused = run("bench", "--set", "generality", "--seeds", 2, "--jobs", 1, "--out", out)
+    assert refused.exit_code == 2 and "unfinished bench (3 runs done" in refused.output
+
+    done = list(calls)
+    monkeypatch.setattr(generality, "_score_named", _fake_session(calls))
+    second = run("bench", "--set", "generality", "--seeds", 2, "--jobs", 1, "--out", out,
+                 "--resume")
+    assert second.exit_code == 0, second.output
+    assert "3 sessions kept from" in second.output
+    names = generality_set()
+    assert sorted(calls) == sorted((n, s) for n in names for s in range(2))  # each once
+    assert calls[:3] == done
+    rows = json.loads((out / "generality.json").read_text())
+    assert [(r["object"], r["seed"]) for r in rows] == [(n, s) for n in names for s in range(2)]
+    assert rows[0]["extents_cm"] == [1.0, 2.0, 3.0] and rows[0]["chamfer_mm"] == 1.5
+    table = (out / "generality.md").read_text()
+    assert table.count("| 1.0 x 2.0 x 3.0 |") == 2 * len(names)
+    assert not (out / LOG_NAME).exists()  # the table holds every run now
