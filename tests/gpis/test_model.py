@@ -360,9 +360,11 @@ def test_round_trip_theta_is_a_fixed_point_of_log_exp():
 def test_round_trip_values_that_do_not_settle_take_a_neighbouring_fixed_point(monkeypatch):
     import posecom.gpis.optimize as model
 
-    monkeypatch.setattr(model, "_ROUND_TRIP_STEPS", 1)  # most values need 1-6 steps
+    # No step of log(exp(.)): every value that is not a fixed point goes to the neighbour
+    # search (how many steps the others need depends on the CPU's exp and log: 1-6 measured).
+    monkeypatch.setattr(model, "_ROUND_TRIP_STEPS", 0)
     theta = np.random.default_rng(3).uniform(-7.0, 2.5, 5000)
-    assert np.count_nonzero(np.log(np.exp(np.log(np.exp(theta)))) != np.log(np.exp(theta))) > 0
+    assert np.count_nonzero(np.log(np.exp(theta)) != theta) > 100
     snapped = model.round_trip(theta)
     assert np.mean(np.log(np.exp(snapped)) == snapped) > 0.999
     assert np.max(np.abs(snapped - theta)) <= 4 * np.finfo(float).eps * np.max(np.abs(theta))
