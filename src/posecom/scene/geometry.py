@@ -96,6 +96,11 @@ class SurfaceDistance:
         self._tree.init(v, f)
         # Bound methods looked up once: the planner calls query() thousands of times.
         self._sqd = self._tree.squared_distance
+        # libigl takes column-major matrices: C-ordered ones are copied on every call (tens of
+        # microseconds per query on a 5,000-face mesh), so the queries get Fortran copies.
+        self._vq, self._fq = np.asfortranarray(v), np.asfortranarray(f)
+        self._vq.setflags(write=False)
+        self._fq.setflags(write=False)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -154,7 +159,7 @@ class SurfaceDistance:
         p = self._points(points)
         if p.shape[0] == 0:
             return _EMPTY_F.copy(), np.zeros((0, 3)), _EMPTY_I.copy()
-        sqrd, face, closest = self._sqd(self._v, self._f, p)
+        sqrd, face, closest = self._sqd(self._vq, self._fq, p)
         return np.sqrt(sqrd), closest, face
 
     def distance(self, points):
@@ -162,7 +167,7 @@ class SurfaceDistance:
         p = self._points(points)
         if p.shape[0] == 0:
             return _EMPTY_F.copy()
-        return np.sqrt(self._sqd(self._v, self._f, p)[0])
+        return np.sqrt(self._sqd(self._vq, self._fq, p)[0])
 
     def min_distance(self, points):
         """Smallest unsigned distance from any of the points (m, 3) to the surface.
@@ -175,7 +180,7 @@ class SurfaceDistance:
         p = self._points(points)
         if p.shape[0] == 0:
             return float("inf")
-        return float(np.sqrt(self._sqd(self._v, self._f, p)[0].min()))
+        return float(np.sqrt(self._sqd(self._vq, self._fq, p)[0].min()))
 
     def winding_number(self, points):
         """Generalised winding number of the surface about each point, shape (m,).

@@ -75,6 +75,20 @@ class PlannerSettings:
     max_iterations: int = 120
 
 
+@dataclasses.dataclass
+class _Sweep:
+    """References of a sweep's free taxels: latest exact distance (t,) and point (3, t), m.
+
+    ``outside`` (t,) marks the taxels outside the zone where a touch blocks; ``seen`` (t,)
+    those queried so far.
+    """
+
+    distance: np.ndarray
+    point: np.ndarray
+    outside: np.ndarray
+    seen: np.ndarray
+
+
 class _Wrap(TouchSensor):
     """State of one wrap in progress."""
 
@@ -87,6 +101,7 @@ class _Wrap(TouchSensor):
         self.trajectory = []
         self.made = []  # contacts of every accepted configuration (Contacts, with step)
         self.enclosing = self.advancing = 0
+        self._frame_of = None
         s, k = plane.initial_planar(spec)
         # A cw wrap keeps its curled first section; the free arc starts after it.
         self.front = 0 if plane.direction == "ccw" else 1
@@ -137,16 +152,38 @@ class _Wrap(TouchSensor):
         return positively_spans(inward[keep] / norm[keep, None])
 
     # -- the free arc ----------------------------------------------------------------------
+    def free_frame(self, pose):
+        """Start point and forward and lateral unit axes (3,) of the free arc of ``pose``.
+
+        Kept for the latest pose and front: a sweep and its bisection place one arc many times.
+        """
+        if self._frame_of != (pose, self.front):
+            starts, headings = pose.starts
+            c, si = math.cos(headings[self.front]), math.sin(headings[self.front])
+            self._frame = (self.to_world(starts[self.front]), c * self.u + si * self.w,
+                           c * self.w - si * self.u)
+            self._frame_of = (pose, self.front)
+        return self._frame
+
     def free_world(self, pose, ell, k):
         """World points at arc lengths ``ell`` (t,) along the free arc of ``pose`` bent to ``k``.
 
         ``k`` is a curvature, or a column (m, 1) of them for points of shape (m, t, 3).
         """
-        starts, headings = pose.starts
-        c, si = math.cos(headings[self.front]), math.sin(headings[self.front])
+        origin, forward, lateral = self.free_frame(pose)
         a, b = planar.arc_displacement(ell, k)
-        return (self.to_world(starts[self.front]) + a[..., None] * (c * self.u + si * self.w)
-                + b[..., None] * (c * self.w - si * self.u))
+        return origin + a[..., None] * forward + b[..., None] * lateral
+
+    def free_world_by_axis(self, pose, ell, ks):
+        """:meth:`free_world` for curvatures ``ks`` (m,), shape (3, m, t): x, y, z apart.
+
+        The same sums term by term, so the same bits, in the layout whose per-axis sums of
+        squares (the sweep's travel) are contiguous.
+        """
+        origin, forward, lateral = self.free_frame(pose)
+        a, b = planar.arc_displacement(ell, ks[:, None])
+        axis = (slice(None), None, None)
+        return origin[axis] + a * forward[axis] + b * lateral[axis]
 
     def probe(self, pose, first, ell, k, limit):
         """The free taxels (``first``.. of ``pose``, at ``ell``) bent to ``k``, sensed.
@@ -156,13 +193,13 @@ class _Wrap(TouchSensor):
         """
         world = self.free_world(pose, ell, k)
         free = world, self.bound(first, world), np.full(world.shape, np.nan)
-        if np.min(world[:, 2]) >= -TABLE_SLACK:
+        if world[:, 2].min() >= -TABLE_SLACK:
             self.measure(first, *free, limit)
         return free
 
     def free_admissible(self, free):
         world, distance, _ = free
-        return bool(np.min(world[:, 2]) >= -TABLE_SLACK and np.min(distance) >= self.clear)
+        return bool(world[:, 2].min() >= -TABLE_SLACK and distance.min() >= self.clear)
 
     def with_free_arc(self, pose, k, s=None, free=None):
         """``pose`` with free-arc curvature ``k`` (and section lengths ``s``).
@@ -191,42 +228,64 @@ class _Wrap(TouchSensor):
         """Index of the first curvature in ``ks`` that touches in ``zone`` or penetrates.
 
         None if the free arc is clear at every one. Its taxels (``first``.. of ``pose``, at
-        arc lengths ``ell``) are placed for :data:`SWEEP_CHUNK` curvatures at a time and
+        arc lengths ``ell``) are checked for :data:`SWEEP_CHUNK` curvatures at a time and
         queried only where their bound (the latest exact distance minus the exact travel
         since) is within radius + tolerance. A culled taxel neither touches nor penetrates,
         so culling does not change the answer; nothing past the answer is sensed.
         """
-        ref_d, ref_p = pose.distance[first:].copy(), pose.world[first:].copy()
-        seen = np.zeros(len(ell), bool)
-        columns = np.arange(len(ell))
-        found = None
-        for j in range(0, len(ks), SWEEP_CHUNK):
-            chunk = self.free_world(pose, ell, ks[j:j + SWEEP_CHUNK, None])
-            near = ref_d - np.linalg.norm(chunk - ref_p, axis=2) <= self.touch
-            d = np.full(near.shape, np.inf)
-            if np.any(near):
-                d[near] = self.surface.query(chunk[near])[0]
-                self.queries += int(np.count_nonzero(near))
-                hit = np.any(near, axis=0)
-                latest = len(chunk) - 1 - np.argmax(near[::-1], axis=0)
-                ref_d[hit] = d[latest[hit], columns[hit]]
-                ref_p[hit] = chunk[latest[hit], columns[hit]]
-                seen |= hit
-            ok = ((d > self.touch) | ~zone) & (d >= self.clear) & (chunk[..., 2] >= -TABLE_SLACK)
-            bad = np.flatnonzero(~np.all(ok, axis=1))
-            if len(bad):
-                found = j + int(bad[0])
-                break
+        sweep = _Sweep(pose.distance[first:].copy(), pose.world[first:].T.copy(), ~zone,
+                       np.zeros(len(ell), bool))
+        found, j, size = None, 0, SWEEP_CHUNK
+        while found is None and j < len(ks):
+            # Placing the arc costs about the same for 4 curvatures as for 64: place blocks
+            # that double in size (checked chunk by chunk), so an early answer wastes little.
+            block = self.free_world_by_axis(pose, ell, ks[j:j + size])
+            low = np.flatnonzero(~np.all(block[2] >= -TABLE_SLACK, axis=1))
+            low = int(low[0]) if len(low) else block.shape[1]
+            for c in range(0, block.shape[1], SWEEP_CHUNK):
+                bad = self.check_chunk(block[:, c:c + SWEEP_CHUNK], sweep, low - c)
+                if bad is not None:
+                    found = j + c + bad
+                    break
+            j, size = j + size, min(2 * size, 16 * SWEEP_CHUNK)
         # The bisection that follows starts from the sweep's references, not the pose's.
-        self.ref_distance[first + np.flatnonzero(seen)] = ref_d[seen]
-        self.ref_point[first + np.flatnonzero(seen)] = ref_p[seen]
+        seen = np.flatnonzero(sweep.seen)
+        self.ref_distance[first + seen] = sweep.distance[seen]
+        self.ref_point[first + seen] = sweep.point[:, seen].T
         return found
+
+    def check_chunk(self, chunk, sweep, low):
+        """First row of ``chunk`` (3, m, t) that touches in the zone or penetrates, or None.
+
+        Queries the taxels whose bound is within radius + tolerance and moves their
+        references (``sweep``) to their latest queried row. ``low`` is the first row below
+        the table (m or more if none).
+        """
+        travel = chunk - sweep.point[:, None, :]
+        travel *= travel
+        # (x^2 + y^2) + z^2 in that order: the bits of np.linalg.norm(axis=-1).
+        near = sweep.distance - np.sqrt((travel[0] + travel[1]) + travel[2]) <= self.touch
+        if not near.any():
+            return low if low < chunk.shape[1] else None
+        rows, cols = np.nonzero(near)
+        d = self.surface.query(chunk[:, rows, cols].T)[0]  # (k, 3), column-major for libigl
+        self.queries += len(d)
+        latest = len(near) - 1 - near[::-1].argmax(axis=0)
+        hit = np.flatnonzero(near.any(axis=0))
+        at = np.full(near.shape, np.inf)
+        at[rows, cols] = d
+        sweep.distance[hit] = at[latest[hit], hit]
+        sweep.point[:, hit] = chunk[:, latest[hit], hit]
+        sweep.seen[hit] = True
+        bad = rows[~(((d > self.touch) | sweep.outside[cols]) & (d >= self.clear))]
+        first = min(int(bad[0]) if len(bad) else len(near), low)
+        return first if first < len(near) else None
 
     def enclose(self):
         """Curve the free arc toward the wrap side until it touches. Returns the outcome."""
         self.enclosing += 1
         sign, f, pose = self.plane.wrap_sign, self.front, self.pose
-        if np.any(self.free_contacts(pose)):
+        if self.free_contacts(pose).any():
             return "contact"
         first = pose.first_taxel(f)
         ell = pose.sigma[first:] - pose.bounds[f]
@@ -250,7 +309,7 @@ class _Wrap(TouchSensor):
             free = self.probe(pose, first, ell, k0 + sign * mid, self.touch)
             if not self.free_admissible(free):
                 hi = mid
-            elif np.any((free[1] <= self.touch) & zone):
+            elif ((free[1] <= self.touch) & zone).any():
                 self.accept(self.with_free_arc(pose, k0 + sign * mid, free=free))
                 return "contact"
             else:

@@ -90,8 +90,10 @@ class TouchSensor:
     def bound(self, first, world):
         """Lower bounds on the distances of taxels ``first``.. placed at ``world`` (t, 3)."""
         last = first + len(world)
-        return self.ref_distance[first:last] - np.linalg.norm(
-            world - self.ref_point[first:last], axis=1)
+        travel = world - self.ref_point[first:last]
+        travel *= travel
+        # np.linalg.norm(travel, axis=1) without its checks: the same reduction, the same bits.
+        return self.ref_distance[first:last] - np.sqrt(np.add.reduce(travel, axis=1))
 
     def measure(self, first, world, distance, closest, limit):
         """Query, in place, the taxels ``first``.. whose bound is within ``limit``."""
@@ -120,8 +122,7 @@ class TouchSensor:
     def admissible(self, pose):
         """No taxel blocked and no backbone point below the table."""
         self.refine(pose, self.clear)
-        return bool(np.min(pose.distance) >= self.clear
-                    and np.min(pose.world[:, 2]) >= -TABLE_SLACK)
+        return bool(pose.distance.min() >= self.clear and pose.world[:, 2].min() >= -TABLE_SLACK)
 
     def touching(self, pose):
         """Boolean mask (t,) of the taxels within radius + tolerance of the surface."""
