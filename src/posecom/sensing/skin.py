@@ -138,20 +138,34 @@ def contacts_from_taxels(points, tangents, section, taxel, distance, closest, sp
     Contacts
     """
     touching = distance <= spec.radius + spec.contact_tolerance
-    if not np.any(touching):
+    if not touching.any():
         return Contacts.empty()
     p, c = points[touching], closest[touching]
     offset = p - c
-    n = offset / np.linalg.norm(offset, axis=1, keepdims=True)
-    t = np.cross(plane_normal, n)
-    norm_t = np.linalg.norm(t, axis=1, keepdims=True)
+    n = offset / _norms(offset)
+    t = _cross(plane_normal, n)
+    norm_t = _norms(t)
     # A surface normal along the plane normal has no in-plane tangent: use the backbone's.
     degenerate = norm_t[:, 0] < 1e-6
     t = np.where(degenerate[:, None], tangents[touching], t / np.maximum(norm_t, 1e-12))
-    nearest_end = np.argmin(np.linalg.norm(c[:, None, :] - section_ends[None], axis=2), axis=1)
+    nearest_end = np.argmin(_norms(c[:, None, :] - section_ends[None])[..., 0], axis=1)
     flip = np.einsum("ij,ij->i", t, section_end_tangents[nearest_end]) < 0
     t[flip] *= -1.0
     return Contacts(c, n, t, section[touching].astype(int), taxel[touching].astype(int))
+
+
+def _norms(x):
+    """``np.linalg.norm(x, axis=-1, keepdims=True)`` without its checks: the same bits."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=True))
+
+
+def _cross(a, b):
+    """``np.cross(a, b)`` of a vector (3,) and rows (k, 3): its products and differences."""
+    out = np.empty_like(b)
+    np.subtract(a[1] * b[:, 2], a[2] * b[:, 1], out=out[:, 0])
+    np.subtract(a[2] * b[:, 0], a[0] * b[:, 2], out=out[:, 1])
+    np.subtract(a[0] * b[:, 1], a[1] * b[:, 0], out=out[:, 2])
+    return out
 
 
 def arm_points(config, spec, base=None):

@@ -79,13 +79,13 @@ class PlannerSettings:
 class _Sweep:
     """References of a sweep's free taxels: latest exact distance (t,) and point (3, t), m.
 
-    ``outside`` (t,) marks the taxels outside the zone where a touch blocks; ``seen`` (t,)
-    those queried so far.
+    ``inside`` (t,) marks the taxels of the zone where a touch blocks; ``seen`` (t,) those
+    queried so far.
     """
 
     distance: np.ndarray
     point: np.ndarray
-    outside: np.ndarray
+    inside: np.ndarray
     seen: np.ndarray
 
 
@@ -101,7 +101,7 @@ class _Wrap(TouchSensor):
         self.trajectory = []
         self.made = []  # contacts of every accepted configuration (Contacts, with step)
         self.enclosing = self.advancing = 0
-        self._frame_of = None
+        self._frame_of, self.normal = None, plane.normal
         s, k = plane.initial_planar(spec)
         # A cw wrap keeps its curled first section; the free arc starts after it.
         self.front = 0 if plane.direction == "ccw" else 1
@@ -134,7 +134,7 @@ class _Wrap(TouchSensor):
         h = (headings[sec] + pose.k[sec] * (pose.sigma[touching] - pose.bounds[sec]))[:, None]
         return contacts_from_taxels(pose.world[touching], np.cos(h) * self.u + np.sin(h) * self.w,
                                     sec, touching, pose.distance[touching],
-                                    pose.closest[touching], self.spec, self.plane.normal, ends,
+                                    pose.closest[touching], self.spec, self.normal, ends,
                                     end_tangents)
 
     def complete(self):
@@ -145,9 +145,9 @@ class _Wrap(TouchSensor):
         """
         touching = self.touching(self.pose)
         offset = self.pose.world[touching] - self.pose.closest[touching]
-        normal = offset / np.linalg.norm(offset, axis=1, keepdims=True)
+        normal = offset / np.sqrt(np.add.reduce(offset * offset, axis=1, keepdims=True))
         inward = -np.stack([normal @ self.u, normal @ self.w], axis=1)
-        norm = np.linalg.norm(inward, axis=1)
+        norm = np.sqrt(np.add.reduce(inward * inward, axis=1))  # np.linalg.norm's bits
         keep = norm > 1e-6
         return positively_spans(inward[keep] / norm[keep, None])
 
@@ -188,18 +188,16 @@ class _Wrap(TouchSensor):
     def probe(self, pose, first, ell, k, limit):
         """The free taxels (``first``.. of ``pose``, at ``ell``) bent to ``k``, sensed.
 
-        Returns (world, distance, closest), exact within ``limit``. Nothing is queried below
-        the table, where the bend is inadmissible whatever the distances.
+        Returns (world, distance, closest), exact within ``limit``, and whether the free arc
+        is admissible (none blocked, none below the table). Nothing is queried below the
+        table, where the bend is inadmissible whatever the distances.
         """
         world = self.free_world(pose, ell, k)
         free = world, self.bound(first, world), np.full(world.shape, np.nan)
-        if world[:, 2].min() >= -TABLE_SLACK:
-            self.measure(first, *free, limit)
-        return free
-
-    def free_admissible(self, free):
-        world, distance, _ = free
-        return bool(world[:, 2].min() >= -TABLE_SLACK and distance.min() >= self.clear)
+        if not world[:, 2].min() >= -TABLE_SLACK:
+            return free, False
+        self.query_taxels(first, np.flatnonzero(free[1] <= limit), *free)
+        return free, bool(free[1].min() >= self.clear)
 
     def with_free_arc(self, pose, k, s=None, free=None):
         """``pose`` with free-arc curvature ``k`` (and section lengths ``s``).
@@ -233,7 +231,7 @@ class _Wrap(TouchSensor):
         since) is within radius + tolerance. A culled taxel neither touches nor penetrates,
         so culling does not change the answer; nothing past the answer is sensed.
         """
-        sweep = _Sweep(pose.distance[first:].copy(), pose.world[first:].T.copy(), ~zone,
+        sweep = _Sweep(pose.distance[first:].copy(), pose.world[first:].T.copy(), zone,
                        np.zeros(len(ell), bool))
         found, j, size = None, 0, SWEEP_CHUNK
         while found is None and j < len(ks):
@@ -267,19 +265,23 @@ class _Wrap(TouchSensor):
         near = sweep.distance - np.sqrt((travel[0] + travel[1]) + travel[2]) <= self.touch
         if not near.any():
             return low if low < chunk.shape[1] else None
-        rows, cols = np.nonzero(near)
-        d = self.surface.query(chunk[:, rows, cols].T)[0]  # (k, 3), column-major for libigl
+        # Column by column (rows ascending), so each column's last entry is its latest row.
+        cols, rows = np.nonzero(near.T)
+        at = chunk[:, rows, cols]
+        d = self.surface.query(at.T)[0]  # (k, 3) column-major, as libigl takes it
         self.queries += len(d)
-        latest = len(near) - 1 - near[::-1].argmax(axis=0)
-        hit = np.flatnonzero(near.any(axis=0))
-        at = np.full(near.shape, np.inf)
-        at[rows, cols] = d
-        sweep.distance[hit] = at[latest[hit], hit]
-        sweep.point[:, hit] = chunk[:, latest[hit], hit]
+        latest = np.ones(len(cols), bool)
+        np.not_equal(cols[1:], cols[:-1], out=latest[:-1])
+        hit = cols[latest]
+        sweep.distance[hit] = d[latest]
+        sweep.point[:, hit] = at[:, latest]
         sweep.seen[hit] = True
-        bad = rows[~(((d > self.touch) | sweep.outside[cols]) & (d >= self.clear))]
-        first = min(int(bad[0]) if len(bad) else len(near), low)
-        return first if first < len(near) else None
+        close = d <= self.touch  # no touch, no penetration (radius - tol < radius + tol)
+        if close.any():
+            bad = rows[close & ((d < self.clear) | sweep.inside[cols])]
+            if len(bad):
+                low = min(low, int(bad.min()))
+        return low if low < len(near) else None
 
     def enclose(self):
         """Curve the free arc toward the wrap side until it touches. Returns the outcome."""
@@ -306,8 +308,8 @@ class _Wrap(TouchSensor):
         lo, hi = (dks[i - 1] if i > 0 else 0.0), dks[i]
         mid = hi
         for _ in range(12):
-            free = self.probe(pose, first, ell, k0 + sign * mid, self.touch)
-            if not self.free_admissible(free):
+            free, admissible = self.probe(pose, first, ell, k0 + sign * mid, self.touch)
+            if not admissible:
                 hi = mid
             elif ((free[1] <= self.touch) & zone).any():
                 self.accept(self.with_free_arc(pose, k0 + sign * mid, free=free))
@@ -339,8 +341,8 @@ class _Wrap(TouchSensor):
         for k in (0.0, -0.25, -0.5, -1.0):
             k_try = sign * k * self.spec.kappa_max
             if sign * k_try < sign * k_bad:
-                free = self.probe(pose, first, ell, k_try, self.clear)
-                if self.free_admissible(free):
+                free, admissible = self.probe(pose, first, ell, k_try, self.clear)
+                if admissible:
                     good = (k_try, free)
                     break
         if good is None:
@@ -348,8 +350,8 @@ class _Wrap(TouchSensor):
         k_good, best = good
         for _ in range(8):
             mid = 0.5 * (k_good + k_bad)
-            free = self.probe(pose, first, ell, mid, self.clear)
-            if self.free_admissible(free):
+            free, admissible = self.probe(pose, first, ell, mid, self.clear)
+            if admissible:
                 k_good, best = mid, free
             else:
                 k_bad = mid

@@ -97,11 +97,16 @@ class TouchSensor:
 
     def measure(self, first, world, distance, closest, limit):
         """Query, in place, the taxels ``first``.. whose bound is within ``limit``."""
-        need = np.flatnonzero((distance <= limit) & np.isnan(closest[:, 0]))
+        self.query_taxels(first, np.flatnonzero((distance <= limit) & np.isnan(closest[:, 0])),
+                          world, distance, closest)
+
+    def query_taxels(self, first, need, world, distance, closest):
+        """Query, in place, the taxels ``first + need`` (placed at ``world[need]``)."""
         if len(need):
-            d, c, _ = self.surface.query(world[need])
+            at = world[need]
+            d, c, _ = self.surface.query(at)
             distance[need], closest[need] = d, c
-            self.ref_distance[first + need], self.ref_point[first + need] = d, world[need]
+            self.ref_distance[first + need], self.ref_point[first + need] = d, at
             self.queries += len(need)
 
     def sense(self, s, k):
