@@ -46,7 +46,7 @@ from .planes import WrapPlane
 from .result import WrapResult
 from .touch import SensedPose, TouchSensor
 
-#: Sweep samples placed and checked together before the culling bounds are refreshed.
+#: Sweep samples checked together before the culling bounds are refreshed.
 SWEEP_CHUNK = 4
 
 
@@ -235,8 +235,9 @@ class _Wrap(TouchSensor):
                        np.zeros(len(ell), bool))
         found, j, size = None, 0, SWEEP_CHUNK
         while found is None and j < len(ks):
-            # Placing the arc costs about the same for 4 curvatures as for 64: place blocks
-            # that double in size (checked chunk by chunk), so an early answer wastes little.
+            # Placing 64 curvatures costs little more than placing 4 (numpy's cost is per
+            # call): blocks double up to 64 and are checked chunk by chunk, and an early
+            # answer wastes little.
             block = self.free_world_by_axis(pose, ell, ks[j:j + size])
             low = np.flatnonzero(~np.all(block[2] >= -TABLE_SLACK, axis=1))
             low = int(low[0]) if len(low) else block.shape[1]

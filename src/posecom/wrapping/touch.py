@@ -101,7 +101,7 @@ class TouchSensor:
                           world, distance, closest)
 
     def query_taxels(self, first, need, world, distance, closest):
-        """Query, in place, the taxels ``first + need`` (placed at ``world[need]``)."""
+        """Query, in place, the taxels ``first + need``: ``need`` (k,) indexes ``world`` (t, 3)."""
         if len(need):
             at = world[need]
             d, c, _ = self.surface.query(at)
