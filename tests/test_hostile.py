@@ -289,14 +289,16 @@ def test_a_real_sigint_ends_the_process_cleanly(tmp_path):
     import signal
 
     out = tmp_path / "r"
+    # The workspace's 32 candidates, the signal after the first wrap: some 30 wraps, seconds
+    # of margin on a loaded machine (12 wraps on the paper's box could end before it came).
     proc = subprocess.Popen([sys.executable, "-c", "from posecom.cli import main; main()",
-                             *SMALL_RUN[:-3], "--max-wraps", "12", "--no-figures",
+                             "run", "--object", "sphere", "--max-wraps", "32", "--no-figures",
                              "--out", str(out)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     lines = []
     for line in proc.stdout:
         lines.append(line)
-        if line.lstrip().startswith("2/"):
+        if line.lstrip().startswith("1/"):
             proc.send_signal(signal.SIGINT)
             break
     rest = proc.communicate(timeout=120)[0]
