@@ -56,11 +56,17 @@ def score(name, angles_deg, seed, max_wraps):
 
 
 def _summary(rows):
-    f5 = np.array([r["f5"] for r in rows])
-    return (f"median F5 {np.median(f5):.3f}, minimum {f5.min():.3f}; median wraps "
-            f"{np.median([r['wraps'] for r in rows]):.1f}, median time "
-            f"{np.median([r['time_s'] for r in rows]):.1f} s, total "
-            f"{sum(r['time_s'] for r in rows):.0f} s")
+    """Median and minimum over the sessions that ran; the refused ones counted apart (their
+    F5 of 0 is no score)."""
+    ran = [r for r in rows if not r["stop"].startswith("error")]
+    refused = f"; {len(rows) - len(ran)} refused" if len(ran) < len(rows) else ""
+    if not ran:
+        return f"no session ran{refused}"
+    f5 = np.array([r["f5"] for r in ran])
+    return (f"{len(ran)} sessions: median F5 {np.median(f5):.3f}, minimum {f5.min():.3f}; "
+            f"median wraps {np.median([r['wraps'] for r in ran]):.1f}, median time "
+            f"{np.median([r['time_s'] for r in ran]):.1f} s, total "
+            f"{sum(r['time_s'] for r in ran):.0f} s{refused}")
 
 
 def table(names, plain, turned, angles):
