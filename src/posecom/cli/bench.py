@@ -70,8 +70,8 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     if resume and overwrite:
         raise PosecomError("--resume keeps the runs in --out, --overwrite drops them: give one")
     if test_set == "generality":
-        _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address,
-                          (resume, overwrite))
+        _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
+                          overwrite)
         return
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
@@ -137,14 +137,14 @@ def _write_bench_report(out):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-def _bench_generality(out, jobs, seeds, engine, address, resume_overwrite):
+def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite):
     """``posecom bench --set generality``: the test set's table (docs/results.md)."""
     from ..evaluation.generality import run_set, write_table
     from ..scene.testset import generality_set
 
     names = generality_set()
-    log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds},
-                       *resume_overwrite)
+    log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds}, resume,
+                       overwrite)
     click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "
                f"settings, {_where(engine, address, jobs)}"
                + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))

@@ -142,21 +142,22 @@ def contacts_from_taxels(points, tangents, section, taxel, distance, closest, sp
         return Contacts.empty()
     p, c = points[touching], closest[touching]
     offset = p - c
-    n = offset / _norms(offset)
+    n = offset / row_norms(offset)
     t = _cross(plane_normal, n)
-    norm_t = _norms(t)
+    norm_t = row_norms(t)
     # A surface normal along the plane normal has no in-plane tangent: use the backbone's.
     degenerate = norm_t[:, 0] < 1e-6
     t = np.where(degenerate[:, None], tangents[touching], t / np.maximum(norm_t, 1e-12))
-    nearest_end = np.argmin(_norms(c[:, None, :] - section_ends[None])[..., 0], axis=1)
+    nearest_end = np.argmin(row_norms(c[:, None, :] - section_ends[None], keepdims=False), axis=1)
     flip = np.einsum("ij,ij->i", t, section_end_tangents[nearest_end]) < 0
     t[flip] *= -1.0
     return Contacts(c, n, t, section[touching].astype(int), taxel[touching].astype(int))
 
 
-def _norms(x):
-    """``np.linalg.norm(x, axis=-1, keepdims=True)`` without its checks: the same bits."""
-    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=True))
+def row_norms(x, keepdims=True):
+    """``np.linalg.norm(x, axis=-1, keepdims=keepdims)`` without its checks: the same bits
+    (the same products and reduction), a fraction of the time on the planner's small arrays."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=keepdims))
 
 
 def _cross(a, b):

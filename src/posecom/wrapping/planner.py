@@ -39,6 +39,7 @@ from ..sensing.skin import (
     contacts_from_taxels,
     distinct_contacts,
     positively_spans,
+    row_norms,
 )
 from ..tolerances import TABLE_SLACK
 from . import planar
@@ -145,9 +146,9 @@ class _Wrap(TouchSensor):
         """
         touching = self.touching(self.pose)
         offset = self.pose.world[touching] - self.pose.closest[touching]
-        normal = offset / np.sqrt(np.add.reduce(offset * offset, axis=1, keepdims=True))
+        normal = offset / row_norms(offset)
         inward = -np.stack([normal @ self.u, normal @ self.w], axis=1)
-        norm = np.sqrt(np.add.reduce(inward * inward, axis=1))  # np.linalg.norm's bits
+        norm = row_norms(inward, keepdims=False)
         keep = norm > 1e-6
         return positively_spans(inward[keep] / norm[keep, None])
 

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..sensing.skin import row_norms
 from ..tolerances import TABLE_SLACK
 from . import planar
 
@@ -90,10 +91,8 @@ class TouchSensor:
     def bound(self, first, world):
         """Lower bounds on the distances of taxels ``first``.. placed at ``world`` (t, 3)."""
         last = first + len(world)
-        travel = world - self.ref_point[first:last]
-        travel *= travel
-        # np.linalg.norm(travel, axis=1) without its checks: the same reduction, the same bits.
-        return self.ref_distance[first:last] - np.sqrt(np.add.reduce(travel, axis=1))
+        return self.ref_distance[first:last] - row_norms(world - self.ref_point[first:last],
+                                                          keepdims=False)
 
     def measure(self, first, world, distance, closest, limit):
         """Query, in place, the taxels ``first``.. whose bound is within ``limit``."""
