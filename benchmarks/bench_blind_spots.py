@@ -2,14 +2,16 @@
 
     python benchmarks/bench_blind_spots.py [--jobs 2] [--objects NAME ...] [--out table.md]
                                            [--figure docs/img/blind-spot.png]
+                                           [--directions ccw,cw]
 
 Two measurements on the generality set (posecom.scene.testset, all 24 members unless
-``--objects`` names some; the workspace region and its 32 candidate wraps):
+``--objects`` names some; the workspace region and its candidate wraps: 16 tilts in the
+directions of ``--directions``, by default the three of the default wrap set):
 
 1. **The untouched perimeter.** For every candidate plane that cuts the true mesh, the true
    cross-section is sampled every 1 mm (its outer surface only, as the F-scores: faces inside
    other parts of the same mesh are left out, docs/metrics.md) and a sample counts as touched
-   when a contact of the plane's ccw or cw wrap (planned on the true mesh) lies within 5 mm of
+   when a contact of one of the plane's wraps (planned on the true mesh) lies within 5 mm of
    it. Of the untouched length, the *base-facing* part is where the mesh's outward normal
    points toward the robot's base point (n . (base - p) > 0). Per object: the untouched share
    of all cut length, and the base-facing share of the untouched length.
@@ -55,7 +57,7 @@ def perimeter(mesh, plane):
     return np.concatenate(pieces), np.concatenate(weights)
 
 
-def untouched(name):
+def untouched(name, directions=None):
     """(object, cut length m, untouched share, base-facing share of the untouched)."""
     import trimesh
     from scipy.spatial import cKDTree
@@ -69,7 +71,7 @@ def untouched(name):
 
     obj, spec = testset_object(name), get_preset("default")
     mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
-    planes = planes_for(spec, np.asarray(SessionSettings().region))
+    planes = planes_for(spec, np.asarray(SessionSettings().region), directions=directions)
     base = spec.base[:3, 3]
     total = free = facing = 0
     for index in sorted({p.index for p in planes}):
@@ -121,7 +123,7 @@ def mug_ceiling():
 
 
 def figure(path, name="cone", indices=(0, 2, 5)):
-    """The true cross-section, the ccw and cw wraps and their contacts on a few planes."""
+    """The true cross-section, every direction's wrap and its contacts on a few planes."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,7 +141,7 @@ def figure(path, name="cone", indices=(0, 2, 5)):
     planes = planes_for(spec, np.asarray(SessionSettings().region))
     fig, axes = plt.subplots(1, len(indices), figsize=(4.2 * len(indices), 4.4))
     for ax, index in zip(np.atleast_1d(axes), indices, strict=True):
-        for plane, colour in zip([p for p in planes if p.index == index], "rb", strict=True):
+        for plane, colour in zip([p for p in planes if p.index == index], "rbg", strict=False):
             if colour == "r":
                 for line in mesh.section(plane_origin=plane.origin,
                                          plane_normal=plane.normal).discrete:
@@ -165,7 +167,11 @@ def main(argv=None):
     parser.add_argument("--out", default=None, help="also write the tables to this file")
     parser.add_argument("--figure", default=None,
                         help="also draw the cone's wraps on three planes into this PNG")
+    parser.add_argument("--directions", default=None,
+                        help="wrap directions, e.g. ccw,cw (the paper's two); default the "
+                             "default wrap set's")
     args = parser.parse_args(argv)
+    directions = None if args.directions is None else args.directions.split(",")
     if args.figure:
         figure(args.figure)
     from posecom.evaluation.bench import map_jobs
@@ -178,7 +184,7 @@ def main(argv=None):
         rows[i] = row
         print(f"  {row[0]}: {row[2]:.1%} of the cut untouched", file=sys.stderr, flush=True)
 
-    map_jobs(untouched, [(n,) for n in names], args.jobs, report, names=names)
+    map_jobs(untouched, [(n, directions) for n in names], args.jobs, report, names=names)
     lines = ["| object | cut length (m) | untouched | of it, base-facing |", "|---|---|---|---|"]
     lines += [f"| {n} | {length:.2f} | {u:.1%} | {f:.1%} |" for n, length, u, f in rows]
     share = np.array([r[2] for r in rows])

@@ -54,7 +54,7 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--max-wraps", 1), ("below the initial planes (4)", "--max-wraps >= 4")),
     (("--max-wraps", 0), ("max wraps",)),
     (("--initial", 0), ("initial planes",)),
-    (("--initial", 40), ("--initial 40 is more than the 32 candidate wraps",)),
+    (("--initial", 50), ("--initial 50 is more than the 48 candidate wraps",)),
     (("--offset", 0.5), ("offset 0.5 m", "--offset <=")),
     (("--offset", -0.005), ("offset must be a positive",)),
     (("--offset", 0), ("offset must be a positive",)),

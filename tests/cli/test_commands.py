@@ -57,6 +57,9 @@ def test_wrap_user_mesh_with_placement(run, tmp_path):
     (("wrap", "--object", "apple", "--plane", 9), "--plane must be"),
     (("wrap", "--object", "apple", "--all", "--config", "nope"), "neither a preset"),
     (("wrap", "--object", "apple", "--all", "--tilt-max", 120), "<= 90 (degrees"),
+    (("run", "--directions", "ccw,up"), "wrap directions must be distinct, among ccw, cw, "
+                                        "cw-low; got ccw, up"),
+    (("run", "--directions", "cw,cw"), "wrap directions must be distinct"),
 ])
 def test_bad_input_is_one_line_and_non_zero(run, args, message):
     result = run(*args)
@@ -115,6 +118,22 @@ def test_two_meshes_of_different_sizes_get_the_same_region(run, tmp_path):
         assert result.exit_code == 0, result.output
         regions.append(json.loads((out / "session.json").read_text())["settings"]["region"])
     assert regions[0] == regions[1] == [[0.0, 0.2], [0.0, 0.2], [0.0, 0.3]]
+
+
+@pytest.mark.parametrize(("directions", "count"), [(None, 48), ("ccw,cw", 32)])
+def test_the_wrap_directions_make_the_candidates(run, tmp_path, directions, count):
+    # Three directions on every plane of the workspace by default; the paper's two on request.
+    import json
+
+    extra = () if directions is None else ("--directions", directions)
+    out = tmp_path / "r"
+    result = run("run", "--object", "sphere", "--max-wraps", 4, "--no-figures",
+                 "--out", out,
+                 *extra)
+    assert result.exit_code == 0, result.output
+    assert f"{count} candidate wraps" in result.output
+    state = json.loads((out / "state.json").read_text())
+    assert len(state["explorer"]["candidates"]) == count
 
 
 def test_a_ctrl_c_in_estimate_is_one_line_and_status_130(run, tmp_path, monkeypatch):

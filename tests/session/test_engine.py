@@ -180,13 +180,17 @@ def test_wraps_that_touch_nothing_lead_to_the_lowest_plane_left(sphere):
         record = records[step.plane.key]
         explorer.tell(observation_from_record(record) if step.plane.key in touching
                       else missed(record))
-    assert whys[:5] == ["initial"] * 4 + ["search"]
+    # A missed initial wrap empties its plane, so an initial plane of the same tilt is dropped.
+    n = whys.count("initial")
+    assert n == len({p.index for p in explorer.initial_}) and whys[:n + 1] == ["initial"] * n + [
+        "search"]
     its = explorer.iterations_
-    assert [it.hyperparameters["sigma_f"] for it in its[:4]] == [None] * 4
+    assert [it.hyperparameters["sigma_f"] for it in its[:n]] == [None] * n
     assert all(it.log_marginal_likelihood is None and it.surface_vertices == 0
-               for it in its[:4])
-    assert its[4].points["contact"] > 0 and its[4].hyperparameters["sigma_f"] > 0
-    assert whys[5] == "active" and explorer.stop_reason_ == "max wraps"
+               for it in its[:n])
+    assert its[n].points["contact"] > 0 and its[n].hyperparameters["sigma_f"] > 0
+    # the emptied planes may leave fewer than max_wraps candidates
+    assert whys[n + 1] == "active" and explorer.stop_reason_ in ("max wraps", "planes exhausted")
     assert not explorer.isosurfaces_[-1].empty
 
 
@@ -214,7 +218,10 @@ def test_a_wrap_that_adds_no_row_keeps_the_estimate(sphere):
     it = explorer.tell(missed(records[step.plane.key]))
     assert explorer.model_ is model and it.fit_time_s == 0.0
     assert it.hyperparameters == before.hyperparameters and it.points == before.points
-    kept = {k: v for k, v in before.uncertainties.items() if k != step.plane.key}
+    # the missed wrap empties its plane: neither direction's u is left
+    gone = {c.key for c in candidates if c.index == step.plane.index}
+    kept = {k: v for k, v in before.uncertainties.items() if k not in gone}
+    assert len(kept) == len(before.uncertainties) - len(gone & set(before.uncertainties))
     assert list(it.uncertainties) == list(kept)
     np.testing.assert_array_equal(list(it.uncertainties.values()), list(kept.values()))
     refit = assess(explorer.observations_, explorer.available_, settings, explorer.warm_start_,
@@ -279,3 +286,34 @@ def test_a_stop_decided_by_the_count_makes_no_steering_fit(sphere, monkeypatch):
         "sigma_f": final.model.sigma_f_, "length_scale": final.model.length_scale_,
         "sigma_n": final.model.sigma_n_}
     np.testing.assert_array_equal(explorer.isosurfaces_[-1].vertices, final.isosurface.vertices)
+
+
+def _empty(candidate):
+    """A wrap of ``candidate`` that touched nothing (the arm swept the plane to its bounds)."""
+    from posecom.gpis.data import WrapObservation
+
+    none = np.zeros((0, 3))
+    return WrapObservation(candidate.index, candidate.direction, candidate.point,
+                           candidate.normal, none, none, none, False, candidate.tilt)
+
+
+def test_a_paper_wrap_that_touches_nothing_empties_its_plane(sphere):
+    # ccw and cw sweep their plane to the arm's bounds: touching nothing, they leave no other
+    # wrap of the plane anything to touch. A cw-low wrap that touches nothing says less.
+    import dataclasses
+
+    _, candidates = sphere
+    low = [dataclasses.replace(c, direction="cw-low") for c in candidates
+           if c.direction == "ccw"]
+    explorer = Explorer(candidates + low, SessionSettings(n_initial=1, **SETTINGS))
+    by_key = {c.key: c for c in candidates + low}
+    explorer.tell(_empty(by_key["5ccw"]))
+    left = {c.key for c in explorer.available_}
+    assert not left & {"5ccw", "5cw", "5cw-low"} and len(left) == 18 - 3
+    explorer.tell(_empty(by_key["4cw-low"]))
+    left = {c.key for c in explorer.available_}
+    assert {"4ccw", "4cw"} <= left and len(left) == 15 - 1
+    # the state keeps the emptied plane out
+    again = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())),
+                                candidates=candidates + low)
+    assert {c.key for c in again.available_} == left

@@ -83,8 +83,10 @@ def test_no_contacts_is_a_clear_error(sphere_wraps):
         obs.contact_normals = obs.contact_normals[:0]
         return obs, 0.0
 
-    # every plane is tried (the initial ones, then the search) before the session gives up
-    with pytest.raises(DataError, match=f"no contact in any of the {len(candidates)} wraps"):
+    # every plane is tried (the initial ones, then the search) before the session gives up,
+    # once: a wrap that touches nothing empties its plane
+    planes = len({c.index for c in candidates})
+    with pytest.raises(DataError, match=f"no contact in any of the {planes} wraps"):
         Session(candidates, empty).run()
 
 

@@ -183,7 +183,7 @@ def test_run_with_a_turntable_then_estimate_on_its_wraps(run, tmp_path):
     session = json.loads((out / "session.json").read_text())
     turns = {it["plane"]["turn_deg"] for it in session["iterations"]}
     assert turns - {0.0}, "some wrap at a turned table"
-    assert len(session["iterations"][0]["uncertainties"]) == 4 * 32 - 1
+    assert len(session["iterations"][0]["uncertainties"]) == 4 * 48 - 1
     for w in wraps["wraps"]:
         assert w["plane"]["index"] // 16 == QUARTER.index(w["plane"]["turn"]["angle"])
     result = run("estimate", "--data", out / "wraps.json", "--no-figures", "--out", est)

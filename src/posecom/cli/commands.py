@@ -19,7 +19,7 @@ from .options import (
     turntable_options,
 )
 
-_TABLE = "{:>5} {:>5} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
+_TABLE = "{:>5} {:>6} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
 
 def _fail(message, code=2):
@@ -98,7 +98,8 @@ def objects(export):
               help="Robot preset (default, paper, dense) or a TOML file.")
 @click.option("--all", "all_wraps", is_flag=True, help="Run every wrap of the plane set.")
 @click.option("--plane", "plane_index", type=int, help="Index of the plane to wrap on.")
-@click.option("--direction", type=click.Choice(["ccw", "cw"]), help="Only this direction.")
+@click.option("--direction", type=click.Choice(["ccw", "cw", "cw-low"]),
+              help="Only this direction (default: the paper's two, ccw and cw).")
 @click.option("--planes", "plane_count", type=int, default=6, show_default=True,
               help="Number of wrapping planes (tilts); each is wrapped cw and ccw.")
 @click.option("--tilt-min", type=float, default=10.0, show_default=True,
@@ -122,7 +123,7 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     from ..limits import check_tilts_degrees, check_wrap_choice
     from ..robot.spec import load_spec
     from ..scene.objects import check_placement
-    from ..wrapping.planes import wrapping_planes
+    from ..wrapping.planes import DIRECTIONS, wrapping_planes
 
     spec = load_spec(config)
     check_taxels(spec)
@@ -130,9 +131,9 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     check_tilts_degrees(tilt_min, tilt_max, plane_count)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
-    planes = wrapping_planes(spec, plane_count, (math.radians(tilt_min), math.radians(tilt_max)))
-    planes = [p for p in planes if plane_index in (None, p.index)
-              and direction in (None, p.direction)]
+    planes = wrapping_planes(spec, plane_count, (math.radians(tilt_min), math.radians(tilt_max)),
+                             DIRECTIONS if direction is None else [direction])
+    planes = [p for p in planes if plane_index in (None, p.index)]
     with RunFolder(out or Path("out") / obj.name, overwrite, "wrap") as out:
         _wrap_planes(obj, spec, planes, out, no_figures)
 
@@ -278,7 +279,7 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
                f"{len(planes)} candidate wraps -> {out}/")
-    click.echo(f"{'wrap':>7} {'plane':>5} {'why':<10} {'status':<8} {'points':>5} "
+    click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
                f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
     start = time.perf_counter()
     try:

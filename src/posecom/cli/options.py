@@ -72,6 +72,10 @@ def session_options(f):
     f = click.option("--planes", "plane_count", type=int, default=None,
                      help="Number of wrapping planes (tilts); default from the region "
                           "(docs/conventions.md).")(f)
+    f = click.option("--directions", default=None, metavar="LIST",
+                     help="Wrap directions of every plane, comma-separated among ccw, cw and "
+                          "cw-low; default ccw,cw,cw-low (ccw,cw, the paper's, on the paper "
+                          "region; docs/estimation.md).")(f)
     f = click.option("--method", type=click.Choice(["default", "paper"]), default="default",
                      show_default=True,
                      help="'paper': the paper's estimator (zero prior mean with region points, "
@@ -123,13 +127,16 @@ def session_setup(spec, options, **extra):
     """(settings, candidate planes) of a session from its options."""
     from ..simulator.session import planes_for
 
-    plane_count = options.pop("plane_count")
+    plane_count, directions = options.pop("plane_count"), options.pop("directions")
     s = settings(options, **extra)
-    return s, planes_for(spec, s.region, plane_count)
+    if directions is not None:
+        directions = [d.strip() for d in directions.split(",")]
+    return s, planes_for(spec, s.region, plane_count, directions)
 
 
-_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "method", "prior", "stop_rule",
-                 "region_points", "offset", "grid_step", "threshold", "seed", "final_fit", "gpis")
+_SESSION_KEYS = ("no_arm_points", "region", "plane_count", "directions", "method", "prior",
+                 "stop_rule", "region_points", "offset", "grid_step", "threshold", "seed",
+                 "final_fit", "gpis")
 
 
 def pop_session_options(kwargs):

@@ -111,7 +111,7 @@ def summary_line(record, total_wraps):
         finite = [v for v in record.uncertainties.values() if np.isfinite(v)]
         u = max(finite) if finite else None
     u_text = "   -  " if u is None else f"{u:6.3f}"
-    return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>5} {record.why:<10} "
+    return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>8} {record.why:<10} "
             f"{record.status:<8} {sum(p.values()):>5} ({p['contact']:>3} c, {p['arm']:>3} a, "
             f"{p['above']:>3} +, {p['below']:>3} -, {p.get('region', 0):>3} r)  {u_text}  "
             f"{record.fit_time_s:6.2f}")

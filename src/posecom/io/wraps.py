@@ -20,6 +20,9 @@ import json
 from pathlib import Path
 
 WRAPS_FORMAT = "posecom.wraps/1"
+#: The directions a wrap record may name: the paper's two initial configurations and
+#: ``cw-low`` (posecom.wrapping.planes; the schema's enum lists the same).
+WRAP_DIRECTIONS = ("ccw", "cw", "cw-low")
 
 
 def wraps_document(spec, obj, results, turntable=None):
@@ -67,8 +70,9 @@ def observation_from_record(record, where="wrap"):
     except (KeyError, TypeError, ValueError, IndexError, OverflowError) as err:
         raise DataError(f"{where}: malformed wrap record ({type(err).__name__}: {err}); see "
                         f"docs/wraps-json.md for the schema") from None
-    if obs.direction not in ("ccw", "cw"):
-        raise DataError(f"{where}: direction must be ccw or cw, got {obs.direction!r}")
+    if obs.direction not in WRAP_DIRECTIONS:
+        raise DataError(f"{where}: direction must be one of {', '.join(WRAP_DIRECTIONS)}, got "
+                        f"{obs.direction!r}")
     return obs
 
 

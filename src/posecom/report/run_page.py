@@ -91,8 +91,8 @@ def _plane_keys(iterations):
         keys.update(it.get("uncertainties", {}))
 
     def order(key):
-        m = re.fullmatch(r"(\d+)(ccw|cw)", key)
-        return (int(m.group(1)), m.group(2) == "cw") if m else (10**9, key)
+        m = re.fullmatch(r"(\d+)(ccw|cw|cw-low)", key)
+        return (int(m.group(1)), ("ccw", "cw", "cw-low").index(m.group(2))) if m else (10**9, key)
 
     return sorted(keys, key=order)
 

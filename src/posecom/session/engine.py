@@ -10,7 +10,9 @@ left and decides the next step. The rules, in the order they are applied after e
 1. the first ``n_initial`` planes are drawn at random (``numpy.random.default_rng(seed)``);
    while no wrap has touched the object there is nothing to fit, and after the initial planes
    the plane left of least tilt is wrapped (``search``) until one does;
-2. no plane left: stop, ``planes exhausted``;
+2. a wrap of the paper's two directions (ccw, cw) that touched nothing swept its plane to the
+   arm's bounds: the plane's other candidates are dropped (:data:`SWEEPING_DIRECTIONS`);
+   no plane left: stop, ``planes exhausted``;
 3. ``max_wraps`` made: stop, ``max wraps``;
 4. the stopping rule (:mod:`posecom.session.stopping`) holds: stop, ``threshold``;
 5. else the strategy (:mod:`posecom.session.strategies`) picks the next plane.
@@ -47,6 +49,12 @@ from .stopping import reads_wrapped_u, why_not_known
 from .strategies import BUILTIN_STRATEGIES, make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
+#: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
+#: curvature bounds, so that no other wrap of the plane touches either: of the 94 planes of the
+#: 24 generality objects where a ccw or cw wrap touched nothing, no wrap of the other two
+#: directions touched (a cw-low wrap, aimed past its riser, can miss an object the others
+#: touch: 34 planes). docs/estimation.md, "A third initial configuration".
+SWEEPING_DIRECTIONS = ("ccw", "cw")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,6 +195,8 @@ class Explorer:
             raise ConfigError(f"the session has stopped ({self.stop_reason_}); start a new "
                               f"Explorer to wrap more")
         plane = self._take(observation.key if plane is None else plane.key)
+        if observation.direction in SWEEPING_DIRECTIONS and not len(observation.contact_points):
+            self.available_ = [c for c in self.available_ if c.index != plane.index]
         nxt = self._next
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
         self.observations_.append(observation)

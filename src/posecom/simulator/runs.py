@@ -280,6 +280,7 @@ def resume_run(out, figures=True, save_iterations=False):
     from ..scene.record import object_from_record
     from ..session.engine import Explorer
     from ..session.settings import SessionSettings
+    from ..wrapping.planes import ALL_DIRECTIONS
     from .session import candidate_planes, planes_for
     from .turntable import turntable_candidates
 
@@ -291,7 +292,10 @@ def resume_run(out, figures=True, save_iterations=False):
               if k not in ("format", "iterations", "stop_reason", "error")}
     settings = SessionSettings.from_dict(state["explorer"]["settings"])
     spec = spec_from_dict(header["robot"], source=str(out / "session.json"))
-    planes = planes_for(spec, settings.region, state["plane_count"])
+    # The directions of the run's own wrap set, as its candidates name them.
+    named = {c["direction"] for c in state["explorer"]["candidates"]}
+    planes = planes_for(spec, settings.region, state["plane_count"],
+                        [d for d in ALL_DIRECTIONS if d in named])
     document = json.loads((out / "wraps.json").read_text()) \
         if (out / "wraps.json").is_file() else {}
     table = _resumed_turntable(document, out)

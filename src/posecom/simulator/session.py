@@ -13,7 +13,7 @@ from ..errors import MeshError
 from ..io.wraps import observation_from_record
 from ..region import region_name
 from ..session.explore import CandidatePlane, Session
-from ..wrapping.planes import planes_for_region, wrapping_planes
+from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, planes_for_region, wrapping_planes
 from ..wrapping.planner import plan_wrap
 
 #: Clearance (m) an object keeps from the region's walls and ceiling in a simulated session:
@@ -21,18 +21,30 @@ from ..wrapping.planner import plan_wrap
 REGION_CLEARANCE = 0.005
 
 
-def planes_for(spec, region, count=None):
+def planes_for(spec, region, count=None, directions=None):
     """The wrap set of a session on a region.
 
     The region's planes (:func:`posecom.wrapping.planes.planes_for_region`: from the table
     toward the plane orthogonal to it, their count from the region's size), or ``count`` tilts
-    over the same tilt range. The named ``paper`` region keeps the wrap set its tables were
-    made with (:func:`posecom.wrapping.planes.wrapping_planes`: 6 tilts over 10-50 deg, the
-    paper's 12 wraps), so that docs/results.md stays reproducible.
+    over the same tilt range, each in every one of ``directions``
+    (:func:`default_directions` if None). The named ``paper`` region keeps the wrap set its
+    tables were made with (:func:`posecom.wrapping.planes.wrapping_planes`: 6 tilts over 10-50
+    deg, the paper's 12 wraps), so that docs/results.md stays reproducible.
     """
+    directions = default_directions(region) if directions is None else directions
     if count is None and region_name(region) == "paper":
-        return wrapping_planes(spec)
-    return planes_for_region(spec, region, count=count)
+        return wrapping_planes(spec, directions=directions)
+    return planes_for_region(spec, region, count=count, directions=directions)
+
+
+def default_directions(region):
+    """The wrap directions of a region's default wrap set.
+
+    The paper's two (ccw, cw) on the paper's region; elsewhere ``cw-low`` too, aimed at the
+    side of each cross-section that faces the base, which the paper's two leave untouched
+    (docs/estimation.md, "A third initial configuration").
+    """
+    return DIRECTIONS if region_name(region) == "paper" else ALL_DIRECTIONS
 
 
 def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):

@@ -23,7 +23,8 @@ CLEARANCE_SAMPLE_SPACING = 0.0005
 def check_initial_clearance(obj, spec, planes):
     """Raise if any plane's initial configuration comes near or into the object.
 
-    The backbone of every plane's initial configuration is sampled every
+    The backbone of every plane's initial configuration (the part that cannot give way,
+    :meth:`~posecom.wrapping.planes.WrapPlane.rigid_start`) is sampled every
     :data:`CLEARANCE_SAMPLE_SPACING` from the base point; the object blocks the arm when a
     sample lies closer than ``spec.radius +`` :data:`CLEARANCE_MARGIN` to the surface, or inside
     it. Inside is tested at the base point only: a backbone that starts outside and ends up
@@ -52,7 +53,7 @@ def check_initial_clearance(obj, spec, planes):
         raise MeshError(_blocked_message(planes[0], 0.0))
     worst, worst_plane = np.inf, None
     for plane in planes:
-        points = sample_backbone(plane.initial_config(spec), CLEARANCE_SAMPLE_SPACING,
+        points = sample_backbone(plane.rigid_start(spec), CLEARANCE_SAMPLE_SPACING,
                                  spec.base)[0]
         gap = obj.distance.min_distance(points) - spec.radius
         if gap < worst:

@@ -5,7 +5,10 @@ plane is named by its tilt alpha from the table (alpha = 0 is the table plane, p
 orthogonal to it) and a wrap on it by a direction: ``ccw`` wraps turn left (toward the object
 side of the plane) from a straight initial arm along the base axis, passing between the base
 axis and the object first; ``cw`` wraps start with the first section curled up on the base side
-and turn right, reaching the top of the cross-section first. In-plane coordinates (u, w):
+and turn right, reaching the top of the cross-section first. Beyond the paper, ``cw-low``
+wraps start the same way with a first section that rises by only 45 degrees: aimed at the side
+of the cross-section that faces the base, which neither of the paper's two touches
+(docs/estimation.md, "A third initial configuration"). In-plane coordinates (u, w):
 u along the base tangent, w along the plane's in-plane direction away from the table edge.
 
 Plane sets: :func:`wrapping_planes` takes an explicit count and tilt range (the paper's 12 wraps
@@ -18,10 +21,14 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from ..io.wraps import WRAP_DIRECTIONS
 from ..region import check_region
 from ..robot.spec import RobotSpec
 
+#: The paper's two initial configurations (Fig. 4), the default wrap set.
 DIRECTIONS = ("ccw", "cw")
+#: Every direction a wrap may have: the paper's two and ``cw-low``.
+ALL_DIRECTIONS = WRAP_DIRECTIONS
 
 #: Default tilt range (rad): planes cut the built-in objects between about 1 cm and 6 cm high.
 DEFAULT_TILT_RANGE = (math.radians(10.0), math.radians(50.0))
@@ -44,6 +51,10 @@ PLANE_SPACING = 0.035
 
 #: Turning angle of the first section in a ``cw`` initial configuration (rad).
 CW_RISER_ANGLE = math.radians(100.0)
+#: The same for ``cw-low`` (rad): the middle of the quarter between the base tangent (where the
+#: ccw arm runs) and the normal to it, the quarter of a cross-section that faces the base.
+LOW_RISER_ANGLE = math.radians(45.0)
+_RISER_ANGLES = {"ccw": 0.0, "cw": CW_RISER_ANGLE, "cw-low": LOW_RISER_ANGLE}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,7 +68,7 @@ class WrapPlane:
     tilt : float
         Angle alpha from the table plane (rad).
     direction : str
-        ``ccw`` or ``cw``.
+        One of :data:`ALL_DIRECTIONS`.
     base : ndarray, shape (4, 4)
         Robot base pose; the plane contains its origin and z axis.
     """
@@ -89,7 +100,7 @@ class WrapPlane:
 
     @property
     def wrap_sign(self):
-        """+1 if the wrap turns left (ccw, positive planar curvature), -1 if right."""
+        """+1 if the wrap turns left (ccw, positive planar curvature), -1 if right (cw, cw-low)."""
         return 1.0 if self.direction == "ccw" else -1.0
 
     @property
@@ -129,18 +140,27 @@ class WrapPlane:
 
         ``ccw``: every section straight and ``s_min`` long, along the base axis.
         ``cw``: the same, but the first section curls up by :data:`CW_RISER_ANGLE` on the base
-        side (as tight as kappa_max allows).
+        side (as tight as kappa_max allows); ``cw-low`` by :data:`LOW_RISER_ANGLE`.
         """
         s = np.full(spec.n_sections, spec.s_min)
         kappa = np.zeros(spec.n_sections)
-        if self.direction == "cw":
-            s[0] = spec.s_min
-            kappa[0] = min(spec.kappa_max, CW_RISER_ANGLE / spec.s_min)
+        if self.direction != "ccw":
+            kappa[0] = min(spec.kappa_max, _RISER_ANGLES[self.direction] / spec.s_min)
         return s, kappa
 
     def initial_config(self, spec: RobotSpec):
         """Initial configuration, shape (n, 3)."""
         return self.to_config(*self.initial_planar(spec))
+
+    def rigid_start(self, spec: RobotSpec):
+        """The part of the initial configuration that must clear the object, shape (r, 3).
+
+        All of it for the paper's two. A ``cw-low`` arm past its riser is aimed at the object
+        and gives way where it would run into it (the planner's compliance), so only the
+        riser must clear it.
+        """
+        config = self.initial_config(spec)
+        return config[:1] if self.direction == "cw-low" else config
 
     def to_dict(self):
         return {"index": self.index, "tilt": self.tilt, "normal": self.normal.tolist(),
@@ -159,7 +179,7 @@ def wrapping_planes(spec: RobotSpec, count=DEFAULT_PLANE_COUNT, tilt_range=DEFAU
     tilt_range : tuple of float
         (min, max) tilt in rad, within [0, pi/2].
     directions : sequence of str
-        Subset of ``("ccw", "cw")``.
+        Subset of :data:`ALL_DIRECTIONS`; the paper's two by default.
 
     Returns
     -------
@@ -171,9 +191,11 @@ def wrapping_planes(spec: RobotSpec, count=DEFAULT_PLANE_COUNT, tilt_range=DEFAU
         raise ConfigError(f"plane count must be a positive integer, got {count!r}")
     if not 0.0 <= lo <= hi <= math.pi / 2 or (count > 1 and lo == hi):
         raise ConfigError(f"tilt range must satisfy 0 <= min < max <= pi/2 (rad), got {tilt_range}")
-    bad = [d for d in directions if d not in DIRECTIONS]
-    if bad or not directions:
-        raise ConfigError(f"directions must be among {DIRECTIONS}, got {list(directions)}")
+    directions = list(directions)
+    bad = [d for d in directions if d not in ALL_DIRECTIONS]
+    if bad or not directions or len(set(directions)) < len(directions):
+        raise ConfigError(f"wrap directions must be distinct, among {', '.join(ALL_DIRECTIONS)}; "
+                          f"got {', '.join(map(str, directions)) or 'none'}")
     tilts = np.linspace(lo, hi, count) if count > 1 else np.array([0.5 * (lo + hi)])
     base = spec.base
     return [WrapPlane(i, float(t), d, base) for i, t in enumerate(tilts) for d in directions]
@@ -235,7 +257,7 @@ def planes_for_region(spec: RobotSpec, region, spacing=PLANE_SPACING, directions
     spacing : float
         Largest gap between adjacent planes at ``rho_max`` (m).
     directions : sequence of str
-        Subset of ``("ccw", "cw")``.
+        Subset of :data:`ALL_DIRECTIONS`; the paper's two by default.
     count : int, optional
         Number of tilts over the same range instead of the one from ``spacing``.
 

@@ -109,6 +109,20 @@ class _Wrap(TouchSensor):
         self.pose = self.refine(self.sense(s, k), self.touch)
         self.record()
 
+    def start(self):
+        """Make the initial pose admissible; False if it cannot be.
+
+        An initial free arc that would run into the object gives way as in :meth:`relax` (a
+        ``cw-low`` arc aimed at the object ends grazing it); the wrap then starts there.
+        """
+        pose = self.relax(self.pose)
+        if pose is None:
+            return False
+        if pose is not self.pose:
+            self.trajectory.clear()
+            self.accept(pose)
+        return True
+
     def free_contacts(self, pose):
         """Touching taxels of the free arc past its base zone, as a boolean mask."""
         start = pose.bounds[self.front]
@@ -448,8 +462,9 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
     wrap = _Wrap(surface, spec, plane, settings)
     status, reason = "partial", f"no complete wrap within {settings.max_iterations} iterations"
     last = spec.n_sections - 1
-    if not wrap.admissible(wrap.pose):
-        reason = "the initial configuration already touches or penetrates the object"
+    started = wrap.start()
+    if not started:
+        reason = "the initial configuration penetrates the object or the table"
     else:
         for _ in range(settings.max_iterations):
             outcome = wrap.enclose()
@@ -474,7 +489,8 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
     elapsed = (time.perf_counter() - start) * 1e3
     # Contacts made during the wrap: the final configuration's, and earlier ones a taxel
     # spacing from those kept (closer, they touch the same spot of the surface again).
-    final_contacts = wrap.contacts()
+    # A start that penetrates touches nothing the skin could report.
+    final_contacts = wrap.contacts() if started else Contacts.empty()
     final_contacts.step[:] = len(wrap.trajectory) - 1
     earlier = Contacts.concatenate([c for c in wrap.made if c.step[0] < len(wrap.trajectory) - 1])
     contacts = distinct_contacts(final_contacts, earlier, spec.taxel_spacing)
