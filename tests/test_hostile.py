@@ -289,12 +289,15 @@ def test_a_real_sigint_ends_the_process_cleanly(tmp_path):
     import signal
 
     out = tmp_path / "r"
-    # The workspace's 32 candidates, the signal after the first wrap: some 30 wraps, seconds
-    # of margin on a loaded machine (12 wraps on the paper's box could end before it came).
+    # The workspace's candidates, the signal after the first wrap: some 30 wraps, seconds of
+    # margin on a loaded machine (12 wraps on the paper's box could end before it came). The
+    # child gets SIGINT's default action back: a suite started in the background (`cmd &` in
+    # a script) ignores SIGINT, and its children would inherit that.
     proc = subprocess.Popen([sys.executable, "-c", "from posecom.cli import main; main()",
                              "run", "--object", "sphere", "--max-wraps", "32", "--no-figures",
                              "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines = []
     for line in proc.stdout:
         lines.append(line)
