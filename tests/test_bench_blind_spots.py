@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from posecom.gpis.prior import HullMean
+from posecom.gpis.prior import HullMean, SectionHullMean
 
 ROOT = Path(__file__).resolve().parents[1] / "benchmarks"
 
@@ -47,21 +47,19 @@ def _sections(radii, heights, n=60):
 
 
 def test_section_hull_is_the_hull_when_the_window_holds_every_section():
-    prior = _load("bench_section_prior")
     P, sections = _sections([0.04, 0.03, 0.04], [0.0, 0.02, 0.04])
     probe = np.random.default_rng(0).uniform(-0.05, 0.05, (500, 3))
     full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
-    union = prior.SectionHullMean(width=0.005, sections=sections, window=3).fit(
+    union = SectionHullMean(width=0.005, sections=sections, window=3).fit(
         P, np.zeros(len(P)))
     np.testing.assert_allclose(union(probe), full(probe), atol=1e-12)
 
 
 def test_section_hull_leaves_a_waist_between_sections_outside():
-    prior = _load("bench_section_prior")
     P, sections = _sections([0.04, 0.01, 0.04], [0.0, 0.02, 0.04])
     waist = np.array([[0.03, 0.0, 0.02]])  # inside the hull of all, outside both pair hulls
     full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
-    pairs = prior.SectionHullMean(width=0.005, sections=sections, window=2).fit(
+    pairs = SectionHullMean(width=0.005, sections=sections, window=2).fit(
         P, np.zeros(len(P)))
     assert full(waist)[0] == -1.0
     assert pairs(waist)[0] == 1.0

@@ -237,3 +237,69 @@ def test_hull_mean_blocks_give_the_same_values(monkeypatch):
     monkeypatch.setattr(prior_module, "_HULL_CHUNK", 37)
     np.testing.assert_array_equal(prior(Q), whole)
     np.testing.assert_array_equal(prior.signed_distance(Q), distance)
+
+
+def _rectangle(x0, x1, y0, y1, z, step=0.002):
+    """Contacts every ``step`` along the outline of an axis-aligned rectangle at height z."""
+    xs, ys = np.arange(x0, x1 + 1e-12, step), np.arange(y0, y1 + 1e-12, step)
+    outline = np.vstack([np.column_stack([xs, np.full_like(xs, y0)]),
+                         np.column_stack([xs, np.full_like(xs, y1)]),
+                         np.column_stack([np.full_like(ys, x0), ys]),
+                         np.column_stack([np.full_like(ys, x1), ys])])
+    return np.column_stack([outline, np.full(len(outline), z)])
+
+
+def _t_shape():
+    """A T: a stem 2 cm wide for z 1-3 cm, a bar 8 cm wide for z 4-6 cm, one wrap per level
+    (horizontal planes, ordered by their 'tilt')."""
+    levels = [0.01, 0.02, 0.03, 0.04, 0.05, 0.06]
+    parts = [_rectangle(0.03, 0.05, 0.0, 0.02, z) if z < 0.035 else
+             _rectangle(0.0, 0.08, 0.0, 0.02, z) for z in levels]
+    X = np.vstack(parts)
+    sections = [(0.1 * i, np.array([0.0, 0.0, z]), np.array([0.0, 0.0, 1.0]))
+                for i, z in enumerate(levels)]
+    return X, np.zeros(len(X)), sections
+
+
+def test_section_prior_leaves_the_space_under_an_overhang_outside():
+    from posecom.gpis.prior import HullMean, SectionHullMean
+
+    X, y, sections = _t_shape()
+    hull = HullMean().fit(X, y)
+    parts = SectionHullMean(sections=sections, window=2).fit(X, y)
+    under_the_bar = np.array([[0.02, 0.01, 0.025]])  # under the bar, 1 cm beside the stem
+    # 5 mm inside a window's hull (between two levels, away from the walls)
+    in_the_stem, in_the_bar = np.array([[0.04, 0.01, 0.015]]), np.array([[0.01, 0.01, 0.045]])
+    assert hull(under_the_bar)[0] < 0 < parts(under_the_bar)[0] == 1.0
+    for inside in (in_the_stem, in_the_bar):
+        assert parts(inside)[0] == pytest.approx(-1.0) and hull(inside)[0] == pytest.approx(-1.0)
+    assert len(parts.parts_) == 5
+
+
+@pytest.mark.parametrize("table", [None, 0.0])
+def test_section_prior_over_every_section_is_the_hull_prior(table):
+    # One window holding every section: the union is the hull of every contact (and its foot).
+    from posecom.gpis.prior import HullMean, SectionHullMean
+
+    X, y, sections = _t_shape()
+    rng = np.random.default_rng(0)
+    Q = rng.uniform([-0.02, -0.02, -0.01], [0.1, 0.04, 0.08], size=(2000, 3))
+    hull = HullMean(table=table).fit(X, y)
+    one = SectionHullMean(table=table, sections=sections, window=len(sections)).fit(X, y)
+    assert len(one.parts_) == 1
+    np.testing.assert_allclose(one(Q), hull(Q), atol=1e-12)
+    np.testing.assert_allclose(one.signed_distance(Q), hull.signed_distance(Q), atol=1e-12)
+
+
+def test_section_prior_without_planes_is_the_hull_prior():
+    from posecom.gpis.prior import HullMean, SectionHullMean
+
+    X, y, _ = _t_shape()
+    Q = np.random.default_rng(1).uniform(-0.02, 0.1, size=(500, 3))
+    np.testing.assert_array_equal(SectionHullMean().fit(X, y)(Q), HullMean().fit(X, y)(Q))
+    # planes that hold none of the contacts (recorded wraps off their planes): the hull too
+    off = [(0.0, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))]
+    np.testing.assert_array_equal(SectionHullMean(sections=off).fit(X, y)(Q),
+                                  HullMean().fit(X, y)(Q))
+    assert make_prior("sections", table=0.0, sections=[(0.0, np.zeros(3), np.ones(3))]).table \
+        == 0.0

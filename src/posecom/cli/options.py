@@ -81,11 +81,12 @@ def session_options(f):
                      help="'paper': the paper's estimator (zero prior mean with region points, "
                           "its stopping rule, warm fits, nothing assumed of the table); "
                           "--prior, --stop and --final-fit override it (docs/estimation.md).")(f)
-    f = click.option("--prior", type=click.Choice(["hull", "sphere", "ellipsoid", "zero"]),
-                     default=None,
-                     help="GPIS prior mean: the convex hull of the contacts (default), a sphere "
-                          "or an ellipsoid fitted to them, or the paper's zero mean "
-                          "(docs/estimation.md).")(f)
+    f = click.option("--prior", default=None,
+                     type=click.Choice(["sections", "hull", "sphere", "ellipsoid", "zero"]),
+                     help="GPIS prior mean: the union of the convex hulls of the contacts of "
+                          "3 adjacent wrapped planes (default), the convex hull of all "
+                          "contacts, a sphere or an ellipsoid fitted to them, or the paper's "
+                          "zero mean (docs/estimation.md).")(f)
     f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
                      default=None,
                      help="Stopping rule: 'coverage' (default) needs a closed estimate and a "

@@ -24,7 +24,15 @@ from .likelihood import LogMarginalLikelihood
 from .local import LocalGPIS
 from .model import DEFAULT_BOUNDS, GPIS, NotFittedError
 from .optimize import maximize_lbfgsb, maximize_newton
-from .prior import PRIORS, EllipsoidMean, HullMean, SphereMean, ZeroMean, make_prior
+from .prior import (
+    PRIORS,
+    EllipsoidMean,
+    HullMean,
+    SectionHullMean,
+    SphereMean,
+    ZeroMean,
+    make_prior,
+)
 from .sparse import SparseGPIS
 from .surface import (
     DEFAULT_GRID_STEP,
@@ -38,7 +46,8 @@ from .surface import (
 
 __all__ = ["DEFAULT_BOUNDS", "DEFAULT_GRID_STEP", "DEFAULT_OFFSET", "GPIS", "KINDS", "PRIORS",
            "THIN_SPACING", "EllipsoidMean", "HullMean", "Isosurface", "LocalGPIS",
-           "LogMarginalLikelihood", "NotFittedError", "SparseGPIS", "SphereMean", "TrainingSet",
+           "LogMarginalLikelihood", "NotFittedError", "SectionHullMean", "SparseGPIS",
+           "SphereMean", "TrainingSet",
            "WrapObservation", "ZeroMean", "extract_isosurface", "grid_points", "make_prior",
            "maximize_lbfgsb", "maximize_newton", "plane_cut", "plane_uncertainties",
            "plane_uncertainty", "region_points", "thin", "training_set"]

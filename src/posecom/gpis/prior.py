@@ -340,6 +340,97 @@ class HullMean(SphereMean):
         return d
 
 
+class SectionHullMean(HullMean):
+    """m(x) = min over windows of the hull means of ``window`` adjacent wrapped tilts.
+
+    The contacts are grouped by the wrap plane they lie on (within :data:`ON_PLANE`), the
+    groups ordered by tilt from the table up, and every ``window`` consecutive groups give one
+    convex hull (its contacts within :data:`FOOT_BAND` w of the lowest contact of all projected
+    on the table, as :class:`HullMean`'s foot). m is the clipped signed distance to the union
+    of these hulls, min over them of each one's (clip is monotone): a concavity that lies
+    between sections — under a bar, between legs — is left outside, where the hull of every
+    contact fills it. Where no window gives a 3-D hull, the hull of every contact stands in.
+
+    Parameters
+    ----------
+    width, table
+        As :class:`HullMean`'s.
+    sections : sequence of (tilt, point, normal)
+        The wrap plane of each wrap: tilt (rad), a point (3,) and the unit normal (3,) (m).
+    window : int
+        Adjacent tilts per hull (docs/estimation.md, "Prior mean": 3 by measurement).
+
+    Attributes
+    ----------
+    parts_ : list of HullMean
+        One fitted hull per window (empty when the hull of every contact stands in).
+    """
+
+    name = "sections"
+
+    def __init__(self, width=DEFAULT_WIDTH, table=None, sections=(), window=3):
+        super().__init__(width, table)
+        self.sections, self.window = sections, window
+
+    def fit(self, X, y):
+        """Fit the hull of every contact (the fallback), then one hull per window; returns self."""
+        from scipy.spatial import ConvexHull, QhullError
+
+        super().fit(X, y)
+        self.parts_ = []
+        if self.equations_ is None or not len(self.sections):
+            return self
+        P = check_points(X, "X")[np.asarray(y) == 0]
+        tilt = np.array([float(t) for t, _, _ in self.sections])
+        point = np.array([p for _, p, _ in self.sections], dtype=float).reshape(-1, 3)
+        normal = np.array([n for _, _, n in self.sections], dtype=float).reshape(-1, 3)
+        off = np.abs(P @ normal.T - np.sum(normal * point, axis=1))
+        nearest = off.argmin(axis=1)
+        on = off[np.arange(len(P)), nearest] < ON_PLANE
+        groups = [P[on & np.isin(nearest, np.flatnonzero(np.isclose(tilt, t)))]
+                  for t in np.unique(np.round(tilt, 9))]
+        groups = [g for g in groups if len(g)]
+        if not groups:  # no contact on its wrap's plane (recorded planes off): the hull stands in
+            return self
+        low = P[:, 2].min()
+        for i in range(max(1, len(groups) - self.window + 1)):
+            Q = np.vstack(groups[i:i + self.window])
+            if self.table is not None:
+                foot = Q[Q[:, 2] <= low + FOOT_BAND * self.width].copy()
+                foot[:, 2] = float(self.table)
+                Q = np.vstack([Q, foot])
+            if len(Q) < 4:
+                continue
+            try:
+                hull = ConvexHull(Q)
+            except QhullError:  # coplanar: one wrap's contacts
+                continue
+            if hull.volume > MIN_HULL_VOLUME:
+                part = HullMean(self.width)
+                part.equations_ = hull.equations
+                self.parts_.append(part)
+        return self
+
+    def signed_distance(self, X):
+        if not getattr(self, "parts_", None):
+            return super().signed_distance(X)
+        return np.min([p.signed_distance(X) for p in self.parts_], axis=0)
+
+    def __call__(self, X):
+        if not getattr(self, "parts_", None):
+            return super().__call__(X)
+        return np.min([p(X) for p in self.parts_], axis=0)
+
+    def to_dict(self):
+        d = super().to_dict()
+        d.update(name=self.name, window=int(self.window), hulls=len(self.parts_))
+        return d
+
+
+#: Largest distance (m) of a contact from its wrap's plane for :class:`SectionHullMean` to
+#: group it with that plane (contacts lie on it; thinning moves a merged row under 1 mm).
+ON_PLANE = 0.002
+
 #: Sides (m) of the cubes, coarse to fine, in which :meth:`HullMean.__call__` bounds the facet
 #: planes: most cubes of a region far larger than the object are decided whole at the first,
 #: most of the rest within a few millimetres of the hull at the second.
@@ -360,20 +451,25 @@ FOOT_BAND = 2.0
 MIN_HULL_VOLUME = 1e-9
 
 #: The prior means by name (``GPIS(prior=...)``, ``posecom run --prior``).
-PRIORS = {"zero": ZeroMean, "sphere": SphereMean, "ellipsoid": EllipsoidMean, "hull": HullMean}
+PRIORS = {"zero": ZeroMean, "sphere": SphereMean, "ellipsoid": EllipsoidMean, "hull": HullMean,
+          "sections": SectionHullMean}
 
 
-def make_prior(prior, table=None):
+def make_prior(prior, table=None, sections=()):
     """A new, unfitted prior from a name in :data:`PRIORS` or a prior instance (copied).
 
     ``table`` (m), the height of the table the object rests on, goes to the priors that use it
-    (:class:`HullMean`); a name without it gives the prior of the contacts alone.
+    (:class:`HullMean`, :class:`SectionHullMean`); a name without it gives the prior of the
+    contacts alone. ``sections``, (tilt, point, normal) of each wrap's plane, goes to
+    :class:`SectionHullMean`.
     """
     if prior is None:
         return ZeroMean()
     if isinstance(prior, str):
         if prior not in PRIORS:
             raise ValueError(f"Expected a prior among {sorted(PRIORS)}, got {prior!r}")
+        if PRIORS[prior] is SectionHullMean:
+            return SectionHullMean(table=table, sections=tuple(sections))
         if table is not None and PRIORS[prior] is HullMean:
             return HullMean(table=table)
         return PRIORS[prior]()

@@ -181,7 +181,7 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
         rows = FIT_ROWS
     model = model_class(
         bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
-        prior=make_prior(s.prior, table=s.table_height), restart_subsample=COLD_SUBSAMPLE,
+        prior=session_prior(observations, s), restart_subsample=COLD_SUBSAMPLE,
         fit_subsample=rows,
     ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
@@ -238,9 +238,15 @@ def refit(observations, settings, hyperparameters):
     s = settings
     T = session_training_set(observations, s)
     model = s.gpis_model(len(T))(
-        bounds=s.bounds, optimize=False, prior=make_prior(s.prior, table=s.table_height),
+        bounds=s.bounds, optimize=False, prior=session_prior(observations, s),
     ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
     return T, model
+
+
+def session_prior(observations, settings):
+    """The settings' prior mean, unfitted, with the table and the wraps' planes it may use."""
+    return make_prior(settings.prior, table=settings.table_height,
+                      sections=[(o.tilt, o.plane_point, o.plane_normal) for o in observations])
 
 
 def hyperparameters(model):

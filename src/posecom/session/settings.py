@@ -209,7 +209,7 @@ class SessionSettings:
     region_points: bool | None = None
     max_wraps: int | None = None
     bounds: tuple = None
-    prior: str = "hull"
+    prior: str = "sections"
     stop: str = DEFAULT_STOP
     final_fit: str = "cold"
     steering_grid_factor: int = STEERING_GRID_FACTOR
