@@ -1,4 +1,4 @@
-"""The measuring tools of benchmarks/bench_blind_spots.py and bench_section_prior.py.
+"""The measuring tools of benchmarks/bench_blind_spots.py.
 
 ``benchmarks/`` is not a package: the modules are loaded from their files.
 """
@@ -11,8 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-
-from posecom.gpis.prior import HullMean, SectionHullMean
 
 ROOT = Path(__file__).resolve().parents[1] / "benchmarks"
 
@@ -35,31 +33,3 @@ def test_perimeter_samples_a_section_every_millimetre(mesh, length):
     assert np.allclose(samples[:, 2], 0.0, atol=1e-12)
     assert weight.sum() == pytest.approx(length, rel=0.01)
     assert weight.max() <= blind.STEP * (1 + 1e-9)  # no sample stands for more than STEP
-
-
-def _sections(radii, heights, n=60):
-    """Contacts on circles of ``radii`` at ``heights`` (one wrapping plane z = h each)."""
-    phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    P = np.vstack([np.column_stack([r * np.cos(phi), r * np.sin(phi), np.full(n, h)])
-                   for r, h in zip(radii, heights, strict=True)])
-    sections = [(h, np.array([0.0, 0.0, h]), np.array([0.0, 0.0, 1.0])) for h in heights]
-    return P, sections
-
-
-def test_section_hull_is_the_hull_when_the_window_holds_every_section():
-    P, sections = _sections([0.04, 0.03, 0.04], [0.0, 0.02, 0.04])
-    probe = np.random.default_rng(0).uniform(-0.05, 0.05, (500, 3))
-    full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
-    union = SectionHullMean(width=0.005, sections=sections, window=3).fit(
-        P, np.zeros(len(P)))
-    np.testing.assert_allclose(union(probe), full(probe), atol=1e-12)
-
-
-def test_section_hull_leaves_a_waist_between_sections_outside():
-    P, sections = _sections([0.04, 0.01, 0.04], [0.0, 0.02, 0.04])
-    waist = np.array([[0.03, 0.0, 0.02]])  # inside the hull of all, outside both pair hulls
-    full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
-    pairs = SectionHullMean(width=0.005, sections=sections, window=2).fit(
-        P, np.zeros(len(P)))
-    assert full(waist)[0] == -1.0
-    assert pairs(waist)[0] == 1.0

@@ -303,3 +303,35 @@ def test_section_prior_without_planes_is_the_hull_prior():
                                   HullMean().fit(X, y)(Q))
     assert make_prior("sections", table=0.0, sections=[(0.0, np.zeros(3), np.ones(3))]).table \
         == 0.0
+
+
+def _sections(radii, heights, n=60):
+    """Contacts on circles of ``radii`` at ``heights`` (one wrapping plane z = h each)."""
+    phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    P = np.vstack([np.column_stack([r * np.cos(phi), r * np.sin(phi), np.full(n, h)])
+                   for r, h in zip(radii, heights, strict=True)])
+    sections = [(h, np.array([0.0, 0.0, h]), np.array([0.0, 0.0, 1.0])) for h in heights]
+    return P, sections
+
+
+def test_section_hull_is_the_hull_when_the_window_holds_every_section():
+    from posecom.gpis.prior import HullMean, SectionHullMean
+
+    P, sections = _sections([0.04, 0.03, 0.04], [0.0, 0.02, 0.04])
+    probe = np.random.default_rng(0).uniform(-0.05, 0.05, (500, 3))
+    full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
+    union = SectionHullMean(width=0.005, sections=sections, window=3).fit(
+        P, np.zeros(len(P)))
+    np.testing.assert_allclose(union(probe), full(probe), atol=1e-12)
+
+
+def test_section_hull_leaves_a_waist_between_sections_outside():
+    from posecom.gpis.prior import HullMean, SectionHullMean
+
+    P, sections = _sections([0.04, 0.01, 0.04], [0.0, 0.02, 0.04])
+    waist = np.array([[0.03, 0.0, 0.02]])  # inside the hull of all, outside both pair hulls
+    full = HullMean(width=0.005).fit(P, np.zeros(len(P)))
+    pairs = SectionHullMean(width=0.005, sections=sections, window=2).fit(
+        P, np.zeros(len(P)))
+    assert full(waist)[0] == -1.0
+    assert pairs(waist)[0] == 1.0

@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from ..errors import MissingDependencyError, PosecomError, PosecomWarning
+from ..io.wraps import WRAP_DIRECTIONS
 from .bench import bench
 from .options import (
     load_scene_object,
@@ -98,7 +99,7 @@ def objects(export):
               help="Robot preset (default, paper, dense) or a TOML file.")
 @click.option("--all", "all_wraps", is_flag=True, help="Run every wrap of the plane set.")
 @click.option("--plane", "plane_index", type=int, help="Index of the plane to wrap on.")
-@click.option("--direction", type=click.Choice(["ccw", "cw", "cw-low"]),
+@click.option("--direction", type=click.Choice(list(WRAP_DIRECTIONS)),
               help="Only this direction (default: the paper's two, ccw and cw).")
 @click.option("--planes", "plane_count", type=int, default=6, show_default=True,
               help="Number of wrapping planes (tilts); each is wrapped cw and ccw.")

@@ -411,15 +411,18 @@ class SectionHullMean(HullMean):
                 self.parts_.append(part)
         return self
 
+    # HullMean.__call__ bins the points in cubes once; a union is decided on a cube as +1 where
+    # every hull's is, -1 where some hull's is, and the rest evaluated point by point.
     def signed_distance(self, X):
         if not getattr(self, "parts_", None):
             return super().signed_distance(X)
         return np.min([p.signed_distance(X) for p in self.parts_], axis=0)
 
-    def __call__(self, X):
+    def _box_values(self, lo, hi):
         if not getattr(self, "parts_", None):
-            return super().__call__(X)
-        return np.min([p(X) for p in self.parts_], axis=0)
+            return super()._box_values(lo, hi)
+        values = np.array([p._box_values(lo, hi) for p in self.parts_])
+        return np.where((values == -1.0).any(axis=0), -1.0, (values == 1.0).all(axis=0) * 1.0)
 
     def to_dict(self):
         d = super().to_dict()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.wraps import WRAP_DIRECTIONS
 from .page import MAX_REPORT_BYTES, asset, render, table, write_page
 from .run_data import POINT_KINDS, load_run, plane_polygon
 
@@ -91,8 +92,8 @@ def _plane_keys(iterations):
         keys.update(it.get("uncertainties", {}))
 
     def order(key):
-        m = re.fullmatch(r"(\d+)(ccw|cw|cw-low)", key)
-        return (int(m.group(1)), ("ccw", "cw", "cw-low").index(m.group(2))) if m else (10**9, key)
+        m = re.fullmatch(r"(\d+)(" + "|".join(map(re.escape, WRAP_DIRECTIONS)) + ")", key)
+        return (int(m.group(1)), WRAP_DIRECTIONS.index(m.group(2))) if m else (10**9, key)
 
     return sorted(keys, key=order)
 
