@@ -258,6 +258,72 @@ def test_a_scalable_model_goes_on_from_the_previous_one(sphere):
     assert loaded.model_.optimised_at_ == at
 
 
+def test_steering_fits_keep_their_hyperparameters_until_t_grows(sphere, monkeypatch):
+    """The exact GPIS's steering fits keep the hyperparameters until T has grown by 25 %
+    since they were optimised; an optimisation is warm on the final fit's rows and finds
+    the cold fit's optimum on that T (one objective: a stop the steering fit makes, the final
+    fit confirms). The schedule survives a saved state."""
+    from posecom.gpis.local import REOPTIMISE_GROWTH
+    from posecom.session import explore
+    from posecom.session.explore import assess
+
+    monkeypatch.setattr(explore, "FIT_ROWS", 250)  # so that the later fits subsample T
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, max_wraps=8, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=7)
+    its = explorer.iterations_
+    rows = [sum(it.points.values()) for it in its]
+    kept = optimised = 0
+    for k in range(1, len(its)):
+        if rows[k] < REOPTIMISE_GROWTH * _optimised_rows(its, rows, k):
+            assert its[k].hyperparameters == its[k - 1].hyperparameters
+            kept += 1
+        elif its[k].hyperparameters != its[k - 1].hyperparameters:
+            optimised = k
+    assert kept >= 1 and rows[optimised] > 250
+    cold = assess(explorer.observations_[:optimised + 1], [], settings)
+    for name, value in its[optimised].hyperparameters.items():
+        assert value == pytest.approx(getattr(cold.model, f"{name}_"), rel=1e-3), name
+    assert explorer.optimised_at_ == rows[_optimised_index(its, len(its) - 1)]
+    loaded = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())))
+    assert loaded.optimised_at_ == explorer.optimised_at_
+
+
+def test_a_stop_is_confirmed_only_on_optimised_hyperparameters(sphere, monkeypatch):
+    """A threshold stop the steering fit claims on kept hyperparameters is re-checked after a
+    re-optimisation before the final fit is paid for."""
+    import dataclasses
+
+    from posecom.session import engine
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=6)
+    # from here the schedule keeps the hyperparameters, and any estimate passes the check
+    monkeypatch.setattr(engine, "REOPTIMISE_GROWTH", 1e6)
+    explorer.settings = dataclasses.replace(settings, stop="paper", threshold=1e6)
+    checked, refreshed = [], []
+    final, steer = Explorer._final, Explorer._steering_assessment
+    monkeypatch.setattr(Explorer, "_final", lambda self, a, stop: (
+        checked.append(self._optimised_on(a)) or final(self, a, stop)))
+    monkeypatch.setattr(Explorer, "_steering_assessment", lambda self, reoptimise=False: (
+        refreshed.append(reoptimise) or steer(self, reoptimise=reoptimise)))
+    kept = explorer.warm_start_
+    drive(explorer, records, stop_after=1)
+    assert explorer.stop_reason_ == "threshold" and len(explorer.observations_) == 7
+    assert refreshed == [False, True] and checked == [True]
+    assert kept != explorer.warm_start_  # the stop's estimate is the final fit's, not kept
+
+
+def _optimised_index(its, k):
+    """The iteration whose fit optimised the hyperparameters in force at iteration k."""
+    while k > 0 and its[k].hyperparameters == its[k - 1].hyperparameters:
+        k -= 1
+    return k
+
+
 def _optimised_rows(its, rows, k):
     """Rows of T when the hyperparameters in force before iteration k were last optimised."""
     j = k - 1
@@ -276,7 +342,7 @@ def test_a_stop_decided_by_the_count_makes_no_steering_fit(sphere, monkeypatch):
     calls = []
     steer = Explorer._steering_assessment
     monkeypatch.setattr(Explorer, "_steering_assessment",
-                        lambda self: calls.append(len(self.observations_)) or steer(self))
+                        lambda self, **k: calls.append(len(self.observations_)) or steer(self, **k))
     explorer = Explorer(candidates, settings)
     drive(explorer, records)
     assert explorer.stop_reason_ == "max wraps" and len(explorer.observations_) == 5
@@ -317,3 +383,16 @@ def test_a_paper_wrap_that_touches_nothing_empties_its_plane(sphere):
     again = Explorer.from_state(json.loads(json.dumps(explorer.state_dict())),
                                 candidates=candidates + low)
     assert {c.key for c in again.available_} == left
+
+
+def test_recorded_wraps_that_touch_nothing_empty_their_plane_too(sphere):
+    """The same rule on recorded data: an empty ccw wrap told by tell_recorded drops its
+    plane's cw candidate, as tell does, so both give the same planes left."""
+    records, candidates = sphere
+    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "5ccw")]
+    empty = missed(records["3ccw"])
+    settings = SessionSettings(**SETTINGS)
+    recorded = Explorer.from_recorded(wraps + [empty], candidates, settings)
+    left = {c.key for c in recorded.available_}
+    assert not left & {"3ccw", "3cw"}
+    assert left == {c.key for c in candidates} - {"0ccw", "2cw", "5ccw", "3ccw", "3cw"}

@@ -19,7 +19,11 @@ left and decides the next step. The rules, in the order they are applied after e
 
 A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T,
 ``final_fit="cold"``): a ``threshold`` stop the final estimate does not pass is withdrawn, and
-the session goes on from the final estimate (docs/estimation.md, "Stopping").
+the session goes on from the final estimate (docs/estimation.md, "Stopping"). The steering fits
+optimise the final fit's objective (the same rows of T), on a schedule: once T has grown by
+``REOPTIMISE_GROWTH`` since the last optimisation, and before a stop claimed on kept
+hyperparameters is confirmed (docs/estimation.md, "One objective for the steering and the final
+fits").
 
 The state serialises to JSON (:meth:`Explorer.state_dict`) and loads back
 (:meth:`Explorer.from_state`): the same seed and wraps continue exactly as an uninterrupted
@@ -31,10 +35,10 @@ import dataclasses
 import numpy as np
 
 from ..errors import ConfigError, DataError
+from ..gpis.local import REOPTIMISE_GROWTH
 from ..gpis.surface import plane_uncertainties
 from .explore import (
     Assessment,
-    Iteration,
     assess,
     blind_assessment,
     hyperparameters,
@@ -46,7 +50,7 @@ from .explore import (
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
 from .stopping import reads_wrapped_u, why_not_known
-from .strategies import BUILTIN_STRATEGIES, make_strategy
+from .strategies import make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
 #: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
@@ -111,6 +115,9 @@ class Explorer:
         One per iteration (None for those made before :meth:`from_state`, which are not kept).
     warm_start_ : tuple of 3 floats or None
         (sigma_f, length_scale m, sigma_n) of ``model_``: the start of the next fit.
+    optimised_at_ : int or None
+        Rows of T when the hyperparameters were last optimised (the schedule of the steering
+        fits, :meth:`_steering_assessment`).
     rng_ : numpy.random.Generator
         Seeded with ``settings.seed``: the initial planes, then the strategy's draws.
     stop_reason_ : str or None
@@ -148,6 +155,7 @@ class Explorer:
         self.available_ = list(self.candidates)
         self.iterations_, self.observations_, self.isosurfaces_ = [], [], []
         self.assessment_ = self.model_ = self.training_set_ = self.warm_start_ = None
+        self.optimised_at_ = None
         self.stop_reason_, self.continue_reason_ = None, ""
         self._next = Step(self.initial_[0], "initial") if self.initial_ else None
 
@@ -195,8 +203,7 @@ class Explorer:
             raise ConfigError(f"the session has stopped ({self.stop_reason_}); start a new "
                               f"Explorer to wrap more")
         plane = self._take(observation.key if plane is None else plane.key)
-        if observation.direction in SWEEPING_DIRECTIONS and not len(observation.contact_points):
-            self.available_ = [c for c in self.available_ if c.index != plane.index]
+        self._drop_if_swept(observation, plane)
         nxt = self._next
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
         self.observations_.append(observation)
@@ -211,27 +218,48 @@ class Explorer:
             return self._record(plane, why, observation, a, None, None, stop, wrap_time_ms)
         a = self._steering_assessment()
         nxt, chosen, stop = self._decide(a)
+        if stop == "threshold" and not self._optimised_on(a):  # kept hyperparameters: refresh
+            a = self._steering_assessment(reoptimise=True)
+            nxt, chosen, stop = self._decide(a)
         if stop is not None:
             a, stop = self._final(a, stop)
             if stop is None:  # the final estimate is not known after all: go on from it
                 nxt, chosen, _ = self._decide(a)
         return self._record(plane, why, observation, a, nxt, chosen, stop, wrap_time_ms)
 
-    def _steering_assessment(self):
+    def _steering_assessment(self, reoptimise=False):
         """The assessment after a wrap: the warm fit, or the estimate as it was if the wrap
-        added no row to T (:meth:`Assessment.restricted`)."""
+        added no row to T (:meth:`Assessment.restricted`).
+
+        The hyperparameters are re-optimised (warm, on the final fit's rows) once T has grown
+        by ``REOPTIMISE_GROWTH`` since they last were, if sigma_f is at its upper bound (an
+        overfit, which the coverage rule does not stop on), or if ``reoptimise``; else kept,
+        and T factorised at them. The paper's method (``subsample_fits=False``) re-optimises
+        on all of T after every wrap.
+        """
         s = self.settings
         T = session_training_set(self.observations_, s)
-        if same_training_set(T, self.training_set_) and self.assessment_ is not None:
+        if (same_training_set(T, self.training_set_) and self.assessment_ is not None
+                and not (reoptimise and not self._optimised_on(self.assessment_))):
             kept = self.assessment_.restricted(self.available_)
             if kept is not None:
                 return kept
         # A scalable model goes on from the previous one (its experts or inducing points, its
         # schedule of re-optimisations); the exact GPIS from the hyperparameters.
-        scalable = getattr(self.model_, "optimised_at_", None) is not None
+        scalable = getattr(self.model_, "optimised_at_", None) is not None and not reoptimise
+        keep = (not scalable and not reoptimise and s.subsample_fits
+                and self.optimised_at_ is not None
+                and len(T) < REOPTIMISE_GROWTH * self.optimised_at_
+                and self.warm_start_[0] < s.sigma_f_max)  # a fit at the bound blocks a stop
         return assess(self.observations_, self.available_, s,
                       self.model_ if scalable else self.warm_start_, vertex_std=False,
-                      step=s.steering_step, training=T)
+                      step=s.steering_step, training=T, optimize=not keep)
+
+    @staticmethod
+    def _optimised_on(a):
+        """Whether the hyperparameters of assessment ``a`` were optimised on its own T."""
+        at = getattr(a.model, "optimised_at_", None)
+        return a.model.optimize if at is None else at == len(a.training_set)
 
     def tell_recorded(self, observations):
         """Add wraps made before (recorded data) and assess them with one cold fit.
@@ -252,8 +280,8 @@ class Explorer:
         keys = {c.key for c in self.available_}
         for o in observations:
             if o.key in keys:
-                self._take(o.key)
-                keys.discard(o.key)
+                self._drop_if_swept(o, self._take(o.key))
+                keys = {c.key for c in self.available_}
         self.observations_.extend(observations)
         self.initial_ = []
         a = assess(self.observations_, self.available_, self.settings)
@@ -262,6 +290,12 @@ class Explorer:
         plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
                                last.plane_normal, last.tilt)
         return self._record(plane, "recorded", last, a, nxt, chosen, stop, 0.0)
+
+    def _drop_if_swept(self, observation, plane):
+        """Drop the other candidates of ``plane`` if its wrap swept it and touched nothing
+        (:data:`SWEEPING_DIRECTIONS`)."""
+        if observation.direction in SWEEPING_DIRECTIONS and not len(observation.contact_points):
+            self.available_ = [c for c in self.available_ if c.index != plane.index]
 
     def _take(self, key):
         """Remove the available candidate of ``key`` and return it."""
@@ -367,6 +401,9 @@ class Explorer:
         self.assessment_, self.model_, self.training_set_ = a, a.model, a.training_set
         if a.model is not None:  # wraps that touched nothing leave no fit to start from
             self.warm_start_ = tuple(hyperparameters(a.model).values())
+            self.optimised_at_ = (getattr(a.model, "optimised_at_", None)
+                                  or (len(a.training_set) if a.model.optimize
+                                      else self.optimised_at_))
         self.isosurfaces_.append(a.isosurface)
         record = iteration_record(len(self.observations_), plane, why, observation, a,
                                   self.available_, chosen, wrap_ms)
@@ -378,28 +415,11 @@ class Explorer:
     # -- state ---------------------------------------------------------------------------
 
     def state_dict(self):
-        """The engine's state as a JSON-able dict (:meth:`from_state` loads it back).
+        """The engine's state as a JSON-able dict (:meth:`from_state` loads it back;
+        :func:`posecom.session.state.state_record`)."""
+        from .state import state_record
 
-        Holds the settings, the candidates, the wraps told (``wraps.json`` records,
-        :func:`posecom.io.observation_record`), the generator's state, the hyperparameters the
-        next fit starts from (and, for a scalable model, the size of T they were optimised on),
-        the iteration records and the next step or the stop.
-        """
-        from ..io.wraps import observation_record
-
-        nxt = self._next
-        return {"format": ENGINE_FORMAT, "settings": self.settings.to_dict(),
-                "strategy": self.strategy.name,
-                "candidates": [_candidate_record(c) for c in self.candidates],
-                "initial": [p.key for p in self.initial_],
-                "available": [c.key for c in self.available_],
-                "observations": [observation_record(o) for o in self.observations_],
-                "rng": self.rng_.bit_generator.state,
-                "warm_start": None if self.warm_start_ is None else list(self.warm_start_),
-                "iterations": [it.to_dict() for it in self.iterations_],
-                "next": None if nxt is None else {"plane": nxt.plane.key, "why": nxt.why},
-                "stop_reason": self.stop_reason_, "continue_reason": self.continue_reason_,
-                "optimised_at": getattr(self.model_, "optimised_at_", None)}
+        return state_record(self)
 
     @classmethod
     def from_state(cls, state, strategy=None, candidates=None):
@@ -423,38 +443,10 @@ class Explorer:
         DataError
             If ``state`` is not an engine state.
         """
-        from ..io.wraps import observation_from_record
+        from .state import restore
 
-        if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
-            raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")
-        name = state.get("strategy")
-        if strategy is None and name not in BUILTIN_STRATEGIES:
-            raise ConfigError(f"the state's strategy {name!r} is not built in: pass it again, "
-                              f"Explorer.from_state(state, strategy)")
-        try:
-            saved = [_candidate(r) for r in state["candidates"]]
-            if candidates is not None and [c.key for c in candidates] != \
-                    [c.key for c in saved]:
-                raise DataError("the candidates given are not the state's wrap set")
-            candidates = saved if candidates is None else list(candidates)
-            by_key = {c.key: c for c in candidates}
-            explorer = cls(candidates, SessionSettings.from_dict(state["settings"]),
-                           name if strategy is None else strategy, _draw_initial=False)
-            explorer.rng_.bit_generator.state = state["rng"]
-            explorer.initial_ = [by_key[k] for k in state["initial"]]
-            explorer.available_ = [by_key[k] for k in state["available"]]
-            explorer.observations_ = [observation_from_record(r, f"state: wraps[{i}]")
-                                      for i, r in enumerate(state["observations"])]
-            explorer.iterations_ = [Iteration.from_dict(d, _plane_of(d["plane"], by_key))
-                                    for d in state["iterations"]]
-            nxt, warm = state["next"], state["warm_start"]
-            explorer._next = None if nxt is None else Step(by_key[nxt["plane"]], nxt["why"])
-            explorer.warm_start_ = None if warm is None else tuple(float(v) for v in warm)
-            explorer.stop_reason_ = state["stop_reason"]
-            explorer.continue_reason_ = state["continue_reason"]
-        except (KeyError, TypeError, ValueError) as err:
-            raise DataError(f"a malformed engine state ({type(err).__name__}: {err})") from None
-        explorer._rebuild(state.get("optimised_at"))
+        explorer = restore(cls, state, strategy, candidates)
+        explorer._rebuild(explorer.optimised_at_)
         return explorer
 
     def _rebuild(self, optimised_at=None):
@@ -474,22 +466,3 @@ class Explorer:
         else:  # the steering estimate, which a wrap that touches nothing keeps
             self.assessment_ = measure(T, model, self.available_, self.settings,
                                        vertex_std=False, step=self.settings.steering_step)
-
-
-def _candidate_record(c):
-    return {"index": int(c.index), "direction": c.direction, "tilt": float(c.tilt),
-            "point": [float(v) for v in c.point], "normal": [float(v) for v in c.normal]}
-
-
-def _candidate(r):
-    return CandidatePlane(int(r["index"]), str(r["direction"]), np.array(r["point"], float),
-                          np.array(r["normal"], float), float(r["tilt"]))
-
-
-def _plane_of(record, by_key):
-    """The candidate of an iteration's plane record, or (a recorded wrap's) the plane itself."""
-    key = f"{record['index']}{record['direction']}"
-    if key in by_key:
-        return by_key[key]
-    return CandidatePlane(int(record["index"]), record["direction"], np.zeros(3),
-                          np.array(record["normal"], float), float(record["tilt"]))

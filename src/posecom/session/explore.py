@@ -30,7 +30,6 @@ from .settings import (  # noqa: F401  (the session's names, re-exported from po
     PAPER_METHOD,  # noqa: F401
     RESIDUAL_SIGMA_F_MAX,  # noqa: F401
     SESSION_BOUNDS,  # noqa: F401
-    STEERING_FIT_ROWS,
     STEERING_GRID_FACTOR,  # noqa: F401
     STRATEGIES,  # noqa: F401
     CandidatePlane,
@@ -150,7 +149,7 @@ class Assessment:
 
 
 def assess(observations, available, settings, previous=None, vertex_std=True, step=None,
-           training=None):
+           training=None, optimize=True):
     """Build T, fit the GPIS, extract the isosurface, measure each available plane.
 
     The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
@@ -159,7 +158,8 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     of ``posecom estimate`` on its wraps). ``vertex_std=False`` leaves the isosurface's
     vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`);
     ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None;
-    ``training`` is T of these wraps if the caller has built it already.
+    ``training`` is T of these wraps if the caller has built it already; ``optimize=False``
+    keeps the hyperparameters of ``previous`` (a tuple) and factorises T at them.
 
     Raises
     ------
@@ -171,9 +171,10 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     start = time.perf_counter()
     # A cold fit (no previous) depends on T alone: fixed restarts (not the session's seed)
     # on a subsample, then the full data from the best (GPIS.restart_subsample).
-    # The local optimisation runs on at most FIT_ROWS (cold) or STEERING_FIT_ROWS (warm) rows,
-    # then all of T is factorised once (GPIS.fit_subsample).
-    rows = (FIT_ROWS if previous is None else STEERING_FIT_ROWS) if s.subsample_fits else None
+    # The local optimisation runs on at most FIT_ROWS rows, cold or warm (one objective, so a
+    # steering fit and the final one agree), then all of T is factorised once
+    # (GPIS.fit_subsample).
+    rows = FIT_ROWS if s.subsample_fits else None
     # Above EXACT_MAX_ROWS, local experts (posecom.gpis.local), which never optimise on all of
     # T; a previous local model lends its experts (an incremental update) and its schedule.
     model_class = s.gpis_model(len(T))
@@ -182,7 +183,7 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     model = model_class(
         bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
         prior=session_prior(observations, s), restart_subsample=COLD_SUBSAMPLE,
-        fit_subsample=rows,
+        fit_subsample=rows, optimize=optimize,
     ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
 

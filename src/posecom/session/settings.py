@@ -32,9 +32,10 @@ COLD_SUBSAMPLE = 400
 #: best restart; in a steering fit between wraps, from the previous fit's values. Three
 #: hyperparameters are well determined by a thousand points, while a Newton step on all of T
 #: costs O(m^3): 43 s for the cold fit of a 10 cm can's 32 wraps (m = 3171) on all rows
-#: (docs/estimation.md, "Speed").
+#: (docs/estimation.md, "Speed"). The steering fits use the same rows as the final one: on
+#: fewer (400) their optimum lies at a longer length scale (the L-block: 13-17 mm against
+#: 12 mm), so they claimed stops the final fit withdrew (docs/estimation.md, "One objective").
 FIT_ROWS = 1200
-STEERING_FIT_ROWS = 400
 DEFAULT_THRESHOLD = 0.15
 DEFAULT_INITIAL = 4
 
@@ -173,9 +174,11 @@ class SessionSettings:
         that confirms a stop, on ``grid_step`` itself. 1 steers on the final grid (the paper's
         tables); 2, the default, costs an eighth of the grid (docs/estimation.md, "Speed").
     subsample_fits : bool
-        Optimise the hyperparameters on at most :data:`FIT_ROWS` rows (the final and first
-        fits) or :data:`STEERING_FIT_ROWS` (the steering fits), then factorise all of T once;
-        False optimises on all of T (the paper's tables).
+        Optimise the hyperparameters on at most :data:`FIT_ROWS` rows, then factorise all of
+        T once; between wraps, re-optimise only once T has grown by
+        :data:`posecom.gpis.local.REOPTIMISE_GROWTH` since the last optimisation (or a stop is
+        claimed), else keep them. False optimises on all of T after every wrap (the paper's
+        tables).
     table : bool
         The object rests on the table, the region's floor (a tabletop setup): the hull prior
         is that of the contacts and their projections on the table, and the estimate is
