@@ -16,7 +16,7 @@ def observation(k=5, a=4, complete=True, seed=0):
 def test_training_set_labels_and_offsets():
     obs = observation()
     T = training_set([obs, observation(3, 2, seed=1)], offset=0.004)
-    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 8, "region": 0}
+    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 8, "region": 0, "free": 0}
     first = T.wrap == 0
     c = T.X[first & (T.kind == "contact")]
     np.testing.assert_allclose(T.X[first & (T.kind == "above")], c + 0.004 * obs.contact_normals)
@@ -30,7 +30,7 @@ def test_below_points_left_out_leave_the_rest_of_t_unchanged():
     wraps = [observation(), observation(3, 2, seed=1)]
     full = training_set(wraps, offset=0.004)
     T = training_set(wraps, offset=0.004, below=False)
-    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 0, "region": 0}
+    assert T.counts() == {"contact": 8, "arm": 6, "above": 8, "below": 0, "region": 0, "free": 0}
     keep = full.kind != "below"
     np.testing.assert_array_equal(T.X, full.X[keep])
     np.testing.assert_array_equal(T.y, full.y[keep])
@@ -126,3 +126,41 @@ def test_generated_points_below_the_table_are_dropped():
     assert len(below) == 0  # 0.002 - 0.005 / sqrt(2) < 0: all under the table
     assert T.counts()["above"] == 64 and T.counts()["contact"] == 64
     assert training_set([obs], 0.005).counts()["below"] == 64
+
+
+def _empty(direction, point, normal):
+    none = np.zeros((0, 3))
+    return WrapObservation(7, direction, np.asarray(point, float), np.asarray(normal, float),
+                           none, none, none, False)
+
+
+def test_free_points_lie_on_the_empty_plane_near_the_contacts_and_clear_of_them():
+    """A ccw or cw wrap that touched nothing gives y = +1 points on its plane, on a 1 cm
+    lattice, within 2 cm of a contact and at least d from every one (inside the region)."""
+    from posecom.gpis.data import FREE_POINT_REACH, FREE_POINT_SPACING, free_points
+
+    touched = observation(k=40)  # contacts in the 10 cm cube at the origin
+    n = np.array([0.0, 0.6, 0.8])
+    plane = _empty("cw", [0.05, 0.05, 0.12], n)  # above the contacts' top corner
+    region = np.array([[-0.1, 0.2], [-0.1, 0.2], [0.0, 0.3]])
+    T = training_set([touched, plane], offset=0.005, free=region)
+    F = T.X[T.kind == "free"]
+    assert len(F) > 10 and np.all(T.y[T.kind == "free"] == 1.0)
+    np.testing.assert_allclose((F - plane.plane_point) @ n, 0.0, atol=1e-12)
+    d = np.linalg.norm(F[:, None] - touched.contact_points[None], axis=2).min(axis=1)
+    assert d.max() <= FREE_POINT_REACH + 1e-12 and d.min() >= 0.005 - 1e-12
+    assert np.all((region[:, 0] <= F) & (region[:, 1] >= F))
+    # each point is a lattice node moved along n by less than half a step
+    node = np.round(F / FREE_POINT_SPACING) * FREE_POINT_SPACING
+    assert np.all(np.abs((F - node) @ n) <= FREE_POINT_SPACING / 2 + 1e-12)
+    # the rest of T is the T without them, in the same order
+    rest = training_set([touched, plane], offset=0.005)
+    np.testing.assert_array_equal(T.X[T.kind != "free"], rest.X)
+    # the same plane wrapped cw-low, or touched, or with no contact anywhere: none
+    low = _empty("cw-low", plane.plane_point, n)
+    assert free_points([touched, low], touched.contact_points, 0.005).shape == (0, 3)
+    assert free_points([touched], touched.contact_points, 0.005).shape == (0, 3)
+    assert free_points([plane], np.zeros((0, 3)), 0.005).shape == (0, 3)
+    # a plane far from every contact gives none
+    far = _empty("ccw", [0.05, 0.05, 0.2], [0.0, 0.0, 1.0])
+    assert free_points([far], touched.contact_points, 0.005).shape == (0, 3)

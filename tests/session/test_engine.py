@@ -204,12 +204,13 @@ def test_a_session_that_never_touches_says_so(sphere):
 
 
 def test_a_wrap_that_adds_no_row_keeps_the_estimate(sphere):
-    """A wrap that touches nothing leaves T as it was: the engine keeps the estimate (no fit)
-    and drops that plane's u, which is what a refit from its optimum gives."""
+    """A wrap that touches nothing and adds no row leaves T as it was: the engine keeps the
+    estimate (no fit) and drops that plane's u, which is what a refit from its optimum gives.
+    (Here without free-space points, which a faked empty wrap through the object would add.)"""
     from posecom.session.explore import assess
 
     records, candidates = sphere
-    settings = SessionSettings(seed=0, max_wraps=8, **SETTINGS)
+    settings = SessionSettings(seed=0, max_wraps=8, free_points=False, **SETTINGS)
     explorer = Explorer(candidates, settings)
     drive(explorer, records, stop_after=5)
     before, model = explorer.iterations_[-1], explorer.model_

@@ -23,8 +23,24 @@ import numpy as np
 from ..errors import DataError
 from ..region import check_region
 
-KINDS = ("contact", "arm", "above", "below", "region")
-KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0, "region": 1.0}
+KINDS = ("contact", "arm", "above", "below", "region", "free")
+KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0, "region": 1.0,
+              "free": 1.0}
+
+#: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
+#: curvature bounds, so that the object does not cut the plane within the arm's reach: of the
+#: 94 planes of the 24 generality objects where a ccw or cw wrap touched nothing, no wrap of
+#: the other two directions touched (a cw-low wrap, aimed past its riser, can miss an object
+#: the others touch: 34 planes). docs/estimation.md, "A third initial configuration".
+SWEEPING_DIRECTIONS = ("ccw", "cw")
+
+#: Free-space points (kind ``free``, y = +1) on the plane of a sweeping wrap that touched
+#: nothing: a lattice of this spacing (m), the length-scale floor of a session, so the GP sees
+#: them as a surface of +1 rather than as single points...
+FREE_POINT_SPACING = 0.01
+#: ...kept where they lie within this distance (m) of a contact of some wrap (farther away
+#: they cost rows and say nothing the prior does not) and at least d from every contact.
+FREE_POINT_REACH = 0.02
 
 #: Spacing (m) of the region points: about the length scale the sessions fit (0.9-2.6 cm), so
 #: the walls are covered without adding much to m (116 points on the paper's region).
@@ -220,8 +236,56 @@ def thin(T, voxel):
     return TrainingSet(X, T.y[first], T.kind[first], T.wrap[first])
 
 
+def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_SPACING,
+                reach=FREE_POINT_REACH):
+    """Free space from the wraps that touched nothing: points of their planes near the object.
+
+    A wrap of a :data:`SWEEPING_DIRECTIONS` direction that touched nothing swept its plane to
+    the arm's bounds, so the object does not cut that plane near the contacts of the other
+    wraps. The points are the nodes of a lattice of ``spacing`` (m) anchored at the origin that
+    lie within ``spacing / 2`` of such a plane, projected on it, within ``reach`` (m) of some
+    contact, at least ``offset`` d from every contact and inside ``region`` if given.
+
+    Parameters
+    ----------
+    observations : sequence of WrapObservation
+    contacts : ndarray (k, 3)
+        The contact points of all wraps (m).
+    offset : float
+        d (m): no free point closer to a contact.
+    region : array-like (3, 2), optional
+
+    Returns
+    -------
+    ndarray (f, 3)
+    """
+    from scipy.spatial import cKDTree
+
+    empty = [o for o in observations
+             if o.direction in SWEEPING_DIRECTIONS and not len(o.contact_points)]
+    contacts = np.asarray(contacts, float).reshape(-1, 3)
+    if not empty or not len(contacts):
+        return np.zeros((0, 3))
+    lo, hi = contacts.min(axis=0) - reach, contacts.max(axis=0) + reach
+    if region is not None:
+        region = np.asarray(region, float)
+        lo, hi = np.maximum(lo, region[:, 0]), np.minimum(hi, region[:, 1])
+    axes = [spacing * np.arange(np.ceil(a / spacing), np.floor(b / spacing) + 1) for a, b in
+            zip(lo, hi, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    tree, out = cKDTree(contacts), []
+    for o in empty:
+        n = np.asarray(o.plane_normal, float)
+        d = (grid - np.asarray(o.plane_point, float)) @ n
+        near = np.abs(d) < spacing / 2
+        P = grid[near] - np.outer(d[near], n)
+        dist, _ = tree.query(P)
+        out.append(P[(dist <= reach) & (dist >= offset)])
+    return np.concatenate(out)
+
+
 def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None,
-                 consistent=False, table=None, thin_spacing=None, below=True):
+                 consistent=False, table=None, thin_spacing=None, below=True, free=None):
     """Build T from wraps in the order they were conducted.
 
     Parameters
@@ -246,6 +310,10 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         Generate the point at -d n (y = -1) of each contact (the paper's T); False leaves
         it out (an alternative measured in docs/estimation.md, "Normals and the points
         below").
+    free : array-like, shape (3, 2), optional
+        Add free-space points (y = +1, kind ``free``, wrap -1) on the planes of the wraps that
+        touched nothing, inside this region (:func:`free_points`); None adds none (the
+        paper's T).
 
     Returns
     -------
@@ -271,6 +339,12 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         pts = region_points(region)
         X.append(pts)
         kind.extend(["region"] * len(pts))
+        wrap.extend([-1] * len(pts))
+    if free is not None and X:
+        contacts = [np.asarray(o.contact_points, float).reshape(-1, 3) for o in observations]
+        pts = free_points(observations, np.concatenate(contacts), offset, free)
+        X.append(pts)
+        kind.extend(["free"] * len(pts))
         wrap.extend([-1] * len(pts))
     X = np.concatenate(X) if X else np.zeros((0, 3))
     if not np.all(np.isfinite(X)):

@@ -113,5 +113,6 @@ def summary_line(record, total_wraps):
     u_text = "   -  " if u is None else f"{u:6.3f}"
     return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>8} {record.why:<10} "
             f"{record.status:<8} {sum(p.values()):>5} ({p['contact']:>3} c, {p['arm']:>3} a, "
-            f"{p['above']:>3} +, {p['below']:>3} -, {p.get('region', 0):>3} r)  {u_text}  "
+            f"{p['above']:>3} +, {p['below']:>3} -, {p.get('region', 0):>3} r, "
+            f"{p.get('free', 0):>3} f)  {u_text}  "
             f"{record.fit_time_s:6.2f}")

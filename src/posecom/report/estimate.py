@@ -31,7 +31,9 @@ _POINT_STYLES = {"contact": dict(c="red", s=9, edgecolors="k", linewidths=0.3, l
                  "below": dict(c="green", s=2.5, marker="v", alpha=0.7, linewidths=0,
                                label="-d (y = -1)"),
                  "region": dict(c="0.6", s=1.0, marker="s", alpha=0.4, linewidths=0,
-                                label="region walls")}
+                                label="region walls"),
+                 "free": dict(c="purple", s=1.5, marker="s", alpha=0.5, linewidths=0,
+                              label="free space (y = +1)")}
 _OTHER_STYLE = dict(c="0.45", s=1.5, alpha=0.5, linewidths=0)
 #: Margin of a figure's box around the data, as a share of the data's largest extent.
 VIEW_MARGIN = 0.15

@@ -28,7 +28,7 @@ ARM_SAMPLES = 40
 #: scores the reachable part and Table 2 too).
 METRIC_SAMPLES = 5000
 #: Training-point kinds, in drawing order.
-POINT_KINDS = ("contact", "arm", "above", "below", "region")
+POINT_KINDS = ("contact", "arm", "above", "below", "region", "free")
 
 
 @dataclasses.dataclass

@@ -34,6 +34,8 @@ POINT_STYLES = {
               "symbol": "circle"},
     "region": {"label": "region points", "color": "#888888", "size": 1.2, "symbol": "circle",
                "visible": "legendonly"},
+    "free": {"label": "free-space points (y = +1)", "color": "#6a3d9a", "size": 1.4,
+             "symbol": "square", "visible": "legendonly"},
 }
 
 

@@ -35,6 +35,7 @@ import dataclasses
 import numpy as np
 
 from ..errors import ConfigError, DataError
+from ..gpis.data import SWEEPING_DIRECTIONS
 from ..gpis.local import REOPTIMISE_GROWTH
 from ..gpis.surface import plane_uncertainties
 from .explore import (
@@ -53,12 +54,6 @@ from .stopping import reads_wrapped_u, why_not_known
 from .strategies import make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
-#: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
-#: curvature bounds, so that no other wrap of the plane touches either: of the 94 planes of the
-#: 24 generality objects where a ccw or cw wrap touched nothing, no wrap of the other two
-#: directions touched (a cw-low wrap, aimed past its riser, can miss an object the others
-#: touch: 34 planes). docs/estimation.md, "A third initial configuration".
-SWEEPING_DIRECTIONS = ("ccw", "cw")
 
 
 @dataclasses.dataclass(frozen=True)

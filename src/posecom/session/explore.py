@@ -200,7 +200,8 @@ def session_training_set(observations, settings, require_contact=True):
     T = training_set(observations, s.offset, s.use_arm_points,
                      region=s.region if s.region_points else None,
                      consistent=s.consistent_offsets, table=s.table_height,
-                     thin_spacing=s.thin, below=s.below_points)
+                     thin_spacing=s.thin, below=s.below_points,
+                     free=s.region if s.free_points else None)
     if require_contact and T.counts()["contact"] == 0:
         raise DataError("no contact points in the wraps so far: the robot never touched the "
                         "object (is it within reach of the wrapping planes?)")
@@ -406,7 +407,7 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
     explorer = Explorer.from_recorded(observations, candidates, settings, strategy)
     a, record, step = explorer.assessment_, explorer.iterations_[-1], explorer.ask()
     region = np.asarray(settings.region)
-    X = a.training_set.X[a.training_set.kind != "region"]
+    X = a.training_set.X[~np.isin(a.training_set.kind, ("region", "free"))]
     outside = int(np.count_nonzero(np.any((region[:, 0] > X) | (region[:, 1] < X), axis=1)))
     return RecordedEstimate(a, record, explorer.stop_reason_,
                             None if step.done else step.plane, explorer.continue_reason_,

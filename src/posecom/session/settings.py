@@ -199,6 +199,11 @@ class SessionSettings:
     below_points : bool
         Generate the point at -d n (y = -1) below each contact (the paper's T); False leaves
         them out (measured in docs/estimation.md, "Normals and the points below").
+    free_points : bool
+        Add free-space points (y = +1) on the planes of the ccw and cw wraps that touched
+        nothing, near the contacts of the others (:func:`posecom.gpis.data.free_points`;
+        docs/estimation.md, "Free space from the wraps that touch nothing"); False leaves the
+        paper's T.
     """
 
     strategy: str = "active"
@@ -222,6 +227,7 @@ class SessionSettings:
     thin: float | None = THIN_SPACING
     gpis: str = "auto"
     below_points: bool = True
+    free_points: bool = True
 
     def __post_init__(self):
         if self.bounds is None:
@@ -322,7 +328,7 @@ class SessionSettings:
 PAPER_METHOD = {"region": tuple(map(tuple, PAPER_REGION.tolist())), "prior": "zero",
                 "stop": "paper", "final_fit": "warm", "steering_grid_factor": 1,
                 "subsample_fits": False, "table": False, "consistent_offsets": False,
-                "thin": None}
+                "thin": None, "free_points": False}
 
 
 #: The estimators by name (``posecom run --method``): this project's defaults, or the paper's
