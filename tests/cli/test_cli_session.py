@@ -20,7 +20,7 @@ def test_run_writes_every_output(run, tmp_path):
     for it in its:
         assert set(it["hyperparameters"]) == {"sigma_f", "length_scale", "sigma_n"}
         assert np.isfinite(it["log_marginal_likelihood"])
-        assert set(it["points"]) == {"contact", "arm", "above", "below", "region"}
+        assert set(it["points"]) == {"contact", "arm", "above", "below", "region", "free"}
         assert it["points"]["region"] == 116  # the paper's region, walls and ceiling
         assert len(it["uncertainties"]) == 12 - it["iteration"]
     assert its[3]["chosen"]["plane"] == its[4]["plane"]["index"].__str__() + \
@@ -28,7 +28,7 @@ def test_run_writes_every_output(run, tmp_path):
     points = np.load(out / "points.npz")
     assert points["X"].shape == (len(points["y"]), 3)
     assert sum(its[-1]["points"].values()) == len(points["y"])
-    assert set(points["kind"].tolist()) <= {"contact", "arm", "above", "below", "region"}
+    assert set(points["kind"].tolist()) <= {"contact", "arm", "above", "below", "region", "free"}
     assert points["wrap"].max() == 4
     assert np.all(points["wrap"][points["kind"] == "region"] == -1)
     vertices, faces, std = read_estimate_ply(out / "estimate.ply")
