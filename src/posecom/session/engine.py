@@ -234,8 +234,8 @@ class Explorer:
         """
         s = self.settings
         T = session_training_set(self.observations_, s)
-        if (same_training_set(T, self.training_set_) and self.assessment_ is not None
-                and not (reoptimise and not self._optimised_on(self.assessment_))):
+        if (not reoptimise and same_training_set(T, self.training_set_)
+                and self.assessment_ is not None):
             kept = self.assessment_.restricted(self.available_)
             if kept is not None:
                 return kept

@@ -407,7 +407,7 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
     explorer = Explorer.from_recorded(observations, candidates, settings, strategy)
     a, record, step = explorer.assessment_, explorer.iterations_[-1], explorer.ask()
     region = np.asarray(settings.region)
-    X = a.training_set.X[~np.isin(a.training_set.kind, ("region", "free"))]
+    X = a.training_set.X[a.training_set.wrap >= 0]  # the wraps' own points, not derived ones
     outside = int(np.count_nonzero(np.any((region[:, 0] > X) | (region[:, 1] < X), axis=1)))
     return RecordedEstimate(a, record, explorer.stop_reason_,
                             None if step.done else step.plane, explorer.continue_reason_,
