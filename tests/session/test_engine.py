@@ -318,6 +318,30 @@ def test_a_stop_is_confirmed_only_on_optimised_hyperparameters(sphere, monkeypat
     assert kept != explorer.warm_start_  # the stop's estimate is the final fit's, not kept
 
 
+def test_a_claim_the_final_grid_withdraws_costs_no_cold_fit(sphere, monkeypatch):
+    """A threshold claim is checked on the final grid at the steering fit first: where it
+    fails there, no final (cold) fit is made and the session goes on from that estimate."""
+    from posecom.session import engine
+    from posecom.session.explore import Assessment
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=6)
+    # every estimate passes on the steering grid and fails on the final one
+    monkeypatch.setattr(Assessment, "check_stop", lambda self, s: (
+        (True, "") if self.isosurface.step == s.steering_step else (False, "finer grid")))
+    cold, assess = [], engine.assess
+    monkeypatch.setattr(engine, "assess", lambda obs, avail, s, previous=None, **k: (
+        cold.append(previous is None) or assess(obs, avail, s, previous, **k)))
+    drive(explorer, records, stop_after=2)
+    assert explorer.stop_reason_ is None and len(explorer.observations_) == 8
+    assert cold and not any(cold)
+    assert explorer.assessment_.isosurface.step == settings.grid_step != settings.steering_step
+    assert explorer.continue_reason_ == "finer grid"
+    assert explorer.iterations_[-1].continue_reason == "finer grid"
+
+
 def _optimised_index(its, k):
     """The iteration whose fit optimised the hyperparameters in force at iteration k."""
     while k > 0 and its[k].hyperparameters == its[k - 1].hyperparameters:

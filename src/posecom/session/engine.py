@@ -19,7 +19,9 @@ left and decides the next step. The rules, in the order they are applied after e
 
 A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T,
 ``final_fit="cold"``): a ``threshold`` stop the final estimate does not pass is withdrawn, and
-the session goes on from the final estimate (docs/estimation.md, "Stopping"). The steering fits
+the session goes on from the final estimate (docs/estimation.md, "Stopping"). Before the cold
+fit is paid for, the claim is checked on the final grid at the steering fit; a claim withdrawn
+there goes on from that estimate (:meth:`Explorer._claim`). The steering fits
 optimise the final fit's objective (the same rows of T), on a schedule: once T has grown by
 ``REOPTIMISE_GROWTH`` since the last optimisation, and before a stop claimed on kept
 hyperparameters is confirmed (docs/estimation.md, "One objective for the steering and the final
@@ -213,14 +215,45 @@ class Explorer:
             return self._record(plane, why, observation, a, None, None, stop, wrap_time_ms)
         a = self._steering_assessment()
         nxt, chosen, stop = self._decide(a)
-        if stop == "threshold" and not self._optimised_on(a):  # kept hyperparameters: refresh
-            a = self._steering_assessment(reoptimise=True)
-            nxt, chosen, stop = self._decide(a)
-        if stop is not None:
+        if stop == "threshold":
+            a, nxt, chosen, stop = self._claim(a)
+        elif stop is not None:
             a, stop = self._final(a, stop)
-            if stop is None:  # the final estimate is not known after all: go on from it
-                nxt, chosen, _ = self._decide(a)
         return self._record(plane, why, observation, a, nxt, chosen, stop, wrap_time_ms)
+
+    def _claim(self, a):
+        """(assessment, next step, chosen record, stop) after the steering assessment ``a``
+        claimed a "threshold" stop.
+
+        The claim stands only on the final estimate (:meth:`_final`). Before its cold fit is
+        paid for, the claim is checked on the final grid at the steering fit, and one made on
+        kept hyperparameters again after they are re-optimised (on the same rows, the cold fit
+        mostly finds them again). A withdrawn claim: the session goes on from the estimate
+        that withdrew it.
+        """
+        s = self.settings
+        withdrawn = self._withdrawn_on_final_grid(a)
+        if withdrawn is None and not self._optimised_on(a):
+            a = self._steering_assessment(reoptimise=True)
+            withdrawn = self._withdrawn_on_final_grid(a) if a.check_stop(s)[0] else a
+        if withdrawn is None:
+            a, stop = self._final(a, "threshold")
+            if stop is not None:
+                return a, None, None, stop
+            withdrawn = a
+        nxt, chosen, _ = self._decide(withdrawn)
+        return withdrawn, nxt, chosen, None
+
+    def _withdrawn_on_final_grid(self, a):
+        """Assessment ``a``'s fit measured on the final grid if the stop check fails there,
+        else None (None too if the final estimate is measured on the steering grid or is the
+        steering fit itself: the check is then the one made)."""
+        s = self.settings
+        if s.final_fit != "cold" or s.steering_grid_factor == 1:
+            return None
+        on_final = measure(a.training_set, a.model, self.available_, s, a.fit_time_s,
+                           vertex_std=False)
+        return None if on_final.check_stop(s)[0] else on_final
 
     def _steering_assessment(self, reoptimise=False):
         """The assessment after a wrap: the warm fit, or the estimate as it was if the wrap
