@@ -88,3 +88,39 @@ def test_distinct_contacts_keep_the_final_and_the_latest_earlier():
     # 0.0001 is within 2 mm of a final contact; of the pair at 3 mm the later (step 3) wins.
     assert kept.point[:, 0].tolist() == [0.01, 0.0031, 0.0, 0.0005]
     assert kept.step.tolist() == [2, 3, 9, 9]
+
+
+def test_swept_points_are_outside_the_object_and_cover_the_trajectory(sphere_wraps,
+                                                                     default_spec):
+    """Every wrap's swept points: the voxel centroids of its configurations' backbone samples
+    (against posecom.robot.kinematics.backbone at the same arc lengths), all outside the
+    sphere (no configuration penetrates), each backbone sample within a voxel's diagonal of
+    one; written to wraps.json and read back bit for bit."""
+    from posecom.gpis.data import voxel_groups
+    from posecom.io import observation_from_record
+    from posecom.robot.kinematics import backbone
+
+    obj, records, _ = sphere_wraps
+    centre = obj.vertices.mean(axis=0)
+    radius = np.linalg.norm(obj.vertices - centre, axis=1).max()
+    spec = default_spec
+    for record in records.values():
+        P = np.array(record["swept_points"])
+        trajectory = np.array(record["trajectory"])
+        steps = int(np.ceil(trajectory[..., 0].max() / 0.005))
+        samples = []
+        for config in trajectory:  # the same arc lengths, one configuration at a time
+            starts = np.concatenate([[0.0], np.cumsum(config[:-1, 0])])
+            arc = (starts[:, None] + config[:, :1] * np.arange(1, steps + 1) / steps).ravel()
+            samples.append(backbone(config, arc, spec.base)[0])
+        samples = np.concatenate(samples)
+        reference = voxel_groups(samples, np.zeros(len(samples), dtype=int), 0.01)[0]
+        np.testing.assert_allclose(P, reference, rtol=0, atol=1e-12)
+        # the arm's tube clears the surface by radius - tolerance; a centroid of samples on
+        # an arc within one voxel lies inside the arc by its sagitta (< 0.5 mm here)
+        clearance = spec.radius - spec.contact_tolerance - 0.0005
+        assert np.linalg.norm(P - centre, axis=1).min() >= radius + clearance
+        gap = np.linalg.norm(samples[:, None] - P[None], axis=2).min(axis=1)
+        assert len(P) < len(samples) and gap.max() <= np.sqrt(3) * 0.01
+        obs = observation_from_record(record)
+        np.testing.assert_array_equal(obs.swept_points, P)

@@ -270,7 +270,9 @@ def test_steering_fits_keep_their_hyperparameters_until_t_grows(sphere, monkeypa
 
     monkeypatch.setattr(explore, "FIT_ROWS", 250)  # so that the later fits subsample T
     records, candidates = sphere
-    settings = SessionSettings(seed=0, max_wraps=8, **SETTINGS)
+    # Without the swept points: with them, the LML of 250 of these rows has a second optimum
+    # (l 13.1 against 14.4 mm) that the warm start reaches; the schedule is the same.
+    settings = SessionSettings(seed=0, max_wraps=8, swept_points=False, **SETTINGS)
     explorer = Explorer(candidates, settings)
     drive(explorer, records, stop_after=7)
     its = explorer.iterations_
@@ -421,3 +423,26 @@ def test_recorded_wraps_that_touch_nothing_empty_their_plane_too(sphere):
     left = {c.key for c in recorded.available_}
     assert not left & {"3ccw", "3cw"}
     assert left == {c.key for c in candidates} - {"0ccw", "2cw", "5ccw", "3ccw", "3cw"}
+
+
+def test_swept_points_enter_t_as_free_points_unless_switched_off(sphere):
+    """The wraps' swept points are free points of T by default; ``swept_points=False`` (and
+    the paper's method) leaves T as without them."""
+    import dataclasses
+
+    from posecom.session.explore import session_training_set
+    from posecom.session.settings import PAPER_METHOD
+
+    records, _ = sphere
+    obs = [observation_from_record(r) for r in list(records.values())[:6]]
+    assert all(len(o.swept_points) for o in obs)
+    s = SessionSettings(**SETTINGS)
+    with_swept = session_training_set(obs, s)
+    without = session_training_set(obs, dataclasses.replace(s, swept_points=False))
+    bare = [dataclasses.replace(o, swept_points=np.zeros((0, 3))) for o in obs]
+    np.testing.assert_array_equal(without.X, session_training_set(bare, s).X)
+    assert with_swept.counts()["free"] > without.counts()["free"]
+    np.testing.assert_array_equal(with_swept.X[with_swept.kind != "free"],
+                                  without.X[without.kind != "free"])
+    paper = session_training_set(obs, SessionSettings(**PAPER_METHOD))
+    assert paper.counts()["free"] == 0

@@ -74,6 +74,10 @@ class WrapObservation:
         Whether the wrap closed (arm points enter T only from complete wraps, paper 3.2).
     tilt : float
         Tilt of the plane from the table (rad), for reports.
+    swept_points : ndarray, shape (p, 3)
+        Free space the arm passed through during the wrap (backbone points of its
+        configurations; none if not recorded): candidates of the free-space points
+        (:func:`free_points`).
     """
 
     plane_index: int
@@ -85,6 +89,7 @@ class WrapObservation:
     arm_points: np.ndarray
     complete: bool
     tilt: float = float("nan")
+    swept_points: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def key(self):
@@ -238,13 +243,16 @@ def thin(T, voxel):
 
 def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_SPACING,
                 reach=FREE_POINT_REACH):
-    """Free space from the wraps that touched nothing: points of their planes near the object.
+    """Free space near the object: the planes of the wraps that touched nothing, and the space
+    every wrap's arm swept.
 
     A wrap of a :data:`SWEEPING_DIRECTIONS` direction that touched nothing swept its plane to
     the arm's bounds, so the object does not cut that plane near the contacts of the other
-    wraps. The points are the nodes of a lattice of ``spacing`` (m) anchored at the origin that
-    lie within ``spacing / 2`` of such a plane, projected on it, within ``reach`` (m) of some
-    contact, at least ``offset`` d from every contact and inside ``region`` if given.
+    wraps: its points are the nodes of a lattice of ``spacing`` (m) anchored at the origin that
+    lie within ``spacing / 2`` of the plane, projected on it. Every wrap's arm passed through
+    its ``swept_points`` (outside the object): they are merged one per voxel of ``spacing``
+    on the same lattice. Both are kept within ``reach`` (m) of some contact, at least
+    ``offset`` d from every contact and inside ``region`` if given.
 
     Parameters
     ----------
@@ -258,30 +266,56 @@ def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_
     Returns
     -------
     ndarray (f, 3)
+        The empty planes' points first (wrap by wrap), then the swept ones.
     """
     from scipy.spatial import cKDTree
 
+    contacts = np.asarray(contacts, float).reshape(-1, 3)
+    if not len(contacts):
+        return np.zeros((0, 3))
+    tree, region = cKDTree(contacts), None if region is None else np.asarray(region, float)
+
+    def kept(P):
+        dist, _ = tree.query(P)
+        keep = (dist <= reach) & (dist >= offset)
+        if region is not None:
+            keep &= np.all((region[:, 0] <= P) & (region[:, 1] >= P), axis=1)
+        return P[keep]
+
+    out = [kept(P) for P in _empty_plane_points(observations, contacts, region, spacing,
+                                                reach)]
+    swept = np.concatenate([np.asarray(o.swept_points, float).reshape(-1, 3)
+                            for o in observations] + [np.zeros((0, 3))])
+    if len(swept):
+        P = kept(voxel_groups(swept, np.zeros(len(swept), np.int64), spacing)[0])
+        above = np.concatenate([np.asarray(o.contact_points, float).reshape(-1, 3) + offset
+                                * np.asarray(o.contact_normals, float).reshape(-1, 3)
+                                for o in observations])
+        dist, _ = cKDTree(above).query(P)
+        out.append(P[dist >= offset])
+    return np.concatenate(out + [np.zeros((0, 3))])
+
+
+def _empty_plane_points(observations, contacts, region, spacing, reach):
+    """Per sweeping wrap that touched nothing, the lattice nodes near its plane projected on
+    it, in the box of the contacts grown by ``reach`` (and cut to ``region``)."""
     empty = [o for o in observations
              if o.direction in SWEEPING_DIRECTIONS and not len(o.contact_points)]
-    contacts = np.asarray(contacts, float).reshape(-1, 3)
-    if not empty or not len(contacts):
-        return np.zeros((0, 3))
+    if not empty:
+        return []
     lo, hi = contacts.min(axis=0) - reach, contacts.max(axis=0) + reach
     if region is not None:
-        region = np.asarray(region, float)
         lo, hi = np.maximum(lo, region[:, 0]), np.minimum(hi, region[:, 1])
     axes = [spacing * np.arange(np.ceil(a / spacing), np.floor(b / spacing) + 1) for a, b in
             zip(lo, hi, strict=True)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    tree, out = cKDTree(contacts), []
+    out = []
     for o in empty:
         n = np.asarray(o.plane_normal, float)
         d = (grid - np.asarray(o.plane_point, float)) @ n
         near = np.abs(d) < spacing / 2
-        P = grid[near] - np.outer(d[near], n)
-        dist, _ = tree.query(P)
-        out.append(P[(dist <= reach) & (dist >= offset)])
-    return np.concatenate(out)
+        out.append(grid[near] - np.outer(d[near], n))
+    return out
 
 
 def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, region=None,

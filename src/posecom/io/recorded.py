@@ -165,7 +165,7 @@ _FIX = {"point": "every coordinate must be a finite number (m); fix or drop that
         "normal": f"a normal must be a finite outward unit vector (length 1 within "
                   f"{UNIT_TOLERANCE:g}); fix or normalise it",
         "tangent": "a tangent must be finite; fix or drop it",
-        "arm": "every coordinate must be a finite number (m); fix or drop that arm point"}
+        "arm": "every coordinate must be a finite number (m); fix or drop that point"}
 
 
 def _check_wrap(i, wrap, source):
@@ -185,9 +185,10 @@ def _check_wrap(i, wrap, source):
         j, problem = _first_bad(rows, unit)
         if problem:
             raise DataError(f"{source}: wraps[{i}].contacts[{j}].{key}: {problem}; {_FIX[key]}")
-    j, problem = _first_bad(wrap["arm_points"], False)
-    if problem:
-        raise DataError(f"{source}: wraps[{i}].arm_points[{j}]: {problem}; {_FIX['arm']}")
+    for key in ("arm_points", "swept_points"):
+        j, problem = _first_bad(wrap.get(key, []), False)
+        if problem:
+            raise DataError(f"{source}: wraps[{i}].{key}[{j}]: {problem}; {_FIX['arm']}")
 
 
 def _check_repeats(wraps, source):
@@ -258,14 +259,16 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
     """
     side = FAR_OUTSIDE_SIDES * float(np.ptp(np.asarray(region, float), axis=1).max())
     for i, obs in enumerate(observations):
+        arm_far = max(side, reach or 0.0)
         for key, rows, far in (("contacts", obs.contact_points, side),
-                               ("arm_points", obs.arm_points, max(side, reach or 0.0))):
+                               ("arm_points", obs.arm_points, arm_far),
+                               ("swept_points", obs.swept_points, arm_far)):
             rows = np.asarray(rows, float).reshape(-1, 3)
             j, dist = _far_outside(rows, region, far)
             if j is None:
                 continue
             where = f"wraps[{i}].contacts[{j}].point" if key == "contacts" else \
-                f"wraps[{i}].arm_points[{j}]"
+                f"wraps[{i}].{key}[{j}]"
             hint = " millimetres? posecom reads metres (divide by 1000)" \
                 if np.abs(rows).max() > 10 else ""
             raise DataError(f"{source}: {where}: {np.round(rows[j], 4).tolist()} lies "

@@ -9,7 +9,8 @@
       "wraps": [{"plane": {"index", "tilt", "normal"}, "direction", "status", "reason",
                  "initial_config", "final_config", "trajectory",
                  "contacts": [{"point", "normal", "tangent", "section", "taxel"}],
-                 "arm_points", "enclosing_steps", "advancing_steps", "queries", "time_ms"}]
+                 "arm_points", "swept_points", "enclosing_steps", "advancing_steps",
+                 "queries", "time_ms"}]
     }
 
 Configurations are lists of [s, kappa, phi] rows. A real robot writes the same schema (plane,
@@ -48,7 +49,7 @@ def observation_from_record(record, where="wrap"):
 
     Needs ``plane`` (``index``, ``normal``; ``point`` defaults to the base point, the origin),
     ``direction``, ``contacts`` (each with ``point`` and ``normal``) and ``arm_points``;
-    ``status`` defaults to ``complete``.
+    ``status`` defaults to ``complete``, ``swept_points`` to none.
     """
     import numpy as np
 
@@ -61,12 +62,13 @@ def observation_from_record(record, where="wrap"):
         points = np.array([c["point"] for c in contacts], dtype=float).reshape(-1, 3)
         normals = np.array([c["normal"] for c in contacts], dtype=float).reshape(-1, 3)
         arm = np.array(record.get("arm_points", []), dtype=float).reshape(-1, 3)
+        swept = np.array(record.get("swept_points", []), dtype=float).reshape(-1, 3)
         normal = np.array(plane["normal"], dtype=float).reshape(3)
         point = np.array(plane.get("point", [0.0, 0.0, 0.0]), dtype=float).reshape(3)
         obs = WrapObservation(int(plane["index"]), str(record.get("direction", "ccw")), point,
                               normal / np.linalg.norm(normal), points, normals, arm,
                               record.get("status", "complete") == "complete",
-                              float(plane.get("tilt", float("nan"))))
+                              float(plane.get("tilt", float("nan"))), swept)
     except (KeyError, TypeError, ValueError, IndexError, OverflowError) as err:
         raise DataError(f"{where}: malformed wrap record ({type(err).__name__}: {err}); see "
                         f"docs/wraps-json.md for the schema") from None
@@ -87,7 +89,7 @@ def observation_record(observation):
             "direction": o.direction, "status": "complete" if o.complete else "partial",
             "contacts": [{"point": p, "normal": n} for p, n in
                          zip(o.contact_points.tolist(), o.contact_normals.tolist(), strict=True)],
-            "arm_points": o.arm_points.tolist()}
+            "arm_points": o.arm_points.tolist(), "swept_points": o.swept_points.tolist()}
 
 
 def read_wraps(path):

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from ..robot.kinematics import sample_backbone
+from ..robot.kinematics import sample_backbone, section_transform
 
 
 @dataclasses.dataclass
@@ -180,6 +180,50 @@ def arm_points(config, spec, base=None):
     """
     points, _, _, _ = sample_backbone(config, spec.arm_point_spacing, base)
     return points[1:]
+
+
+def swept_points(trajectory, spec, base=None, voxel=None):
+    """Free space the arm swept: backbone samples of every configuration of a wrap, merged to
+    one point per voxel of side ``voxel`` (m) at their centroid.
+
+    A wrap passes only through admissible configurations (no backbone point closer than
+    radius - tolerance to the surface), so every backbone point it took lies outside the
+    object. Each section is sampled at equal steps of at most ``voxel / 2``, its end
+    included, so each voxel the backbone crosses gets a sample; the base point is left out as
+    in :func:`arm_points`. All configurations at once (one chain of section transforms,
+    :func:`posecom.robot.kinematics.section_transform`), as the trajectory holds tens of them.
+
+    Parameters
+    ----------
+    trajectory : array-like, shape (k, n, 3)
+        The wrap's configurations, initial to final.
+    spec : RobotSpec
+    base : array-like, shape (4, 4), optional
+    voxel : float, optional
+        The free points' lattice spacing if None (:data:`posecom.gpis.data.FREE_POINT_SPACING`).
+
+    Returns
+    -------
+    points : ndarray, shape (p, 3)
+        In the frame of ``base`` (m).
+    """
+    from ..gpis.data import FREE_POINT_SPACING, voxel_groups
+
+    voxel = FREE_POINT_SPACING if voxel is None else voxel
+    q = np.asarray(trajectory, float)
+    if q.size == 0:
+        return np.zeros((0, 3))
+    s, kappa, phi = q[..., 0], q[..., 1], q[..., 2]  # (k, n) each
+    ends = section_transform(s, kappa, phi)
+    frames = [np.broadcast_to(np.eye(4) if base is None else np.asarray(base, float),
+                              ends[:, 0].shape)]
+    for i in range(q.shape[1] - 1):  # each section's base frame: the chain of the ones before
+        frames.append(frames[-1] @ ends[:, i])
+    steps = max(1, int(np.ceil(s.max() / (voxel / 2))))
+    t = np.arange(1, steps + 1) / steps
+    along = section_transform(s[..., None] * t, kappa[..., None], phi[..., None])
+    points = (np.stack(frames, axis=1)[:, :, None] @ along)[..., :3, 3].reshape(-1, 3)
+    return voxel_groups(points, np.zeros(len(points), dtype=np.int64), voxel)[0]
 
 
 def positively_spans(directions, margin=1e-9):

@@ -197,6 +197,9 @@ def session_training_set(observations, settings, require_contact=True):
         If the wraps hold no contact point (and ``require_contact``).
     """
     s = settings
+    if not s.swept_points:  # the empty planes' free points only
+        observations = [dataclasses.replace(o, swept_points=np.zeros((0, 3)))
+                        for o in observations]
     T = training_set(observations, s.offset, s.use_arm_points,
                      region=s.region if s.region_points else None,
                      consistent=s.consistent_offsets, table=s.table_height,

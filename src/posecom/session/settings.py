@@ -204,6 +204,10 @@ class SessionSettings:
         nothing, near the contacts of the others (:func:`posecom.gpis.data.free_points`;
         docs/estimation.md, "Free space from the wraps that touch nothing"); False leaves the
         paper's T.
+    swept_points : bool
+        With ``free_points``, add the space each wrap's arm swept too (the wraps'
+        ``swept_points``; docs/estimation.md, "Free space the arm swept"); False: the empty
+        planes' points only (fewer rows, faster fits).
     """
 
     strategy: str = "active"
@@ -228,6 +232,7 @@ class SessionSettings:
     gpis: str = "auto"
     below_points: bool = True
     free_points: bool = True
+    swept_points: bool = True
 
     def __post_init__(self):
         if self.bounds is None:

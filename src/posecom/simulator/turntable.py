@@ -265,10 +265,10 @@ def _moved(obj, T):
 def to_object_frame(result, back, index, turn):
     """A robot-frame WrapResult mapped into the object frame by ``back`` = R(-phi), (4, 4).
 
-    The plane's base pose, the contacts (points, normals, tangents) and the arm points are
-    mapped; configurations stay as the robot made them (relative to the plane's base pose, so
-    their backbone lands in the object frame too). ``index`` is the candidate's, ``turn`` the
-    record's ``plane.turn`` (docs/wraps-json.md).
+    The plane's base pose, the contacts (points, normals, tangents), the arm points and the
+    swept points are mapped; configurations stay as the robot made them (relative to the
+    plane's base pose, so their backbone lands in the object frame too). ``index`` is the
+    candidate's, ``turn`` the record's ``plane.turn`` (docs/wraps-json.md).
     """
     from ..sensing.skin import Contacts
     from ..wrapping.planes import WrapPlane
@@ -278,7 +278,9 @@ def to_object_frame(result, back, index, turn):
     contacts = Contacts(_affine(back, c.point), _linear(back, c.normal),
                         _linear(back, c.tangent), c.section, c.taxel, c.step)
     return dataclasses.replace(result, plane=plane, contacts=contacts,
-                               arm_points=_affine(back, result.arm_points), turn=turn)
+                               arm_points=_affine(back, result.arm_points), turn=turn,
+                               swept_points=(None if result.swept_points is None
+                                             else _affine(back, result.swept_points)))
 
 
 class TurntableScene:

@@ -40,6 +40,7 @@ from ..sensing.skin import (
     distinct_contacts,
     positively_spans,
     row_norms,
+    swept_points,
 )
 from ..tolerances import TABLE_SLACK
 from . import planar
@@ -494,7 +495,6 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
     final_contacts.step[:] = len(wrap.trajectory) - 1
     earlier = Contacts.concatenate([c for c in wrap.made if c.step[0] < len(wrap.trajectory) - 1])
     contacts = distinct_contacts(final_contacts, earlier, spec.taxel_spacing)
-    return WrapResult(plane, status, reason, wrap.trajectory[0], final,
-                      np.array(wrap.trajectory), contacts,
-                      arm_points(final, spec, spec.base), wrap.enclosing, wrap.advancing,
-                      wrap.queries, elapsed)
+    return WrapResult(plane, status, reason, wrap.trajectory[0], final, np.array(wrap.trajectory),
+                      contacts, arm_points(final, spec, spec.base), wrap.enclosing, wrap.advancing,
+                      wrap.queries, elapsed, swept_points(wrap.trajectory, spec, spec.base))

@@ -32,6 +32,9 @@ class WrapResult:
         Taxel distance queries made (collision detection work).
     time_ms : float
         Wall time of planning and collision detection.
+    swept_points : ndarray, shape (p, 3), optional
+        Free space the arm swept: backbone samples of every configuration of the
+        trajectory, one per 1 cm voxel (:func:`posecom.sensing.skin.swept_points`).
     turn : dict, optional
         The turntable's angle (rad), axis (m) and the robot's plane index of a wrap mapped
         into the object frame (:mod:`posecom.simulator.turntable`); written as ``plane.turn``.
@@ -49,6 +52,7 @@ class WrapResult:
     advancing_steps: int
     queries: int
     time_ms: float
+    swept_points: np.ndarray | None = None
     turn: dict | None = None
 
     @property
@@ -70,6 +74,8 @@ class WrapResult:
             "trajectory": self.trajectory.tolist(),
             "contacts": self.contacts.to_list(),
             "arm_points": self.arm_points.tolist(),
+            **({} if self.swept_points is None
+               else {"swept_points": self.swept_points.tolist()}),
             "enclosing_steps": self.enclosing_steps,
             "advancing_steps": self.advancing_steps,
             "queries": self.queries,
