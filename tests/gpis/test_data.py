@@ -169,7 +169,8 @@ def test_free_points_lie_on_the_empty_plane_near_the_contacts_and_clear_of_them(
 def test_swept_points_are_free_points_one_per_voxel_near_the_contacts():
     """The space a wrap's arm swept enters T as free points: one per 1 cm voxel at the
     centroid of that wrap's and every other wrap's swept points in it, kept within reach of
-    a contact, at least d from every one and inside the region."""
+    a contact, at least d from every one, not within d of a point above and inside the
+    region."""
     import dataclasses
 
     from posecom.gpis.data import free_points
@@ -179,13 +180,14 @@ def test_swept_points_are_free_points_one_per_voxel_near_the_contacts():
     touched = WrapObservation(0, "ccw", np.zeros(3), np.array([0.0, 0.0, 1.0]), contact,
                               np.array([[1.0, 0.0, 0.0]]), none, False)
     swept = np.array([
-        [0.062, 0.052, 0.051], [0.068, 0.054, 0.053],  # one voxel: their centroid, 1.5 cm off
+        [0.062, 0.052, 0.051], [0.068, 0.054, 0.053],  # one voxel, two wraps: their centroid
         [0.052, 0.051, 0.05],  # 2.2 mm from the contact, closer than d: dropped
         [0.095, 0.05, 0.05],  # 4.5 cm away, beyond reach: dropped
         [0.041, 0.052, 0.041],  # 1.3 cm away, but outside the region (x < 0.045): dropped
+        [0.057, 0.05, 0.046],  # 8 mm from the contact, 4.5 mm from its point above: dropped
     ])
-    a = dataclasses.replace(touched, swept_points=swept[:3])
-    b = dataclasses.replace(touched, plane_index=1, swept_points=swept[3:])
+    a = dataclasses.replace(touched, swept_points=swept[[0, 2, 5]])
+    b = dataclasses.replace(touched, plane_index=1, swept_points=swept[[1, 3, 4]])
     region = np.array([[0.045, 0.2], [0.0, 0.2], [0.0, 0.2]])
     F = free_points([a, b], contact, 0.005, region)
     np.testing.assert_allclose(F, [[0.065, 0.053, 0.052]], atol=1e-15)

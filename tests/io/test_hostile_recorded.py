@@ -62,6 +62,8 @@ C3 = ("wraps", 0, "contacts", 3)
 @pytest.mark.parametrize(("mutate", "fragments"), [
     (_set((*C3, "point"), [NAN, 0.05, 0.02]), ("wraps[0].contacts[3].point: NaN",)),
     (_set(("wraps", 1, "arm_points", 1), [0.05, INF, 0.02]), ("wraps[1].arm_points[1]: inf",)),
+    (_set(("wraps", 1, "swept_points"), [[0.05, 0.05, 0.0], [0.05, NAN, 0.02]]),
+     ("wraps[1].swept_points[1]: NaN",)),
     (_set(("wraps", 0, "plane", "index"), 99), ("wraps[0].plane.index: 99 is not a plane",)),
     (_set(("wraps", 0, "status"), "maybe"), ('wraps[0].status: "maybe" is not one of',)),
     (_drop(("wraps", 1, "contacts")), ("wraps[1].contacts: missing",)),

@@ -446,3 +446,27 @@ def test_swept_points_enter_t_as_free_points_unless_switched_off(sphere):
                                   without.X[without.kind != "free"])
     paper = session_training_set(obs, SessionSettings(**PAPER_METHOD))
     assert paper.counts()["free"] == 0
+    # contacts only (no arm points): no swept space either, the arm's shape is left out
+    contacts_only = dataclasses.replace(s, use_arm_points=False)
+    np.testing.assert_array_equal(session_training_set(obs, contacts_only).X,
+                                  session_training_set(bare, contacts_only).X)
+
+
+def test_an_estimate_kept_after_a_withdrawn_claim_is_the_steering_grids(sphere, monkeypatch):
+    """After a claim withdrawn on the final grid, a wrap that adds no row to T does not reuse
+    that final-grid estimate: it is measured on the steering grid, as a resumed session
+    rebuilds it, so the two continue alike."""
+    from posecom.session.explore import Assessment
+
+    records, candidates = sphere
+    settings = SessionSettings(seed=0, free_points=False, **SETTINGS)
+    explorer = Explorer(candidates, settings)
+    drive(explorer, records, stop_after=6)
+    monkeypatch.setattr(Assessment, "check_stop", lambda self, s: (
+        (True, "") if self.isosurface.step == s.steering_step else (False, "finer grid")))
+    drive(explorer, records, stop_after=1)
+    assert explorer.assessment_.isosurface.step == settings.grid_step  # withdrawn there
+    rows = len(explorer.training_set_)
+    it = explorer.tell(missed(records[explorer.ask().plane.key]))
+    assert len(explorer.training_set_) == rows
+    assert it.fit_time_s > 0.0  # T factorised again, not the final-grid estimate kept (0 s)

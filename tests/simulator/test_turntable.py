@@ -151,6 +151,9 @@ def test_contacts_mapped_back_lie_on_the_object_and_the_arm_never_enters_it(
         pts, _, _ = backbone(w.final_config, np.linspace(0, length, 400), w.plane.base)
         assert obj.distance.distance(pts).min() >= r - tol - 2e-4  # between-taxel sag
         assert np.abs((w.arm_points - c.point) @ c.normal).max() < 1e-9  # in the plane
+        assert len(w.swept_points) and np.abs((w.swept_points - c.point) @ c.normal).max() < 1e-9
+        # the swept space, mapped too: clear of the object (a voxel centroid sags < 0.6 mm)
+        assert obj.distance.distance(w.swept_points).min() >= r - tol - 6e-4
         touched += len(w.contacts)
     assert touched > 20
 

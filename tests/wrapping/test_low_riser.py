@@ -114,3 +114,4 @@ def test_a_start_that_cannot_give_way_reports_no_contact(default_spec):
     wrap = plan_wrap(scene_object(ball, "ball").distance, spec, plane)
     assert wrap.status == "partial" and "initial configuration penetrates" in wrap.reason
     assert len(wrap.contacts.point) == 0
+    assert wrap.swept_points.shape == (0, 3)  # the rejected start swept no free space

@@ -75,7 +75,7 @@ class WrapObservation:
     tilt : float
         Tilt of the plane from the table (rad), for reports.
     swept_points : ndarray, shape (p, 3)
-        Free space the arm passed through during the wrap (backbone points of its
+        Free space (m) the arm passed through during the wrap (backbone points of its
         configurations; none if not recorded): candidates of the free-space points
         (:func:`free_points`).
     """
@@ -251,8 +251,9 @@ def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_
     wraps: its points are the nodes of a lattice of ``spacing`` (m) anchored at the origin that
     lie within ``spacing / 2`` of the plane, projected on it. Every wrap's arm passed through
     its ``swept_points`` (outside the object): they are merged one per voxel of ``spacing``
-    on the same lattice. Both are kept within ``reach`` (m) of some contact, at least
-    ``offset`` d from every contact and inside ``region`` if given.
+    on the same lattice, and dropped within d of a point above a contact (which says the same
+    there). Both are kept within ``reach`` (m) of some contact, at least ``offset`` d from
+    every contact and inside ``region`` if given.
 
     Parameters
     ----------
@@ -346,8 +347,8 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         below").
     free : array-like, shape (3, 2), optional
         Add free-space points (y = +1, kind ``free``, wrap -1) on the planes of the wraps that
-        touched nothing, inside this region (:func:`free_points`); None adds none (the
-        paper's T).
+        touched nothing and where the wraps' arms swept, inside this region
+        (:func:`free_points`); None adds none (the paper's T).
 
     Returns
     -------

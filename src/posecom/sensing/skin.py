@@ -188,9 +188,10 @@ def swept_points(trajectory, spec, base=None, voxel=None):
 
     A wrap passes only through admissible configurations (no backbone point closer than
     radius - tolerance to the surface), so every backbone point it took lies outside the
-    object. Each section is sampled at equal steps of at most ``voxel / 2``, its end
-    included, so each voxel the backbone crosses gets a sample; the base point is left out as
-    in :func:`arm_points`. All configurations at once (one chain of section transforms,
+    object; a start rejected as penetrating is no such configuration (pass none of it). Each
+    section is sampled at equal steps of at most ``voxel / 2``, its end included, so each voxel
+    the backbone crosses gets a sample; the base point is left out as in :func:`arm_points`.
+    All configurations at once (one chain of section transforms,
     :func:`posecom.robot.kinematics.section_transform`), as the trajectory holds tens of them.
 
     Parameters

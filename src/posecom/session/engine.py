@@ -268,7 +268,8 @@ class Explorer:
         s = self.settings
         T = session_training_set(self.observations_, s)
         if (not reoptimise and same_training_set(T, self.training_set_)
-                and self.assessment_ is not None):
+                and self.assessment_ is not None  # on the steering grid, as a resumed one is
+                and self.assessment_.isosurface.step == s.steering_step):
             kept = self.assessment_.restricted(self.available_)
             if kept is not None:
                 return kept

@@ -197,7 +197,7 @@ def session_training_set(observations, settings, require_contact=True):
         If the wraps hold no contact point (and ``require_contact``).
     """
     s = settings
-    if not s.swept_points:  # the empty planes' free points only
+    if not (s.swept_points and s.use_arm_points):  # proprioception off: no swept space either
         observations = [dataclasses.replace(o, swept_points=np.zeros((0, 3)))
                         for o in observations]
     T = training_set(observations, s.offset, s.use_arm_points,

@@ -207,7 +207,8 @@ class SessionSettings:
     swept_points : bool
         With ``free_points``, add the space each wrap's arm swept too (the wraps'
         ``swept_points``; docs/estimation.md, "Free space the arm swept"); False: the empty
-        planes' points only (fewer rows, faster fits).
+        planes' points only (fewer rows, faster fits). Like the arm points, they are the
+        arm's own shape: ``use_arm_points=False`` (contacts only) leaves them out too.
     """
 
     strategy: str = "active"

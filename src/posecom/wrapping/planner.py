@@ -488,13 +488,13 @@ def plan_wrap(surface, spec, plane: WrapPlane, settings: PlannerSettings | None 
                 break
     final = wrap.plane.to_config(wrap.pose.s, wrap.pose.k)
     elapsed = (time.perf_counter() - start) * 1e3
-    # Contacts made during the wrap: the final configuration's, and earlier ones a taxel
-    # spacing from those kept (closer, they touch the same spot of the surface again).
-    # A start that penetrates touches nothing the skin could report.
+    # Contacts: the final configuration's, and earlier ones a taxel spacing from those kept
+    # (closer, they touch the same spot again); a start that penetrates has none, nor swept space.
     final_contacts = wrap.contacts() if started else Contacts.empty()
     final_contacts.step[:] = len(wrap.trajectory) - 1
-    earlier = Contacts.concatenate([c for c in wrap.made if c.step[0] < len(wrap.trajectory) - 1])
-    contacts = distinct_contacts(final_contacts, earlier, spec.taxel_spacing)
+    contacts = distinct_contacts(final_contacts, Contacts.concatenate(
+        [c for c in wrap.made if c.step[0] < len(wrap.trajectory) - 1]), spec.taxel_spacing)
     return WrapResult(plane, status, reason, wrap.trajectory[0], final, np.array(wrap.trajectory),
                       contacts, arm_points(final, spec, spec.base), wrap.enclosing, wrap.advancing,
-                      wrap.queries, elapsed, swept_points(wrap.trajectory, spec, spec.base))
+                      wrap.queries, elapsed,
+                      swept_points(wrap.trajectory if started else [], spec, spec.base))

@@ -33,7 +33,7 @@ class WrapResult:
     time_ms : float
         Wall time of planning and collision detection.
     swept_points : ndarray, shape (p, 3), optional
-        Free space the arm swept: backbone samples of every configuration of the
+        Free space the arm swept (m): backbone samples of every configuration of the
         trajectory, one per 1 cm voxel (:func:`posecom.sensing.skin.swept_points`).
     turn : dict, optional
         The turntable's angle (rad), axis (m) and the robot's plane index of a wrap mapped
