@@ -154,3 +154,21 @@ def test_constrained_ik_respects_bounds_and_is_optimal():
         brute = np.min(np.hypot(ga - a, gb - b))
         # Never worse than a dense brute-force search of the box (its grid error ~ 1e-4 m).
         assert ours <= brute + 1e-9
+
+
+def test_section_samples_of_many_configurations_are_their_backbones():
+    """The batched chain gives backbone() of each configuration at the same arc lengths."""
+    from posecom.robot.kinematics import section_samples
+
+    rng = np.random.default_rng(3)
+    configs = np.stack([np.column_stack([rng.uniform(0.02, 0.1, 3), rng.uniform(0, 20, 3),
+                                         rng.uniform(-np.pi, np.pi, 3)]) for _ in range(5)])
+    base = np.eye(4)
+    base[:3, 3] = [0.1, -0.2, 0.05]
+    P = section_samples(configs, 4, base)
+    assert P.shape == (5, 3, 4, 3)
+    for config, points in zip(configs, P, strict=True):
+        starts = np.concatenate([[0.0], np.cumsum(config[:-1, 0])])
+        arc = (starts[:, None] + config[:, :1] * np.arange(1, 5) / 4).ravel()
+        np.testing.assert_allclose(points.reshape(-1, 3), backbone(config, arc, base)[0],
+                                   rtol=0, atol=1e-14)

@@ -15,6 +15,7 @@ from .kinematics import (
     check_config,
     forward_kinematics,
     sample_backbone,
+    section_samples,
     section_transform,
 )
 from .spec import PRESETS, RobotSpec, base_pose, get_preset, load_spec, spec_from_dict
@@ -22,4 +23,4 @@ from .spec import PRESETS, RobotSpec, base_pose, get_preset, load_spec, spec_fro
 __all__ = ["PRESETS", "RobotSpec", "arc_displacement", "arc_lengths_of_sections", "arc_through",
            "backbone", "base_pose", "check_config", "forward_kinematics", "get_preset",
            "load_spec", "planar_section_ik", "sample_backbone", "section_ik",
-           "section_transform", "spec_from_dict"]
+           "section_samples", "section_transform", "spec_from_dict"]

@@ -168,3 +168,35 @@ def sample_backbone(config, spacing, base=None):
     sigma = np.linspace(0.0, total, count)
     points, tangents, section = backbone(config, sigma, base)
     return points, tangents, section, sigma
+
+
+def section_samples(configs, steps, base=None):
+    """Backbone points of many configurations at once, ``steps`` equal steps along each
+    section (its end included, its start left out: the previous section's end, or the base).
+
+    The batched form of :func:`backbone` at those arc lengths: one chain of section transforms
+    (as :func:`forward_kinematics`) over all configurations, for a trajectory of tens of them.
+
+    Parameters
+    ----------
+    configs : array-like, shape (k, n, 3)
+        Rows (s, kappa, phi) of k configurations of n sections.
+    steps : int
+        Samples per section, >= 1.
+    base : array-like, shape (4, 4), optional
+
+    Returns
+    -------
+    points : ndarray, shape (k, n, steps, 3)
+        Section i's samples at arc lengths s_i j / steps, j = 1..steps, from its base (m).
+    """
+    q = np.asarray(configs, float)
+    s, kappa, phi = q[..., 0], q[..., 1], q[..., 2]  # (k, n) each
+    ends = section_transform(s, kappa, phi)
+    base = np.eye(4) if base is None else check_transform(base, "base")
+    frames = [np.broadcast_to(base, ends[:, 0].shape)]
+    for i in range(q.shape[1] - 1):  # each section's base frame: the chain of the ones before
+        frames.append(frames[-1] @ ends[:, i])
+    t = np.arange(1, steps + 1) / steps
+    along = section_transform(s[..., None] * t, kappa[..., None], phi[..., None])
+    return (np.stack(frames, axis=1)[:, :, None] @ along)[..., :3, 3]

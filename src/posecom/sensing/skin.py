@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from ..robot.kinematics import sample_backbone, section_transform
+from ..robot.kinematics import sample_backbone, section_samples
 
 
 @dataclasses.dataclass
@@ -191,8 +191,7 @@ def swept_points(trajectory, spec, base=None, voxel=None):
     object; a start rejected as penetrating is no such configuration (pass none of it). Each
     section is sampled at equal steps of at most ``voxel / 2``, its end included, so each voxel
     the backbone crosses gets a sample; the base point is left out as in :func:`arm_points`.
-    All configurations at once (one chain of section transforms,
-    :func:`posecom.robot.kinematics.section_transform`), as the trajectory holds tens of them.
+    All configurations at once (:func:`posecom.robot.kinematics.section_samples`).
 
     Parameters
     ----------
@@ -214,16 +213,8 @@ def swept_points(trajectory, spec, base=None, voxel=None):
     q = np.asarray(trajectory, float)
     if q.size == 0:
         return np.zeros((0, 3))
-    s, kappa, phi = q[..., 0], q[..., 1], q[..., 2]  # (k, n) each
-    ends = section_transform(s, kappa, phi)
-    frames = [np.broadcast_to(np.eye(4) if base is None else np.asarray(base, float),
-                              ends[:, 0].shape)]
-    for i in range(q.shape[1] - 1):  # each section's base frame: the chain of the ones before
-        frames.append(frames[-1] @ ends[:, i])
-    steps = max(1, int(np.ceil(s.max() / (voxel / 2))))
-    t = np.arange(1, steps + 1) / steps
-    along = section_transform(s[..., None] * t, kappa[..., None], phi[..., None])
-    points = (np.stack(frames, axis=1)[:, :, None] @ along)[..., :3, 3].reshape(-1, 3)
+    steps = max(1, int(np.ceil(q[..., 0].max() / (voxel / 2))))
+    points = section_samples(q, steps, base).reshape(-1, 3)
     return voxel_groups(points, np.zeros(len(points), dtype=np.int64), voxel)[0]
 
 
