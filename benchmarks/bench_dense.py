@@ -22,6 +22,7 @@ Every command runs as a user would run it (a fresh ``posecom`` process).
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -31,16 +32,22 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from statistics import median
 
+from posecom.evaluation.engines import worker_blas_threads
+
 POSECOM = [sys.executable, "-c", "from posecom.cli import main; main()"]
 SESSION_GOAL_S = 120.0
 RECORDED_GOAL_S, RECORDED_GOAL_GB = 180.0, 4.0
 
 
-def posecom(*args):
-    """Run ``posecom ARGS`` in a fresh process: (seconds, peak bytes of that process)."""
+def posecom(*args, threads=None):
+    """Run ``posecom ARGS`` in a fresh process: (seconds, peak bytes of that process); its BLAS
+    on ``threads`` threads if given (one process of several at a time: their share of the
+    cores, posecom.evaluation.engines.worker_blas_threads)."""
+    env = None if threads is None else {**os.environ, "OPENBLAS_NUM_THREADS": str(threads),
+                                        "OMP_NUM_THREADS": str(threads)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
-    subprocess.run([*POSECOM, *map(str, args)], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([*POSECOM, *map(str, args)], check=True, stdout=subprocess.DEVNULL, env=env)
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     return seconds, max(peak, before) * 1024  # ru_maxrss of the largest child so far
@@ -69,11 +76,11 @@ def mesh_scores(ply, mesh):
             1e3 * float(metrics.mesh_chamfer(*args)))
 
 
-def session(name, config, seed, work):
+def session(name, config, seed, work, threads=None):
     """``posecom run`` of one object, preset and seed, then ``posecom evaluate``: a row."""
     out = work / f"{name}-{config}-{seed}"
     seconds, _ = posecom("run", "--object", name, "--config", config, "--planes", 12,
-                         "--seed", seed, "--no-figures", "--out", out)
+                         "--seed", seed, "--no-figures", "--out", out, threads=threads)
     iterations = json.loads((out / "session.json").read_text())["iterations"]
     f5, chamfer = scores(out)
     return {"object": name, "robot": config, "seed": seed, "wraps": len(iterations),
@@ -90,8 +97,9 @@ def session_rows(objects, work, seeds=1, jobs=1):
     print(f"| object | robot {seed_col[0]}| wraps | T rows | session s | F5 | Chamfer mm |")
     print(f"|---|---{seed_col[1]}|---|---|---|---|---|")
     rows = []
+    threads = worker_blas_threads(jobs) if jobs > 1 else None
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        for r in pool.map(lambda run: session(*run, work), runs):
+        for r in pool.map(lambda run: session(*run, work, threads), runs):
             seed = f"| {r['seed']} " if seeds > 1 else ""
             print(f"| {r['object']} | {r['robot']} {seed}| {r['wraps']} | {r['rows']:,} | "
                   f"{r['seconds']:.1f} | {r['f5']:.3f} | {r['chamfer']:.2f} |", flush=True)

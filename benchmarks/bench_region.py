@@ -12,10 +12,10 @@ region, then the median and minimum F5 per region.
 
 import argparse
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from posecom.evaluation.engines import map_jobs
 from posecom.evaluation.evaluate import GroundTruth, surface_scores
 from posecom.region import WORKSPACE_REGION
 from posecom.robot.spec import get_preset
@@ -58,8 +58,8 @@ def main():
         plan += [(name, f"{slack * 100:g} cm", slack_region(bounds, slack), args.prior,
                   args.stop) for slack in SLACKS]
         plan.append((name, "workspace", WORKSPACE_REGION, args.prior, args.stop))
-    with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(one, *zip(*plan, strict=True)))
+    rows = [None] * len(plan)  # the plan's order; the engine's pool (BLAS threads per worker)
+    map_jobs(one, plan, args.jobs, rows.__setitem__, names=[f"{p[0]}/{p[1]}" for p in plan])
     print(f"prior {args.prior}, stop {args.stop}, seed 0")
     print("| object | region | F5 | Chamfer (mm) | wraps | stop | time (s) |")
     print("|---|---|---|---|---|---|---|")

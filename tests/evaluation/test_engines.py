@@ -242,3 +242,40 @@ def test_a_ctrl_c_stops_the_local_pools_runs_in_flight():
     with pytest.raises(KeyboardInterrupt):
         map_jobs(_nap, [(0.0,), (120.0,)], 2, report)
     assert time.perf_counter() - start < 60.0
+
+
+def _blas_threads():
+    import scipy.linalg  # noqa: F401  (numpy's and scipy's own OpenBLAS, loaded in the worker)
+    from threadpoolctl import threadpool_info
+
+    return sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
+
+
+def test_pool_workers_run_blas_on_their_share_of_the_cores():
+    """Each of the local pool's workers runs BLAS on cores // jobs threads (>= 1), whatever the
+    parent runs on: two workers on two cores each holding two OpenBLAS threads made the
+    generality set 1.5x slower (docs/cluster.md, "Threads")."""
+    import os
+
+    import numpy  # noqa: F401  (BLAS loaded here, so the parent has its own count)
+
+    from posecom.evaluation.engines import map_jobs, worker_blas_threads
+
+    cores = len(os.sched_getaffinity(0))
+    assert worker_blas_threads(2) == max(1, cores // 2)
+    assert worker_blas_threads(1) == cores
+    assert worker_blas_threads(10 * cores) == 1
+    seen = {}
+    map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
+    assert seen == {0: [max(1, cores // 2)], 1: [max(1, cores // 2)]}
+    import multiprocessing
+
+    from posecom.evaluation import engines
+
+    spawned = multiprocessing.get_context("spawn")  # as after Ray: nothing loaded in the worker
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(multiprocessing, "get_context", lambda *a: spawned)
+        mp.setitem(sys.modules, "ray", sys.modules.get("ray") or object())
+        seen.clear()
+        engines.map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
+    assert seen == {0: [max(1, cores // 2)], 1: [max(1, cores // 2)]}

@@ -33,6 +33,7 @@ _EXPORTS = {
     "score_object": ".generality",
     # where a sweep's runs execute, and its finished runs kept (posecom bench --resume)
     "ENGINES": ".engines", "check_engine": ".engines", "map_jobs": ".engines",
+    "worker_blas_threads": ".engines",
     "RunLog": ".runlog", "open_run_log": ".runlog",
     # subpackages
     "baselines": None,
@@ -46,6 +47,7 @@ __all__ = ["DEFAULT_REACH_RADIUS", "DEFAULT_THRESHOLDS", "ENGINES", "FScore",
            "mesh_chamfer", "mesh_f_score", "nearest_distance", "normalized_config",
            "open_run_log", "reachable_mask", "run_grid", "run_set", "sample_surface",
            "score_object", "scores_from_distances", "surface_distances",
-           "surface_scores", "volumetric_iou", "voxel_centres", "write_reports"]
+           "surface_scores", "volumetric_iou", "voxel_centres", "worker_blas_threads",
+           "write_reports"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

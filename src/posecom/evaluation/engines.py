@@ -7,7 +7,10 @@ is the same function on the same arguments (its seed among them) on either engin
 tables are the same, timing aside (``docs/cluster.md``).
 
 - ``local`` (the default, nothing to install): a process pool of ``jobs`` workers on this
-  machine, or this process for ``jobs`` <= 1.
+  machine, or this process for ``jobs`` <= 1. Each worker's BLAS runs on its share of the
+  cores (:func:`worker_blas_threads`): two workers on two cores, each with BLAS's own two
+  threads, took 191 s for the generality set against 124 s on one thread each, the same
+  table (docs/cluster.md, "Threads").
 - ``ray`` (``pip install "posecom[ray]"``): each run a Ray task. With an ``address`` the runs
   go to that running cluster; without one, to a Ray instance already started in this process
   (``ray.init``), else to a local instance of ``jobs`` CPUs started for the sweep. Only what
@@ -17,9 +20,11 @@ A run that raises stops the sweep with a :class:`~posecom.errors.RunError` namin
 (object, method, seed) and the error's one line, not a worker's traceback.
 """
 
+import os
+
 from ..errors import ConfigError, MissingDependencyError, RunError
 
-__all__ = ["ENGINES", "check_engine", "map_jobs"]
+__all__ = ["ENGINES", "check_engine", "map_jobs", "worker_blas_threads"]
 
 #: The engines :func:`map_jobs` knows.
 ENGINES = ("local", "ray")
@@ -110,6 +115,33 @@ def _run_error(name, err):
                 .rstrip(": "))
 
 
+def worker_blas_threads(jobs):
+    """BLAS threads of each of ``jobs`` workers on this machine: its share of the cores, >= 1.
+
+    OpenBLAS starts one thread per core in every process; ``jobs`` processes doing linear
+    algebra at once then hold ``jobs`` times more threads than cores, and each waits on the
+    others' (a Ray worker gets ``OMP_NUM_THREADS=1`` from Ray itself).
+    """
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover  (not on Linux)
+        cores = os.cpu_count() or 1
+    return max(1, cores // max(int(jobs), 1))
+
+
+def _limit_blas(threads):
+    """A pool worker's initializer: BLAS on ``threads`` threads for the worker's life.
+
+    The variables reach the BLAS libraries the worker loads later (a spawned worker has none
+    yet); threadpoolctl those already loaded (a forked one inherits its parent's).
+    """
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = str(threads)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=threads, user_api="blas")
+
+
 def _map_pool(fn, args, jobs, report, names):
     import multiprocessing
     import sys
@@ -118,7 +150,8 @@ def _map_pool(fn, args, jobs, report, names):
     # A process that has run Ray holds its threads and sockets, which a forked worker inherits
     # broken (it dies): after Ray, the workers are started fresh.
     context = multiprocessing.get_context("spawn") if "ray" in sys.modules else None
-    pool = ProcessPoolExecutor(jobs, mp_context=context)
+    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_limit_blas,
+                               initargs=(worker_blas_threads(jobs),))
     try:
         futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
         for future in as_completed(futures):
