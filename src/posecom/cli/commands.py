@@ -302,6 +302,7 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
         click.echo(f"warning: the estimate is not known to be complete: "
                    f"{session.continue_reason_}", err=True)
     _write_report(out)
+    click.echo(f"score it against the true object: posecom evaluate {out}")
 
 
 @main.command()
