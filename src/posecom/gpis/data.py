@@ -241,6 +241,14 @@ def thin(T, voxel):
     return TrainingSet(X, T.y[first], T.kind[first], T.wrap[first])
 
 
+def _off_surface(points, normals, offset):
+    """The generated points of contacts (paper section 3.2): (p + d n, p - d n), shapes (k, 3)
+    each, outside (y = +1) and inside (y = -1) the object; ``offset`` d in m."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    n = np.asarray(normals, float).reshape(-1, 3)
+    return p + offset * n, p - offset * n
+
+
 def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_SPACING,
                 reach=FREE_POINT_REACH):
     """Free space near the object: the planes of the wraps that touched nothing, and the space
@@ -289,8 +297,7 @@ def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_
                             for o in observations] + [np.zeros((0, 3))])
     if len(swept):
         P = kept(voxel_groups(swept, np.zeros(len(swept), np.int64), spacing)[0])
-        above = np.concatenate([np.asarray(o.contact_points, float).reshape(-1, 3) + offset
-                                * np.asarray(o.contact_normals, float).reshape(-1, 3)
+        above = np.concatenate([_off_surface(o.contact_points, o.contact_normals, offset)[0]
                                 for o in observations])
         dist, _ = cKDTree(above).query(P)
         out.append(P[dist >= offset])
@@ -361,9 +368,10 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         p = np.asarray(obs.contact_points, float).reshape(-1, 3)
         n = _check_unit(np.asarray(obs.contact_normals, float).reshape(-1, 3),
                         f"wrap {obs.key}")
-        parts = [("contact", p), ("above", p + offset * n)]
+        up, down = _off_surface(p, n, offset)
+        parts = [("contact", p), ("above", up)]
         if below:
-            parts.append(("below", p - offset * n))
+            parts.append(("below", down))
         if use_arm_points and obs.complete:
             parts.insert(1, ("arm", np.asarray(obs.arm_points, float).reshape(-1, 3)))
         for name, pts in parts:
