@@ -39,23 +39,30 @@ SESSION_GOAL_S = 120.0
 RECORDED_GOAL_S, RECORDED_GOAL_GB = 180.0, 4.0
 
 
+def _thread_env(threads):
+    """This process's environment with BLAS on ``threads`` threads (None: as it is)."""
+    if threads is None:
+        return None
+    return {**os.environ, "OPENBLAS_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
+
+
 def posecom(*args, threads=None):
     """Run ``posecom ARGS`` in a fresh process: (seconds, peak bytes of that process); its BLAS
     on ``threads`` threads if given (one process of several at a time: their share of the
     cores, posecom.evaluation.engines.worker_blas_threads)."""
-    env = None if threads is None else {**os.environ, "OPENBLAS_NUM_THREADS": str(threads),
-                                        "OMP_NUM_THREADS": str(threads)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
-    subprocess.run([*POSECOM, *map(str, args)], check=True, stdout=subprocess.DEVNULL, env=env)
+    subprocess.run([*POSECOM, *map(str, args)], check=True, stdout=subprocess.DEVNULL,
+                   env=_thread_env(threads))
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     return seconds, max(peak, before) * 1024  # ru_maxrss of the largest child so far
 
 
-def scores(out):
-    """F5 and Chamfer (mm) of ``posecom evaluate OUT``."""
-    subprocess.run([*POSECOM, "evaluate", str(out)], check=True, stdout=subprocess.DEVNULL)
+def scores(out, threads=None):
+    """F5 and Chamfer (mm) of ``posecom evaluate OUT`` (its BLAS as in :func:`posecom`)."""
+    subprocess.run([*POSECOM, "evaluate", str(out)], check=True, stdout=subprocess.DEVNULL,
+                   env=_thread_env(threads))
     final = json.loads((Path(out) / "metrics.json").read_text())
     final = final.get("final", final)
     return final["f5"], final["chamfer_mm"]
@@ -82,7 +89,7 @@ def session(name, config, seed, work, threads=None):
     seconds, _ = posecom("run", "--object", name, "--config", config, "--planes", 12,
                          "--seed", seed, "--no-figures", "--out", out, threads=threads)
     iterations = json.loads((out / "session.json").read_text())["iterations"]
-    f5, chamfer = scores(out)
+    f5, chamfer = scores(out, threads)
     return {"object": name, "robot": config, "seed": seed, "wraps": len(iterations),
             "rows": sum(iterations[-1]["points"].values()), "seconds": seconds, "f5": f5,
             "chamfer": chamfer}

@@ -1,4 +1,5 @@
 import json
+import shlex
 
 import numpy as np
 import pytest
@@ -41,17 +42,17 @@ def test_run_writes_every_output(run, tmp_path):
 def test_run_ends_with_the_command_that_scores_it(run, tmp_path):
     """The last line of ``posecom run`` is the ``posecom evaluate`` of its folder, and that
     command scores the run."""
-    out = tmp_path / "r"
+    out = tmp_path / "a run"  # a space, quoted in the command
     result = run("run", "--object", "sphere", "--max-wraps", 4, "--out", out, "--no-figures",
                  "--region", "paper")
     assert result.exit_code == 0, result.output
     last = result.output.strip().splitlines()[-1]
     prefix = "score it against the true object: posecom "
     assert last.startswith(prefix), last
-    scored = run(*last[len(prefix):].split())
+    scored = run(*shlex.split(last[len(prefix):]))
     assert scored.exit_code == 0, scored.output
     metrics = json.loads((out / "metrics.json").read_text())
-    assert 0.0 <= metrics.get("final", metrics)["f5"] <= 1.0
+    assert metrics["wraps"] == 4 and 0.0 <= metrics["f5"] <= 1.0
 
 
 def test_same_seed_same_files(run, tmp_path):

@@ -251,31 +251,38 @@ def _blas_threads():
     return sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
 
 
-def test_pool_workers_run_blas_on_their_share_of_the_cores():
+def test_pool_workers_run_blas_on_their_share_of_the_cores(monkeypatch):
     """Each of the local pool's workers runs BLAS on cores // jobs threads (>= 1), whatever the
-    parent runs on: two workers on two cores each holding two OpenBLAS threads made the
-    generality set 1.5x slower (docs/cluster.md, "Threads")."""
+    parent runs on, forked or spawned: two workers on two cores each holding two OpenBLAS
+    threads made the generality set 1.5x slower (docs/cluster.md, "Threads")."""
     import os
 
-    import numpy  # noqa: F401  (BLAS loaded here, so the parent has its own count)
-
-    from posecom.evaluation.engines import map_jobs, worker_blas_threads
-
-    cores = len(os.sched_getaffinity(0))
-    assert worker_blas_threads(2) == max(1, cores // 2)
-    assert worker_blas_threads(1) == cores
-    assert worker_blas_threads(10 * cores) == 1
-    seen = {}
-    map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
-    assert seen == {0: [max(1, cores // 2)], 1: [max(1, cores // 2)]}
-    import multiprocessing
+    import numpy  # noqa: F401  (BLAS loaded here, so a forked worker inherits its count)
 
     from posecom.evaluation import engines
 
-    spawned = multiprocessing.get_context("spawn")  # as after Ray: nothing loaded in the worker
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(multiprocessing, "get_context", lambda *a: spawned)
-        mp.setitem(sys.modules, "ray", sys.modules.get("ray") or object())
-        seen.clear()
-        engines.map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
-    assert seen == {0: [max(1, cores // 2)], 1: [max(1, cores // 2)]}
+    for name in engines._THREAD_VARIABLES:  # the user's own limit, tested below
+        monkeypatch.delenv(name, raising=False)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    share = max(1, cores // 2)
+    assert engines.worker_blas_threads(2) == share
+    assert engines.worker_blas_threads(1) == cores
+    assert engines.worker_blas_threads(10 * cores) == 1
+    seen = {}
+    engines.map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
+    assert seen == {0: [share], 1: [share]}
+    # after Ray the workers are spawned: nothing loaded, the variables reach what they load
+    monkeypatch.setitem(sys.modules, "ray", sys.modules.get("ray") or object())
+    seen.clear()
+    engines.map_jobs(_blas_threads, [(), ()], 2, lambda i, r: seen.update({i: r}))
+    assert seen == {0: [share], 1: [share]}
+
+
+def test_a_users_thread_limit_is_kept(monkeypatch):
+    """OPENBLAS_NUM_THREADS=1 set by the user stays 1 in the workers, however many cores."""
+    from posecom.evaluation import engines
+
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    assert engines.worker_blas_threads(1) == 1
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "not a number")
+    assert engines.worker_blas_threads(1) >= 1

@@ -1,6 +1,7 @@
 """Command-line interface: ``posecom`` and its commands (``bench`` in :mod:`posecom.cli.bench`)."""
 
 import math
+import shlex
 import sys
 import warnings
 from pathlib import Path
@@ -302,7 +303,7 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
         click.echo(f"warning: the estimate is not known to be complete: "
                    f"{session.continue_reason_}", err=True)
     _write_report(out)
-    click.echo(f"score it against the true object: posecom evaluate {out}")
+    click.echo(f"score it against the true object: posecom evaluate {shlex.quote(str(out))}")
 
 
 @main.command()

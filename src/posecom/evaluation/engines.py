@@ -8,9 +8,7 @@ tables are the same, timing aside (``docs/cluster.md``).
 
 - ``local`` (the default, nothing to install): a process pool of ``jobs`` workers on this
   machine, or this process for ``jobs`` <= 1. Each worker's BLAS runs on its share of the
-  cores (:func:`worker_blas_threads`): two workers on two cores, each with BLAS's own two
-  threads, took 191 s for the generality set against 124 s on one thread each, the same
-  table (docs/cluster.md, "Threads").
+  cores (:func:`worker_blas_threads`; why: docs/cluster.md, "Threads").
 - ``ray`` (``pip install "posecom[ray]"``): each run a Ray task. With an ``address`` the runs
   go to that running cluster; without one, to a Ray instance already started in this process
   (``ray.init``), else to a local instance of ``jobs`` CPUs started for the sweep. Only what
@@ -115,31 +113,51 @@ def _run_error(name, err):
                 .rstrip(": "))
 
 
+#: The variables BLAS libraries read their thread count from when they load.
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def worker_blas_threads(jobs):
-    """BLAS threads of each of ``jobs`` workers on this machine: its share of the cores, >= 1.
+    """BLAS threads of each of ``jobs`` workers on this machine: its share of the cores.
 
     OpenBLAS starts one thread per core in every process; ``jobs`` processes doing linear
-    algebra at once then hold ``jobs`` times more threads than cores, and each waits on the
+    algebra at once would hold ``jobs`` times more threads than cores, each waiting on the
     others' (a Ray worker gets ``OMP_NUM_THREADS=1`` from Ray itself).
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes running at once.
+
+    Returns
+    -------
+    int
+        ``cores // jobs``, at least 1, and no more than an ``OPENBLAS_NUM_THREADS`` or
+        ``OMP_NUM_THREADS`` the user set.
     """
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover  (not on Linux)
         cores = os.cpu_count() or 1
-    return max(1, cores // max(int(jobs), 1))
+    threads = max(1, cores // max(int(jobs), 1))
+    for name in _THREAD_VARIABLES:
+        given = os.environ.get(name, "")
+        if given.isdigit() and int(given) >= 1:
+            threads = min(threads, int(given))
+    return threads
 
 
 def _limit_blas(threads):
     """A pool worker's initializer: BLAS on ``threads`` threads for the worker's life.
 
     The variables reach the BLAS libraries the worker loads later (a spawned worker has none
-    yet); threadpoolctl those already loaded (a forked one inherits its parent's).
+    yet); threadpoolctl limits those already loaded (a forked worker inherits its parent's).
     """
-    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    for name in _THREAD_VARIABLES:
         os.environ[name] = str(threads)
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(limits=threads, user_api="blas")
+    threadpool_limits(limits=threads)
 
 
 def _map_pool(fn, args, jobs, report, names):
@@ -151,7 +169,7 @@ def _map_pool(fn, args, jobs, report, names):
     # broken (it dies): after Ray, the workers are started fresh.
     context = multiprocessing.get_context("spawn") if "ray" in sys.modules else None
     pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_limit_blas,
-                               initargs=(worker_blas_threads(jobs),))
+                               initargs=(worker_blas_threads(min(jobs, len(args))),))
     try:
         futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
         for future in as_completed(futures):

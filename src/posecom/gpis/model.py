@@ -12,11 +12,11 @@ with the analytic gradient); see :mod:`posecom.gpis.likelihood` and
 returns ``self``, the fitted state ends in ``_``.
 """
 
-import contextlib
 
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.spatial.distance import cdist
+from threadpoolctl import threadpool_limits
 
 from posecom.errors import PosecomError
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
@@ -24,11 +24,6 @@ from posecom.gpis.likelihood import LogMarginalLikelihood, cholesky_state
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton, round_trip
 from posecom.gpis.prior import make_prior
 from posecom.validation import check_array, check_points
-
-try:  # optional (a scikit-learn dependency): pins BLAS to one thread during the fit
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover
-    threadpool_limits = None
 
 #: Default bounds (SI units) of (sigma_f, length_scale, sigma_n); see :class:`GPIS`.
 DEFAULT_BOUNDS = ((0.05, 10.0), (0.003, 0.2), (1e-3, 1.0))
@@ -42,14 +37,12 @@ _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_r
 
 
 def _one_blas_thread():
-    """Context in which BLAS/LAPACK run on one thread, if threadpoolctl is installed.
+    """Context in which BLAS/LAPACK run on one thread.
 
     The fit's LAPACK calls are O(m^3) on m <= a few thousand: OpenBLAS's threads gain little
     there (potri does not scale) and, when another process holds a core, slow small
     factorisations down by 10-20x.
     """
-    if threadpool_limits is None:  # pragma: no cover
-        return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
 
 
