@@ -108,7 +108,7 @@ def _box(extents=(0.04, 0.04, 0.04)):
     (lambda t: _mesh_file(t, "grid.obj", *_tilted_grid()), ("is flat",)),
     (lambda t: ((t / "empty.stl").write_bytes(b""), t / "empty.stl")[1], ("empty",)),
     (lambda t: _mesh_file(t, "mm.stl", _box((40, 40, 40)).vertices, _box().faces),
-     ("millimetres?", "--scale 0.001")),
+     ("a file in millimetres needs --scale 0.001",)),
 ])
 def test_run_refuses_a_mesh(run, tmp_path, make, fragments):
     refused(run("run", "--mesh", make(tmp_path), "--out", tmp_path / "r"), *fragments)

@@ -79,6 +79,28 @@ def test_far_away_mesh_is_refused(run, tmp_path):
     assert result.exit_code == 2 and "out of reach" in result.output
 
 
+@pytest.mark.parametrize("factor, unit, fix", [(1000.0, "millimetres", "--scale 0.001"),
+                                               (100.0, "centimetres", "--scale 0.01")])
+def test_a_mesh_in_other_units_is_refused_with_its_scale(run, tmp_path, factor, unit, fix):
+    """An 8 cm box written in mm (or cm) is refused in one line that names the --scale that
+    makes it 8 cm; with that scale the same file runs."""
+    import trimesh
+
+    box = trimesh.creation.box([0.08, 0.06, 0.1])
+    box.apply_scale(factor)
+    path = tmp_path / f"box_{unit}.stl"
+    box.export(path)
+    result = run("run", "--mesh", path, "--max-wraps", 4, "--no-figures", "--out", tmp_path / "a")
+    assert result.exit_code == 2, result.output
+    assert f"a file in {unit} needs {fix}" in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    kept = run("run", "--mesh", path, "--keep-position", "--out", tmp_path / "k")
+    assert kept.exit_code == 2 and f"a file in {unit} needs {fix}" in kept.output
+    scaled = run("run", "--mesh", path, *fix.split(), "--max-wraps", 4, "--no-figures",
+                 "--out", tmp_path / "b")
+    assert scaled.exit_code == 0, scaled.output
+
+
 def test_export(run, tmp_path):
     import trimesh
 

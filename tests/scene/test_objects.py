@@ -16,13 +16,13 @@ from posecom.scene.objects import (
     DEFAULT_OBJECT,
     SceneObject,
     builtin_object,
-    check_placement,
     export_object,
     fit_limits,
     list_objects,
     load_mesh,
     place_on_table,
 )
+from posecom.scene.placement import check_placement
 
 HAS_PYBULLET = importlib.util.find_spec("pybullet_data") is not None
 NEEDS_PYBULLET = pytest.mark.skipif(not HAS_PYBULLET, reason='pybullet not installed: '

@@ -124,7 +124,7 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     from ..io.rundir import RunFolder
     from ..limits import check_tilts_degrees, check_wrap_choice
     from ..robot.spec import load_spec
-    from ..scene.objects import check_placement
+    from ..scene.placement import check_placement
     from ..wrapping.planes import DIRECTIONS, wrapping_planes
 
     spec = load_spec(config)

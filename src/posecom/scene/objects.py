@@ -26,9 +26,8 @@ from posecom.scene.geometry import SurfaceDistance, profile_arc, profile_line, r
 from posecom.scene.meshcheck import check_solid
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
-__all__ = ["BUILTIN_OBJECTS", "DEFAULT_OBJECT", "DEFAULT_REACH", "DEFAULT_CLEARANCE",
-           "ObjectInfo", "SceneObject", "builtin_object", "check_placement", "export_object",
-           "fit_limits", "list_objects", "load_mesh", "place_on_table"]
+__all__ = ["BUILTIN_OBJECTS", "DEFAULT_OBJECT", "ObjectInfo", "SceneObject", "builtin_object",
+           "export_object", "fit_limits", "list_objects", "load_mesh", "place_on_table"]
 
 #: The built-in objects, in the order of the paper's Fig. 9.
 BUILTIN_OBJECTS = ("bottle", "apple", "sphere", "bunny", "pentagon", "vase")
@@ -37,10 +36,6 @@ DEFAULT_OBJECT = "apple"
 FOOTPRINT_MARGIN = 0.02
 #: Headroom (m) kept between an object's top and the top of the query region.
 TOP_MARGIN = 0.005
-#: Default reach (m) for :func:`check_placement`: 3 sections of at most 0.15 m (paper, section 4).
-DEFAULT_REACH = 0.45
-#: Default clearance (m) an object keeps from the robot base point.
-DEFAULT_CLEARANCE = 0.02
 _BUNNY_HINT = 'pip install "posecom[bunny]"'
 _CENTRE_XY = (0.05, 0.05)
 
@@ -432,47 +427,6 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
     return SceneObject(stem, str(path), mesh, T,
                        f"{stem}: {len(f)} faces from {path.name}"
                        + ("" if mesh.is_watertight else " (open surface)"))
-
-
-def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
-                    clearance=DEFAULT_CLEARANCE):
-    """Raise if the robot cannot work on the object where it is.
-
-    Parameters
-    ----------
-    obj : SceneObject
-        The placed object.
-    base_point : array-like, shape (3,)
-        The robot base point (world frame).
-    reach, clearance : float
-        Largest and smallest admissible distance (m) from the base point to the surface.
-
-    Returns
-    -------
-    float
-        Distance (m) from the base point to the object's surface.
-
-    Raises
-    ------
-    MeshError
-        If the object is mostly below the table (min z < -1e-4 or max z <= 0), out of reach, or
-        encloses the base point or comes within ``clearance`` of it; the message names the fix.
-    """
-    base = np.asarray(base_point, dtype=np.float64).reshape(1, 3)
-    zmin, zmax = obj.bounds[:, 2]
-    if zmin < -1e-4 or zmax <= 0.0:
-        raise MeshError(f"object {obj.name!r} lies below the table (z from {zmin:.4g} to "
-                        f"{zmax:.4g} m, table at z = 0); use --recentre to stand it on the table")
-    d = float(obj.distance.distance(base)[0])
-    if d > reach:
-        raise MeshError(f"object {obj.name!r} is out of reach: {d:.3g} m from the robot base, "
-                        f"reach {reach:.3g} m; units must be metres - use --fit-region/--recentre "
-                        f"or --scale")
-    if d < clearance or obj.distance.contains(base)[0]:
-        raise MeshError(f"object {obj.name!r} intersects or comes within {clearance:.3g} m of "
-                        f"the robot base (distance {d:.3g} m); move it away with --recentre, "
-                        f"or --fit-region/--scale to shrink it")
-    return d
 
 
 def export_object(obj, path):

@@ -29,7 +29,7 @@ STATE_FORMAT = "posecom.run-state/1"
 
 def check_scene(obj, spec, region, planes):
     """The simulator's checks of the scene: reach, base, region, the arm's initial poses."""
-    from ..scene.objects import check_placement
+    from ..scene.placement import check_placement
     from ..wrapping.clearance import check_initial_clearance
     from .session import check_object_in_region
 

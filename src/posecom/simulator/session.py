@@ -12,6 +12,7 @@ from ..budget import check_training_points, settings_region_points, training_poi
 from ..errors import MeshError
 from ..io.wraps import observation_from_record
 from ..region import region_name
+from ..scene.placement import scale_hint
 from ..session.explore import CandidatePlane, Session
 from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, planes_for_region, wrapping_planes
 from ..wrapping.planner import plan_wrap
@@ -59,8 +60,8 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
     if np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance):
         return
     size = np.round(1e3 * (hi - lo)).astype(int).tolist()
-    units = " (a mesh in millimetres? meshes are read in metres: --scale 0.001)" \
-        if np.max(hi - lo) > 2.0 else ""
+    hint = scale_hint(float(np.max(hi - lo)))
+    units = f" (meshes are read in metres; {hint})" if hint else ""
     raise MeshError(f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
                     f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m) does not fit "
                     f"the query region {region.tolist()} with {clearance * 1e3:g} mm to spare"
