@@ -48,6 +48,12 @@ def _scale_points(factor):
     return mutate
 
 
+def _flip_normals(doc):
+    for w in doc["wraps"]:
+        for c in w["contacts"]:
+            c["normal"] = [-v for v in c["normal"]]
+
+
 def _many_contacts(count, wraps=1):
     def mutate(doc):
         for w in doc["wraps"][:wraps]:
@@ -78,6 +84,7 @@ C3 = ("wraps", 0, "contacts", 3)
     (_set((*C3, "point"), lambda p: [p[0], p[1], -5.0]), ("contacts[3].point", "5 m outside",
                                                           "wrong units")),
     (_scale_points(1000.0), ("millimetres?", "divide by 1000")),
+    (_flip_normals, ("contact normals point into the object", "flip their sign")),
     (_set((*C3, "normal"), [0, 0, 2]), ("contacts[3].normal: not a unit vector",)),
     (_set((*C3, "point"), ["0.05", 0, 0]), ("contacts[3].point[0]: expected a number",)),
     (_set((*C3, "point"), [0.05, 0.05]), ("contacts[3].point: expected 3 numbers, got 2",)),
