@@ -26,6 +26,9 @@ def test_run_writes_every_output(run, tmp_path):
         assert len(it["uncertainties"]) == 12 - it["iteration"]
     assert its[3]["chosen"]["plane"] == its[4]["plane"]["index"].__str__() + \
         its[4]["plane"]["direction"]
+    wrap_set = json.loads((out / "wraps.json").read_text())["wrap_set"]  # for posecom estimate
+    assert [f"{e['index']}{e['direction']}" for e in wrap_set] == [
+        f"{i}{d}" for i in range(6) for d in ("ccw", "cw")]
     points = np.load(out / "points.npz")
     assert points["X"].shape == (len(points["y"]), 3)
     assert sum(its[-1]["points"].values()) == len(points["y"])
@@ -74,19 +77,29 @@ def test_same_seed_same_files(run, tmp_path):
 
 
 def test_estimate_from_recorded_wraps(run, tmp_path):
-    result = run("wrap", "--object", "sphere", "--all", "--planes", 3, "--out", tmp_path / "w",
+    """posecom wrap records its wrap set (6 planes x 2 directions); posecom estimate on two of
+    its wraps recommends among the 10 others, with no warning that the wraps are off the set."""
+    result = run("wrap", "--object", "sphere", "--plane", 2, "--out", tmp_path / "w",
                  "--no-figures")
     assert result.exit_code == 0, result.output
+    document = json.loads((tmp_path / "w" / "wraps.json").read_text())
+    assert [(e["index"], e["direction"]) for e in document["wrap_set"]] == [
+        (i, d) for i in range(6) for d in ("ccw", "cw")]
     result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "e",
-                 "--no-figures", "--region", "paper")
+                 "--no-figures")
     assert result.exit_code == 0, result.output
-    assert "next plane:" in result.output
+    assert "next plane:" in result.output and "off their plane" not in result.output
+    assert "off its plane" not in result.output and "deg from plane" not in result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
     (it,) = doc["iterations"]
-    # The 3 planes x 2 directions were used; the recommendation is among the 6 others.
-    assert len(it["uncertainties"]) == 6
+    assert sorted(it["uncertainties"]) == sorted(f"{i}{d}" for i in range(6) for d in
+                                                 ("ccw", "cw") if i != 2)
     assert it["chosen"]["plane"] in it["uncertainties"]
     assert (tmp_path / "e" / "estimate.ply").exists()
+    # --planes chooses the set instead: the workspace's 16, which the wraps are not on
+    result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "g",
+                 "--no-figures", "--planes", 16)
+    assert "deg from plane" in result.output
     # Points outside the region stay data but do not grow it: a warning, the region kept.
     result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "f",
                  "--region", "0.03,0.07,0.03,0.07,0,0.05", "--no-figures")

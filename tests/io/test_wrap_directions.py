@@ -17,8 +17,8 @@ def test_the_schema_names_the_directions_the_code_does():
 
     def walk(node):
         if isinstance(node, dict):
-            if "direction" in node and isinstance(node["direction"], dict):
-                enums.append(node["direction"].get("enum"))
+            if isinstance(node.get("direction"), dict) and "enum" in node["direction"]:
+                enums.append(node["direction"]["enum"])  # the one definition; the rest $ref it
             for v in node.values():
                 walk(v)
         elif isinstance(node, list):

@@ -125,7 +125,7 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     from ..limits import check_tilts_degrees, check_wrap_choice
     from ..robot.spec import load_spec
     from ..scene.placement import check_placement
-    from ..wrapping.planes import DIRECTIONS, wrapping_planes
+    from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, wrapping_planes
 
     spec = load_spec(config)
     check_taxels(spec)
@@ -133,14 +133,15 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     check_tilts_degrees(tilt_min, tilt_max, plane_count)
     obj = load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up)
     check_placement(obj, spec.base[:3, 3], reach=spec.reach, clearance=2 * spec.radius)
-    planes = wrapping_planes(spec, plane_count, (math.radians(tilt_min), math.radians(tilt_max)),
-                             DIRECTIONS if direction is None else [direction])
-    planes = [p for p in planes if plane_index in (None, p.index)]
+    wrap_set = wrapping_planes(spec, plane_count, (math.radians(tilt_min), math.radians(tilt_max)),
+                               ALL_DIRECTIONS if direction == "cw-low" else DIRECTIONS)
+    planes = [p for p in wrap_set if plane_index in (None, p.index)
+              and direction in (None, p.direction)]
     with RunFolder(out or Path("out") / obj.name, overwrite, "wrap") as out:
-        _wrap_planes(obj, spec, planes, out, no_figures)
+        _wrap_planes(obj, spec, planes, out, no_figures, wrap_set)
 
 
-def _wrap_planes(obj, spec, planes, out, no_figures):
+def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
     from ..io.files import write_json
     from ..io.wraps import wraps_document
@@ -158,7 +159,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures):
                                  result.status, len(result.contacts), len(result.arm_points),
                                  result.enclosing_steps + result.advancing_steps,
                                  f"{result.time_ms:.1f}"))
-        write_json(out / "wraps.json", wraps_document(spec, obj, results))
+        write_json(out / "wraps.json", wraps_document(spec, obj, results, wrap_set=wrap_set))
         if not no_figures:
             from ..report.figures import plot_wrap
 
@@ -256,7 +257,7 @@ def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_ite
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
                            save_iterations=save_iterations)
     recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
-                            turntable=turntable)
+                            turntable=turntable, wrap_set=planes)
     _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
 
 
@@ -332,8 +333,9 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     document, observations = read_wraps(data)
     robot = document.get("robot")
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
+    chosen = options["plane_count"] is not None or options["directions"] is not None
     settings, planes = session_setup(spec, pop_session_options(options))
-    candidates = wrap_set_candidates(document, planes, str(data))
+    candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen)
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data))
     m = check_recorded(observations, settings)

@@ -176,17 +176,33 @@ _FIX = {"point": "every coordinate must be a finite number (m); fix or drop that
         "arm": "every coordinate must be a finite number (m); fix or drop that point"}
 
 
-def _check_wrap(i, wrap, source):
-    plane = wrap["plane"]
+def _check_plane(where, plane, source):
+    """A plane's unit normal, point and tilt, if given, finite (``where`` names it)."""
     for key, unit in (("normal", True), ("point", False)):
         if key in plane:
             _, problem = _first_bad([plane[key]], unit)
             if problem:
                 fix = _FIX["normal"] if unit else "it must be a finite point of the plane (m)"
-                raise DataError(f"{source}: wraps[{i}].plane.{key}: {problem}; {fix}")
+                raise DataError(f"{source}: {where}.{key}: {problem}; {fix}")
     if "tilt" in plane and not (abs(plane["tilt"]) < 1e308 and math.isfinite(plane["tilt"])):
-        raise DataError(f"{source}: wraps[{i}].plane.tilt: {_short(plane['tilt'])}; give the "
+        raise DataError(f"{source}: {where}.tilt: {_short(plane['tilt'])}; give the "
                         f"plane's tilt from the table (rad) or leave the key out")
+
+
+def _check_wrap_set(entries, source):
+    """The recorded wrap set: finite unit normals, each plane and direction once."""
+    seen = {}
+    for i, entry in enumerate(entries):
+        _check_plane(f"wrap_set[{i}]", entry, source)
+        key = (int(entry["index"]), entry["direction"])
+        if key in seen:
+            raise DataError(f"{source}: wrap_set[{i}]: plane {key[0]} {key[1]} again (first in "
+                            f"wrap_set[{seen[key]}]); list each wrap of the set once")
+        seen[key] = i
+
+
+def _check_wrap(i, wrap, source):
+    _check_plane(f"wraps[{i}].plane", wrap["plane"], source)
     contacts = wrap["contacts"]
     for key, unit in (("point", False), ("normal", True), ("tangent", False)):
         rows = [c.get(key, [0.0, 0.0, 0.0]) for c in contacts]
@@ -246,6 +262,7 @@ def check_document(document, source="wraps.json"):
         _check_wrap(i, wrap, source)
     _check_repeats(document["wraps"], source)
     _check_outward(document["wraps"], source)
+    _check_wrap_set(document.get("wrap_set", []), source)
 
 
 def _check_outward(wraps, source):

@@ -6,6 +6,7 @@
       "format": "posecom.wraps/1",
       "robot": {<RobotSpec fields>, "radius": ..., "base": 4x4},
       "object": {"name": ..., "source": ..., "transform": 4x4},
+      "wrap_set": [{"index", "direction", "tilt", "normal", "point"}],  (optional)
       "wraps": [{"plane": {"index", "tilt", "normal"}, "direction", "status", "reason",
                  "initial_config", "final_config", "trajectory",
                  "contacts": [{"point", "normal", "tangent", "section", "taxel"}],
@@ -26,11 +27,13 @@ WRAPS_FORMAT = "posecom.wraps/1"
 WRAP_DIRECTIONS = ("ccw", "cw", "cw-low")
 
 
-def wraps_document(spec, obj, results, turntable=None):
+def wraps_document(spec, obj, results, turntable=None, wrap_set=None):
     """The ``wraps.json`` document for a robot, a placed object and a list of WrapResult.
 
     With a :class:`~posecom.simulator.turntable.Turntable`, its axis and angles are recorded as
-    ``turntable`` (the wraps are then in the object frame, docs/wraps-json.md).
+    ``turntable`` (the wraps are then in the object frame, docs/wraps-json.md). With
+    ``wrap_set`` (the robot's planes, WrapPlane or CandidatePlane), every wrap it can make is
+    recorded as ``wrap_set``: ``posecom estimate`` then recommends among those planes.
     """
     document = {
         "format": WRAPS_FORMAT,
@@ -41,7 +44,31 @@ def wraps_document(spec, obj, results, turntable=None):
     }
     if turntable is not None:
         document["turntable"] = turntable.to_dict()
+    if wrap_set is not None:
+        document["wrap_set"] = [wrap_set_entry(p) for p in wrap_set]
     return document
+
+
+def wrap_set_entry(plane):
+    """One ``wrap_set`` entry: a plane's index, direction, tilt (rad), unit normal and point."""
+    point = plane.origin if hasattr(plane, "origin") else plane.point
+    return {"index": int(plane.index), "direction": plane.direction, "tilt": float(plane.tilt),
+            "normal": [float(v) for v in plane.normal], "point": [float(v) for v in point]}
+
+
+def recorded_wrap_set(document):
+    """The candidate planes of a document's ``wrap_set`` (a list of CandidatePlane), or None."""
+    import numpy as np
+
+    from ..session.settings import CandidatePlane
+
+    entries = document.get("wrap_set")
+    if not entries:
+        return None
+    return [CandidatePlane(int(e["index"]), e["direction"],
+                           np.asarray(e.get("point", [0.0, 0.0, 0.0]), float),
+                           np.asarray(e["normal"], float) / np.linalg.norm(e["normal"]),
+                           float(e.get("tilt", float("nan")))) for e in entries]
 
 
 def observation_from_record(record, where="wrap"):

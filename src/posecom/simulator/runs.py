@@ -102,12 +102,16 @@ class WrapRecorder:
         The skin-noise generator's ``bit_generator.state`` to continue from (a resumed run).
     turntable : Turntable, optional
         Recorded in ``wraps.json`` (:mod:`posecom.simulator.turntable`).
+    wrap_set : list of WrapPlane, optional
+        The run's wrap set, recorded in ``wraps.json`` (``posecom estimate`` recommends among
+        it); not with a turntable, whose candidates are its planes at every table angle.
     """
 
     def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0, records=(),
-                 seen=(), noise_state=None, turntable=None):
+                 seen=(), noise_state=None, turntable=None, wrap_set=None):
         self.out, self.spec, self.obj, self.figures = out, spec, obj, figures
         self.turntable = turntable
+        self.wrap_set = None if turntable is not None else wrap_set
         self.records, self.seen = list(records), list(seen)
         self._noise = self.rng = None
         if any(skin_noise):
@@ -120,7 +124,7 @@ class WrapRecorder:
 
     def on_wrap(self, result, index):
         self.records.append(result.to_dict())
-        document = wraps_document(self.spec, self.obj, [], self.turntable)
+        document = wraps_document(self.spec, self.obj, [], self.turntable, self.wrap_set)
         write_json(self.out / "wraps.json", {**document, "wraps": self.records})
         if self.figures:
             from ..report.figures import plot_wrap
@@ -316,7 +320,7 @@ def resume_run(out, figures=True, save_iterations=False):
     recorder = WrapRecorder(out, spec, object_from_record(header.get("object")), figures,
                             (noise.get("position_std", 0.0), noise.get("normal_std", 0.0)),
                             settings.seed, wraps[:done], explorer.observations_,
-                            state.get("skin_noise_rng"), turntable=table)
+                            state.get("skin_noise_rng"), turntable=table, wrap_set=planes)
     return ResumedRun(obj=recorder.obj, spec=spec, settings=settings, planes=planes,
                       plane_count=state["plane_count"], explorer=explorer, writer=writer,
                       recorder=recorder)

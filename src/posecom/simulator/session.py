@@ -73,20 +73,26 @@ def candidate_planes(planes):
     return [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt) for p in planes]
 
 
-def wrap_set_candidates(document, planes, source="wraps.json"):
-    """The candidates of recorded wraps: the robot's wrap set, or with the document's
-    ``turntable`` every plane at every table angle (:mod:`posecom.simulator.turntable`; the
-    wraps are then in the object frame, docs/wraps-json.md).
+def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
+    """The candidates of recorded wraps: the document's ``wrap_set`` if it has one (and
+    ``recorded``), else ``planes``; with the document's ``turntable``, every plane of ``planes``
+    at every table angle (:mod:`posecom.simulator.turntable`; the wraps are then in the object
+    frame, docs/wraps-json.md).
 
     Parameters
     ----------
     document : dict
         A read ``wraps.json``.
     planes : sequence of WrapPlane
-        The robot's wrap set.
+        The robot's wrap set as the options give it.
+    recorded : bool
+        Take the document's own wrap set where it has one (False: the user chose ``planes``).
     """
+    from ..io.wraps import recorded_wrap_set
+
     if document.get("turntable") is None:
-        return candidate_planes(planes)
+        own = recorded_wrap_set(document) if recorded else None
+        return candidate_planes(planes) if own is None else own
     from .turntable import Turntable, turntable_candidates
 
     table = Turntable.from_dict(document["turntable"], f"{source}: turntable")
