@@ -80,7 +80,8 @@ def test_far_away_mesh_is_refused(run, tmp_path):
 
 
 @pytest.mark.parametrize("factor, unit, fix", [(1000.0, "millimetres", "--scale 0.001"),
-                                               (100.0, "centimetres", "--scale 0.01")])
+                                               (100.0, "centimetres", "--scale 0.01"),
+                                               (1 / 0.0254, "inches", "--scale 0.0254")])
 def test_a_mesh_in_other_units_is_refused_with_its_scale(run, tmp_path, factor, unit, fix):
     """An 8 cm box written in mm (or cm) is refused in one line that names the --scale that
     makes it 8 cm; with that scale the same file runs."""
@@ -92,10 +93,10 @@ def test_a_mesh_in_other_units_is_refused_with_its_scale(run, tmp_path, factor, 
     box.export(path)
     result = run("run", "--mesh", path, "--max-wraps", 4, "--no-figures", "--out", tmp_path / "a")
     assert result.exit_code == 2, result.output
-    assert f"a file in {unit} needs {fix}" in result.output
+    assert f"{unit} needs {fix}" in result.output
     assert len(result.output.strip().splitlines()) == 1
     kept = run("run", "--mesh", path, "--keep-position", "--out", tmp_path / "k")
-    assert kept.exit_code == 2 and f"a file in {unit} needs {fix}" in kept.output
+    assert kept.exit_code == 2 and f"{unit} needs {fix}" in kept.output
     scaled = run("run", "--mesh", path, *fix.split(), "--max-wraps", 4, "--no-figures",
                  "--out", tmp_path / "b")
     assert scaled.exit_code == 0, scaled.output

@@ -103,7 +103,9 @@ def objects(export):
 @click.option("--direction", type=click.Choice(list(WRAP_DIRECTIONS)),
               help="Only this direction (default: the paper's two, ccw and cw).")
 @click.option("--planes", "plane_count", type=int, default=6, show_default=True,
-              help="Number of wrapping planes (tilts); each is wrapped cw and ccw.")
+              help="Number of wrapping planes (tilts) of the paper's wrap set; each is "
+                   "wrapped ccw and cw (--direction cw-low for the third direction of "
+                   "`posecom run`'s set).")
 @click.option("--tilt-min", type=float, default=10.0, show_default=True,
               help="Smallest tilt from the table (degrees).")
 @click.option("--tilt-max", type=float, default=50.0, show_default=True,
@@ -185,7 +187,9 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
               default="active", show_default=True, help="How the next plane is chosen.")
 @click.option("--initial", "n_initial", type=int, default=4, show_default=True,
               help="Random initial planes.")
-@click.option("--max-wraps", type=int, default=None, help="Stop after this many wraps.")
+@click.option("--max-wraps", type=int, default=None,
+              help="Stop after this many wraps (default: no bound; the stop rule or the "
+                   "planes end the run).")
 @click.option("--skin-noise", nargs=2, type=float, default=(0.0, 0.0), show_default=True,
               metavar="POS NORMAL",
               help="Tactile skin noise: contact position std (m) and normal std (rad).")

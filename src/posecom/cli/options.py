@@ -23,7 +23,8 @@ def object_options(f):
                      help="Place a --mesh on the table beside the arm, 2 cm clear of the base "
                           "axis (docs/conventions.md), or keep the file's coordinates.")(f)
     f = click.option("--fit-region", is_flag=True,
-                     help="Scale the mesh uniformly to fit the paper's 10 x 10 x 8 cm box.")(f)
+                     help="Scale the mesh uniformly to the size of the paper's objects (to fit "
+                          "its 10 x 10 x 8 cm box), whatever --region.")(f)
     f = click.option("--scale", type=float, default=1.0, show_default=True,
                      help="Multiply the mesh coordinates (e.g. 0.001 for millimetres).")(f)
     f = click.option("--mesh", type=click.Path(dir_okay=False),
@@ -94,23 +95,26 @@ def session_options(f):
                           "(docs/estimation.md).")(f)
     f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default=None,
                      help="The final estimate: a fit on the final data alone ('cold', the "
-                          "default, what `posecom estimate` reproduces) or the last "
-                          "warm-started fit.")(f)
+                          "default: the same wraps give the same estimate in `run` and "
+                          "`estimate`) or a session's last warm-started fit.")(f)
     f = _training_set_options(f)
     f = click.option("--grid-step", type=float, default=None,
                      help="Grid step of the isosurface (m); default 0.004.")(f)
     f = click.option("--threshold", type=float, default=0.15, show_default=True,
-                     help="Stop when the largest plane uncertainty is below it.")(f)
+                     help="Uncertainty threshold (u / sigma_f): `run` stops when every plane "
+                          "is below it; `estimate` says whether the estimate is known.")(f)
     f = click.option("--seed", type=int, default=0, show_default=True,
-                     help="Seeds the initial planes, the random strategy and the skin noise "
-                          "(0..2^32-1).")(f)
+                     help="Seeds the random choices (0..2^32-1): the initial planes, the "
+                          "random strategy and the skin noise of `run`; the random strategy's "
+                          "recommendation of `estimate`.")(f)
     f = click.option("--overwrite", is_flag=True,
                      help="Replace the run the --out folder holds (only the files posecom "
                           "wrote: session.json, wraps.json, points.npz, estimate.ply, "
                           "figures/, iterations/...).")(f)
     f = click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")(f)
     f = click.option("--save-iterations", is_flag=True,
-                     help="Also write iterations/estimate_NN.ply after every wrap.")(f)
+                     help="Also write iterations/estimate_NN.ply after every fit (every wrap "
+                          "of `run`, the one fit of `estimate`).")(f)
     return f
 
 

@@ -23,13 +23,16 @@ FILE_UNITS = ((1e-3, "millimetres"), (1e-2, "centimetres"), (0.0254, "inches"))
 def scale_hint(size):
     """The ``--scale`` that makes an object ``size`` (m) across a tabletop one, as a phrase.
 
-    For an object over 60 cm: the factor of the first of :data:`FILE_UNITS` that makes it
-    2-60 cm (``"it is 80 m across: a file in millimetres needs --scale 0.001"``); else "".
+    For an object over 60 cm: the factor of each of :data:`FILE_UNITS` that makes it 2-60 cm
+    (``"it is 80 m across: a file in millimetres needs --scale 0.001"``; two when both fit,
+    e.g. centimetres and inches); else "".
     """
-    for factor, unit in FILE_UNITS:
-        if size > 0.6 and 0.02 <= size * factor <= 0.6:
-            return f"it is {size:.3g} m across: a file in {unit} needs --scale {factor:g}"
-    return ""
+    fits = [(factor, unit) for factor, unit in FILE_UNITS
+            if size > 0.6 and 0.02 <= size * factor <= 0.6]
+    if not fits:
+        return ""
+    return f"it is {size:.3g} m across: a file in " + ", in ".join(
+        f"{unit} needs --scale {factor:g}" for factor, unit in fits)
 
 
 def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
