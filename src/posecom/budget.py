@@ -228,6 +228,10 @@ def grid_count(region, step):
     return int(np.prod(np.ceil(extent / float(step) - 1e-9) + 1))
 
 
+#: A region side (m) beyond any tabletop arm's (reach 0.6 m): the grid refusal asks about units.
+LARGEST_REGION_SIDE = 2.0
+
+
 def check_grid(region, step, m, model="auto"):
     """Refuse an isosurface grid that exceeds the memory, or the time budget with m points."""
     from .gpis.local import MAX_EXPERT_ROWS
@@ -241,14 +245,17 @@ def check_grid(region, step, m, model="auto"):
     need, seconds = GRID_BYTES_PER_POINT * float(n), per_point * n
     if need <= memory_limit() and seconds <= time_budget():
         return
-    volume = float(np.prod(np.ptp(np.asarray(region, float), axis=1)))
+    sides = np.ptp(np.asarray(region, float), axis=1)
+    volume = float(np.prod(sides))
     n_max = min(memory_limit() / GRID_BYTES_PER_POINT, time_budget() / per_point)
     step_min = (volume / max(n_max, 1.0)) ** (1.0 / 3.0)
+    units = (f"; a region {sides.max():.3g} m wide is no tabletop: wrong units? posecom reads "
+             f"metres" if sides.max() > LARGEST_REGION_SIDE else "")
     raise ResourceError(f"{n:,} grid points (region {volume:.3g} m^3 at a {step * 1e3:g} mm "
                         f"step): the isosurface needs {human_bytes(need)} and about "
                         f"{human_seconds(seconds)} with {m:,} training points "
                         f"({_limits_text('isosurface')}); use --grid-step "
-                        f"{_round_up(step_min)} or more, or a smaller --region")
+                        f"{_round_up(step_min)} or more, or a smaller --region{units}")
 
 
 def _round_up(x):

@@ -176,3 +176,21 @@ def test_a_ctrl_c_in_estimate_is_one_line_and_status_130(run, tmp_path, monkeypa
     assert result.exit_code == 130
     assert result.output.strip().splitlines()[-1] == "error: interrupted"
     assert "Traceback" not in result.output
+
+
+def test_run_says_what_mesh_it_read_and_where_it_stands(run, tmp_path):
+    """A --mesh run first says what was read (faces, open or closed), its size and its place:
+    an open box (two triangles missing) is named an open surface, a closed one is not."""
+    import trimesh
+
+    box = trimesh.creation.box([0.08, 0.06, 0.1])
+    for name, faces in (("closed", box.faces), ("open", box.faces[2:])):
+        path = tmp_path / f"{name}.stl"
+        trimesh.Trimesh(box.vertices, faces).export(path)
+        result = run("run", "--mesh", path, "--max-wraps", 4, "--no-figures",
+                     "--out", tmp_path / name)
+        assert result.exit_code == 0, result.output
+        first = result.output.splitlines()[0]
+        assert first.startswith(f"mesh {name}: {len(faces)} faces from {name}.stl"), first
+        assert ("an open surface" in first) == (name == "open")
+        assert "8.0 x 6.0 x 10.0 cm" in first

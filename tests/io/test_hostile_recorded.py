@@ -147,6 +147,7 @@ def test_estimate_refuses_a_file_that_is_not_wraps(run, tmp_path, content, fragm
     (("--offset", 0.5), ("offset 0.5 m",)),
     (("--seed", -1), ("seed must be",)),
     (("--grid-step", 0.0002), ("grid points",)),
+    (("--region", "0,100,0,100,0,80"), ("grid points", "100 m wide", "wrong units?")),
 ])
 def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
     path = tmp_path / "data.json"

@@ -226,6 +226,11 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
     settings, planes = session_setup(spec, options, strategy=strategy, n_initial=n_initial,
                                       max_wraps=max_wraps)
     turntable = check_run(obj, spec, settings, planes, skin_noise, *table_options)
+    if mesh is not None:  # what was read and where it stands, before minutes of work on it
+        size = " x ".join(f"{100 * e:.1f}" for e in obj.extents)
+        click.echo(f"mesh {obj.description}, {size} cm, on the table at x, y = "
+                   f"{obj.bounds[0, 0]:.3f}..{obj.bounds[1, 0]:.3f}, "
+                   f"{obj.bounds[0, 1]:.3f}..{obj.bounds[1, 1]:.3f} m")
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
                      save_iterations, plane_count, turntable)

@@ -426,7 +426,9 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
     stem = name or path.stem
     return SceneObject(stem, str(path), mesh, T,
                        f"{stem}: {len(f)} faces from {path.name}"
-                       + ("" if mesh.is_watertight else " (open surface)"))
+                       + ("" if mesh.is_watertight else " (an open surface: touched as it "
+                                                         "is; its inside, for the IoU, by "
+                                                         "winding number)"))
 
 
 def export_object(obj, path):
