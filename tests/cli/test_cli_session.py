@@ -89,6 +89,7 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
                  "--no-figures")
     assert result.exit_code == 0, result.output
     assert "next plane:" in result.output and "off their plane" not in result.output
+    assert "lie outside" not in result.output  # arm points beyond the region are the arm's
     assert "off its plane" not in result.output and "deg from plane" not in result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
     (it,) = doc["iterations"]
@@ -103,7 +104,7 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
     # Points outside the region stay data but do not grow it: a warning, the region kept.
     result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "f",
                  "--region", "0.03,0.07,0.03,0.07,0,0.05", "--no-figures")
-    assert "recorded points lie outside the query region" in result.output
+    assert "recorded contacts lie outside the query region" in result.output
     doc = json.loads((tmp_path / "f" / "session.json").read_text())
     assert doc["settings"]["region"] == [[0.03, 0.07], [0.03, 0.07], [0.0, 0.05]]
 

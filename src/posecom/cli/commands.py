@@ -369,7 +369,7 @@ def _report_estimate(r, writer, observations, settings, out):
     from ..simulator.runs import finish
 
     if r.outside:
-        click.echo(f"warning: {r.outside} recorded points lie outside the query region "
+        click.echo(f"warning: {r.outside} recorded contacts lie outside the query region "
                    f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
                    err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)

@@ -400,8 +400,8 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
     Returns
     -------
     RecordedEstimate
-        ``outside`` counts the recorded points outside the query region: they stay in T but
-        do not grow the region.
+        ``outside`` counts the recorded contacts outside the query region: they stay in T but
+        do not grow the region (arm points may lie anywhere the arm goes).
     """
     from .engine import Explorer
 
@@ -410,7 +410,7 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
     explorer = Explorer.from_recorded(observations, candidates, settings, strategy)
     a, record, step = explorer.assessment_, explorer.iterations_[-1], explorer.ask()
     region = np.asarray(settings.region)
-    X = a.training_set.X[a.training_set.wrap >= 0]  # the wraps' own points, not derived ones
+    X = a.training_set.X[a.training_set.kind == "contact"]  # on the object, which it holds
     outside = int(np.count_nonzero(np.any((region[:, 0] > X) | (region[:, 1] < X), axis=1)))
     return RecordedEstimate(a, record, explorer.stop_reason_,
                             None if step.done else step.plane, explorer.continue_reason_,
