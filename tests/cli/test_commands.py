@@ -194,3 +194,17 @@ def test_run_says_what_mesh_it_read_and_where_it_stands(run, tmp_path):
         assert first.startswith(f"mesh {name}: {len(faces)} faces from {name}.stl"), first
         assert ("an open surface" in first) == (name == "open")
         assert "8.0 x 6.0 x 10.0 cm" in first
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly():
+    """``posecom objects | head -0``: the pipe closed before the output is written ends the
+    command with SIGPIPE's status and nothing on stderr (not "error: Broken pipe")."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "from posecom.cli import main; main()",
+                              "objects"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()  # before the child has imported anything, let alone written
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 141, err
+    assert err.decode().strip() == ""

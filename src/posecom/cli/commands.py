@@ -61,10 +61,22 @@ class _Group(click.Group):
                 _fail(str(err), 3)
             except PosecomError as err:
                 _fail(str(err))
+            except BrokenPipeError:  # `posecom ... | head`: the reader left; say nothing more
+                _quiet_exit()
             except OSError as err:
                 _fail(f"{err.strerror or err}: {err.filename or ''}".rstrip(": "))
             except KeyboardInterrupt:  # `run` and `bench` keep their work and say so first
                 _fail("interrupted", 130)
+
+
+def _quiet_exit():
+    """Exit as a program killed by SIGPIPE (141), with stdout pointed at /dev/null so that
+    Python's own flush at exit does not raise again."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    sys.exit(141)
 
 
 @click.group(cls=_Group)
