@@ -305,6 +305,10 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
                f"{len(planes)} candidate wraps -> {out}/")
     click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
                f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
+    click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
+               "walls, f free space")
+    click.echo("  why: initial, the strategy's name, or search while nothing is touched; max u: "
+               "of the planes left (- none measured)")
     start = time.perf_counter()
     try:
         with bar:
