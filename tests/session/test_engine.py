@@ -153,6 +153,19 @@ def test_recorded_wraps_then_the_robot(sphere):
         assert explorer.iterations_[-1].why == "active" and len(explorer.observations_) == 5
 
 
+def test_recorded_wraps_with_inward_normals_are_refused(sphere):
+    """Observations handed to the engine directly (no wraps.json) get the reader's check:
+    normals flipped into the object are refused in one line, the same wraps unflipped are not."""
+    import dataclasses
+
+    records, candidates = sphere
+    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "4ccw", "5cw")]
+    flipped = [dataclasses.replace(w, contact_normals=-w.contact_normals) for w in wraps]
+    with pytest.raises(DataError, match=r"of \d+ contact normals point into the object"):
+        Explorer.from_recorded(flipped, candidates, SessionSettings(**SETTINGS))
+    Explorer.from_recorded(wraps, candidates, SessionSettings(**SETTINGS))
+
+
 def missed(record):
     """The observation of a wrap that touched nothing (a low object under a high plane)."""
     import dataclasses

@@ -107,6 +107,11 @@ def session_options(f):
                      help="Seeds the random choices (0..2^32-1): the initial planes, the "
                           "random strategy and the skin noise of `run`; the random strategy's "
                           "recommendation of `estimate`.")(f)
+    return _output_options(f)
+
+
+def _output_options(f):
+    """Options of what a session writes (part of :func:`session_options`)."""
     f = click.option("--overwrite", is_flag=True,
                      help="Replace the run the --out folder holds (only the files posecom "
                           "wrote: session.json, wraps.json, points.npz, estimate.ply, "

@@ -16,6 +16,7 @@ from .data import (
     THIN_SPACING,
     TrainingSet,
     WrapObservation,
+    check_outward_normals,
     free_points,
     region_points,
     thin,
@@ -49,7 +50,8 @@ __all__ = ["DEFAULT_BOUNDS", "DEFAULT_GRID_STEP", "DEFAULT_OFFSET", "GPIS", "KIN
            "THIN_SPACING", "EllipsoidMean", "HullMean", "Isosurface", "LocalGPIS",
            "LogMarginalLikelihood", "NotFittedError", "SectionHullMean", "SparseGPIS",
            "SphereMean", "TrainingSet",
-           "WrapObservation", "ZeroMean", "extract_isosurface", "free_points", "grid_points",
+           "WrapObservation", "ZeroMean", "check_outward_normals", "extract_isosurface",
+           "free_points", "grid_points",
            "make_prior",
            "maximize_lbfgsb", "maximize_newton", "plane_cut", "plane_uncertainties",
            "plane_uncertainty", "region_points", "thin", "training_set"]

@@ -10,9 +10,10 @@ format version, a coordinate that is NaN or infinite, a normal that is zero or n
 length within :data:`UNIT_TOLERANCE`, a wrap that is an exact copy of an earlier one, a point
 farther outside the query region than the region's largest side (wrong units), a plane index
 the robot's wrap set does not have, contact normals that point into the object
-(:data:`OUTWARD_SHARE`). Warnings (:class:`~posecom.errors.DataWarning`): a plane
-wrapped twice with different contacts (both are used), a recorded plane normal more than
-:data:`PLANE_ANGLE_TOLERANCE` from the wrap set's plane of the same index.
+(:func:`posecom.gpis.data.check_outward_normals`). Warnings
+(:class:`~posecom.errors.DataWarning`): a plane wrapped twice with different contacts (both
+are used), a recorded plane normal more than :data:`PLANE_ANGLE_TOLERANCE` from the wrap
+set's plane of the same index.
 """
 
 import functools
@@ -25,6 +26,7 @@ from importlib import resources
 import numpy as np
 
 from ..errors import DataError, DataWarning, ResourceError
+from ..gpis.data import check_outward_normals
 from .wraps import WRAPS_FORMAT
 
 SCHEMA_FILE = "wraps-1.schema.json"
@@ -38,13 +40,6 @@ FAR_OUTSIDE_SIDES = 1.0
 #: Angle (deg) between a recorded plane normal and the wrap set's plane of that index above
 #: which a warning says the wrap set may not be the robot's.
 PLANE_ANGLE_TOLERANCE = 1.0
-#: Contact normals point out of the object: a contact's normal points away from the centre of
-#: its wrap's contacts for at least this share of all contacts, or the normals are refused as
-#: pointing inward (on the simulated wraps of the 6 built-in and 24 generality objects the
-#: share was 0.87-1.00 a session; flipped, it is 0.00-0.13). Wraps of fewer than 3 contacts
-#: and documents of fewer than :data:`MIN_OUTWARD_CONTACTS` contacts are not judged.
-OUTWARD_SHARE = 0.5
-MIN_OUTWARD_CONTACTS = 10
 #: Schema errors looked at to find the first one in document order.
 _MAX_ERRORS = 200
 
@@ -261,29 +256,10 @@ def check_document(document, source="wraps.json"):
     for i, wrap in enumerate(document["wraps"]):
         _check_wrap(i, wrap, source)
     _check_repeats(document["wraps"], source)
-    _check_outward(document["wraps"], source)
+    check_outward_normals([([c["point"] for c in w["contacts"]],
+                            [c["normal"] for c in w["contacts"]]) for w in document["wraps"]],
+                          source)
     _check_wrap_set(document.get("wrap_set", []), source)
-
-
-def _check_outward(wraps, source):
-    """Refuse contact normals that point into the object (:data:`OUTWARD_SHARE`).
-
-    A whole-arm wrap surrounds the object's cross-section, so an outward normal points away
-    from the centre of its wrap's contacts except where the section is concave; flipped
-    normals put the points "above" the surface inside the object and the estimate inside out.
-    """
-    outward = total = 0
-    for wrap in wraps:
-        if len(wrap["contacts"]) < 3:
-            continue
-        p = np.array([c["point"] for c in wrap["contacts"]], float)
-        n = np.array([c["normal"] for c in wrap["contacts"]], float)
-        outward += int((np.einsum("ij,ij->i", n, p - p.mean(axis=0)) > 0).sum())
-        total += len(p)
-    if total >= MIN_OUTWARD_CONTACTS and outward < OUTWARD_SHARE * total:
-        raise DataError(f"{source}: {total - outward} of {total} contact normals point into "
-                        f"the object (toward the middle of their wrap's contacts): a normal "
-                        f"must point out of the object, toward the arm; flip their sign")
 
 
 def _far_outside(points, region, far):

@@ -37,7 +37,7 @@ import dataclasses
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from ..gpis.data import SWEEPING_DIRECTIONS
+from ..gpis.data import SWEEPING_DIRECTIONS, check_outward_normals
 from ..gpis.local import REOPTIMISE_GROWTH
 from ..gpis.surface import plane_uncertainties
 from .explore import (
@@ -306,6 +306,7 @@ class Explorer:
         observations = list(observations)
         if not observations:
             raise DataError("the recorded data hold no wraps")
+        check_outward_normals((o.contact_points, o.contact_normals) for o in observations)
         keys = {c.key for c in self.available_}
         for o in observations:
             if o.key in keys:
