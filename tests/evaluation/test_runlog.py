@@ -127,3 +127,36 @@ def test_an_interrupted_bench_of_the_generality_set_resumes_from_the_cli(run, tm
     table = (out / "generality.md").read_text()
     assert table.count("| 1.0 x 2.0 x 3.0 |") == 2 * len(names)
     assert not (out / LOG_NAME).exists()  # the table holds every run now
+
+
+def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale(
+        run, tmp_path, monkeypatch):
+    """A bench into a folder holding a finished one is refused; --overwrite removes its files
+    first, so no table of the old bench outlives it (a paper-set noise table beside a new
+    generality table, say)."""
+    calls = []
+    monkeypatch.setattr(generality, "_score_named", _fake_session(calls))
+    out = tmp_path / "bench"
+    assert run("bench", "--set", "generality", "--objects", "can,mug", "--jobs", 1,
+               "--out", out).exit_code == 0
+    assert sorted(calls) == [("can", 0), ("mug", 0)]  # --objects chooses the members
+    (out / "noise.md").write_text("a table of an older bench")
+    again = run("bench", "--set", "generality", "--jobs", 1, "--objects", "can", "--out", out)
+    assert again.exit_code == 2 and "holds a finished bench (generality.json)" in again.output
+    assert "--overwrite" in again.output
+    over = run("bench", "--set", "generality", "--jobs", 1, "--objects", "can", "--out", out,
+               "--overwrite")
+    assert over.exit_code == 0, over.output
+    assert not (out / "noise.md").exists()
+    assert [r["object"] for r in json.loads((out / "generality.json").read_text())] == ["can"]
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (("--quick",), "--quick: options of --set paper"),
+    (("--strategies", "random"), "--strategies: options of --set paper"),
+    (("--objects", "teapot"), "not member(s) of the generality set: teapot"),
+])
+def test_the_generality_set_refuses_what_it_would_ignore(run, tmp_path, args, fragment):
+    result = run("bench", "--set", "generality", *args, "--out", tmp_path / "b")
+    assert result.exit_code == 2, result.output
+    assert fragment in result.output and len(result.output.strip().splitlines()) == 1

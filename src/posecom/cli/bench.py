@@ -22,7 +22,8 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
 
 @click.command()
 @click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase", show_default=True,
-              help="Comma-separated built-in objects (--set paper).")
+              help="Comma-separated built-in objects (--set paper), or members of the "
+                   "generality set (--set generality; default all 24).")
 @click.option("--seeds", type=int, default=None,
               help="Seeds 0..N-1 per run; default 5 with --set paper (1 with --quick), 1 with "
                    "--set generality.")
@@ -52,7 +53,8 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
               help="Continue the interrupted bench in --out (the same options): the runs it "
                    "finished are kept, not run again.")
 @click.option("--overwrite", is_flag=True,
-              help="Start afresh even if --out holds an interrupted bench.")
+              help="Start afresh even if --out holds a bench, interrupted or finished (its "
+                   "tables, plots and runs are removed first).")
 def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
           test_set, out, resume, overwrite):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations.
@@ -70,8 +72,9 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     if resume and overwrite:
         raise PosecomError("--resume keeps the runs in --out, --overwrite drops them: give one")
     if test_set == "generality":
+        members = _generality_choice(objects if _given("objects") else None)
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
-                          overwrite)
+                          overwrite, members)
         return
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
@@ -97,6 +100,33 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
                f"({_where(engine, address, jobs)}); wrote {out}/")
 
 
+def _given(name):
+    """Whether the option ``name`` was given on the command line (not its default)."""
+    source = click.get_current_context().get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"
+
+
+def _generality_choice(objects):
+    """The generality set's members of ``--objects`` (all without it), checked; the paper
+    set's options are refused, not ignored."""
+    from ..scene.testset import generality_set
+
+    paper_only = [f"--{n.replace('_', '-')}" for n in ("strategies", "noise_object", "quick",
+                                                        "from_runs") if _given(n)]
+    if paper_only:
+        raise PosecomError(f"{', '.join(paper_only)}: options of --set paper; --set generality "
+                           f"runs one full session per member (--objects chooses members)")
+    members = generality_set()
+    if objects is None:
+        return members
+    names = [o for o in objects.split(",") if o]
+    bad = [o for o in names if o not in members]
+    if bad or not names:
+        raise PosecomError(f"not member(s) of the generality set: {', '.join(bad) or '(none)'};"
+                           f" its members: {', '.join(members)}")
+    return names
+
+
 def _grid_choice(objects, strategies):
     """The objects and methods of ``--objects`` and ``--strategies``, checked."""
     from ..scene.objects import BUILTIN_OBJECTS
@@ -105,9 +135,12 @@ def _grid_choice(objects, strategies):
     bad = [o for o in names if o not in BUILTIN_OBJECTS]
     methods = [m for m in strategies.split(",") if m]
     wrong = [m for m in methods if m not in _STRATEGIES]
-    if bad or wrong or not names or not methods:
-        raise PosecomError(f"unknown object(s) {bad} or strategy(ies) {wrong}; objects: "
-                           f"{', '.join(BUILTIN_OBJECTS)}; strategies: {', '.join(_STRATEGIES)}")
+    if bad or not names:
+        raise PosecomError(f"unknown object(s): {', '.join(bad) or '(none)'}; the built-in "
+                           f"objects: {', '.join(BUILTIN_OBJECTS)} (--set generality for others)")
+    if wrong or not methods:
+        raise PosecomError(f"unknown strategy(ies): {', '.join(wrong) or '(none)'}; "
+                           f"strategies: {', '.join(_STRATEGIES)}")
     return names, methods
 
 
@@ -137,12 +170,10 @@ def _write_bench_report(out):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite):
+def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, names):
     """``posecom bench --set generality``: the test set's table (docs/results.md)."""
     from ..evaluation.generality import run_set, write_table
-    from ..scene.testset import generality_set
 
-    names = generality_set()
     log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds}, resume,
                        overwrite)
     click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "

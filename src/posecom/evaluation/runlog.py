@@ -20,6 +20,11 @@ __all__ = ["LOG_NAME", "RunLog", "open_run_log"]
 #: The log's file name in the sweep's output folder.
 LOG_NAME = "runs.log.jsonl"
 _FORMAT = "posecom-runlog-1"
+#: What a finished bench leaves in its folder: the runs (the first two mark it finished),
+#: the tables and plots of the paper's set, the generality table, the report.
+BENCH_OUTPUTS = ("runs.json", "generality.json", "generality.md", "report.html",
+                 *(f"{t}.{e}" for t in ("table1", "table2", "accuracy", "noise")
+                   for e in ("md", "csv", "png")))
 
 
 class RunLog:
@@ -71,7 +76,8 @@ def open_run_log(folder, sweep, resume=False, overwrite=False):
     ------
     FolderError
         If ``folder`` holds an unfinished sweep and neither ``resume`` nor ``overwrite`` is
-        given; if ``resume`` finds no log, or one of another sweep or posecom version.
+        given, or a finished one (:data:`BENCH_OUTPUTS`) without ``overwrite``, which removes
+        its outputs; if ``resume`` finds no log, or one of another sweep or posecom version.
     """
     path = Path(folder) / LOG_NAME
     header = {"format": _FORMAT, "posecom": __version__, "sweep": sweep}
@@ -81,6 +87,13 @@ def open_run_log(folder, sweep, resume=False, overwrite=False):
         raise FolderError(f"{folder} holds an unfinished bench ({_count(path)} runs done, "
                           f"{path.name}): give --resume to continue it, or --overwrite to "
                           "start afresh")
+    finished = [n for n in BENCH_OUTPUTS[:2] if (Path(folder) / n).exists()]
+    if finished and not overwrite:
+        raise FolderError(f"{folder} holds a finished bench ({finished[0]}): give another "
+                          f"--out, or --overwrite to replace it")
+    if overwrite:  # the old tables go too: none of them may outlive their runs
+        for name in BENCH_OUTPUTS:
+            (Path(folder) / name).unlink(missing_ok=True)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(header) + "\n")
     return RunLog(path, {})
