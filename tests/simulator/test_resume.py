@@ -130,3 +130,28 @@ def test_an_interrupted_run_resumes(run, tmp_path, monkeypatch):
     result = run("run", "--resume", "--out", out)
     assert result.exit_code == 0 and "after 4 wraps" in result.output
     assert _session(out) == _session(whole)
+    assert not (out / "figures").exists()  # the run's own --no-figures, kept by the resume
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="zombies are read from Linux /proc")
+def test_a_killed_process_not_yet_reaped_holds_no_lock():
+    """A run killed with SIGKILL is a zombie until its parent reaps it: it holds no lock then
+    (a resume right after the kill is not refused as "in use")."""
+    import time
+
+    from posecom.io.rundir import pid_alive
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        assert pid_alive(child.pid)
+        child.send_signal(signal.SIGKILL)
+        for _ in range(200):  # not reaped (no wait): a zombie once the kernel has killed it
+            with open(f"/proc/{child.pid}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    break
+            time.sleep(0.01)
+        assert not pid_alive(child.pid)
+        assert os.path.exists(f"/proc/{child.pid}")  # still there, but ended
+    finally:
+        child.wait()
+    assert not pid_alive(child.pid)

@@ -264,7 +264,10 @@ def _resume(out, overwrite, figures, save_iterations):
                            f" drop {', '.join(given)}")
     with RunFolder(out, overwrite, "run", resume=True) as out:
         r = resume_run(out, figures, save_iterations)
-        click.echo(f"resuming the run in {out}/ after {len(r.explorer.observations_)} wraps")
+        done = len(r.explorer.observations_)
+        again = (f" (wrap {done + 1}, made but not yet estimated when the run stopped, is made "
+                 f"again: the same wrap)" if r.made_again else "")
+        click.echo(f"resuming the run in {out}/ after {done} wraps{again}")
         _drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
                        r.plane_count, r.explorer)
 
@@ -292,17 +295,19 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     from ..simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
     from ..simulator.session import simulated_session
 
-    bar = Progress("wraps", total=len(planes), echo=click.echo)
+    table = recorder.turntable  # every plane at every table angle is a candidate
+    n_candidates = len(planes) * (len(table.angles) if table is not None else 1)
+    bar = Progress("wraps", total=n_candidates, echo=click.echo)
 
     def progress(record, session):
         bar.step(summary_line(record, len(session.candidates)))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
-        save_state(out, session.explorer_, recorder, plane_count)
+        save_state(out, session.explorer_, recorder, plane_count, writer.save_iterations)
 
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
-               f"{len(planes)} candidate wraps -> {out}/")
+               f"{n_candidates} candidate wraps -> {out}/")
     click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
                f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
     click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "

@@ -58,7 +58,8 @@ def remove_run(out):
 
 
 def pid_alive(pid):
-    """Whether process ``pid`` exists on this host."""
+    """Whether process ``pid`` exists on this host and has not ended (a zombie, killed but not
+    yet reaped by its parent, holds nothing: it is not alive)."""
     if not isinstance(pid, int) or pid <= 0:
         return False
     try:
@@ -67,7 +68,16 @@ def pid_alive(pid):
         return False
     except PermissionError:  # another user's process
         return True
-    return True
+    return not _zombie(pid)
+
+
+def _zombie(pid):
+    """Whether ``pid`` is a zombie (state Z in /proc; False where /proc is not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rfind(")") + 2:].startswith("Z")  # the name in (...) may hold spaces
 
 
 def _read_lock(path):

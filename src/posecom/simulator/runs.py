@@ -159,10 +159,13 @@ def run_header(obj, spec, settings, skin_noise):
             "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
 
 
-def save_state(out, explorer, recorder, plane_count):
-    """Write ``state.json``: the engine's state, the plane count and the skin noise's state."""
+def save_state(out, explorer, recorder, plane_count, save_iterations=False):
+    """Write ``state.json``: the engine's state, the plane count, the skin noise's state and
+    what the run writes (figures, per-iteration meshes), which a resumed run keeps."""
     write_json(out / STATE_FILE, {"format": STATE_FORMAT, "plane_count": plane_count,
                                   "skin_noise_rng": recorder.noise_state(),
+                                  "outputs": {"figures": bool(recorder.figures),
+                                              "save_iterations": bool(save_iterations)},
                                   "explorer": explorer.state_dict()})
 
 
@@ -269,7 +272,9 @@ def resume_run(out, figures=True, save_iterations=False):
     Returns
     -------
     ResumedRun
-        ``obj, spec, settings, planes, plane_count, explorer, writer, recorder``.
+        ``obj, spec, settings, planes, plane_count, explorer, writer, recorder`` and
+        ``made_again``, the wraps ``wraps.json`` holds beyond the state (made, not yet
+        estimated by the engine when the run stopped), which the run makes again.
 
     Raises
     ------
@@ -292,6 +297,9 @@ def resume_run(out, figures=True, save_iterations=False):
         return f"{record['index']}{record['direction']}"
 
     session, state = _read_run(out)
+    outputs = state.get("outputs", {})  # the run's own; --no-figures, --save-iterations add
+    figures = figures and outputs.get("figures", True)
+    save_iterations = save_iterations or outputs.get("save_iterations", False)
     header = {k: v for k, v in session.items()
               if k not in ("format", "iterations", "stop_reason", "error")}
     settings = SessionSettings.from_dict(state["explorer"]["settings"])
@@ -323,4 +331,4 @@ def resume_run(out, figures=True, save_iterations=False):
                             state.get("skin_noise_rng"), turntable=table, wrap_set=planes)
     return ResumedRun(obj=recorder.obj, spec=spec, settings=settings, planes=planes,
                       plane_count=state["plane_count"], explorer=explorer, writer=writer,
-                      recorder=recorder)
+                      recorder=recorder, made_again=len(wraps) - done)
