@@ -387,6 +387,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
 
 def _report_estimate(r, writer, observations, settings, out):
     """Write and print the estimate of recorded wraps and its recommendation."""
+    from ..io.session import points_by_kind
     from ..simulator.runs import finish
 
     if r.outside:
@@ -398,8 +399,8 @@ def _report_estimate(r, writer, observations, settings, out):
     _write_report(out)
     a = r.assessment
     click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
-               f"({a.training_set.counts()}); {a.model.summary()}; fit {a.fit_time_s:.2f} s; "
-               f"wrote {out}/")
+               f"{points_by_kind(a.training_set.counts())}; {a.model.summary()}; fit "
+               f"{a.fit_time_s:.2f} s; wrote {out}/")
     if r.next_plane is None:
         click.echo(f"no recommendation: {r.stop}")
     else:

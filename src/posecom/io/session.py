@@ -103,6 +103,13 @@ class SessionWriter:
         self.write()
 
 
+def points_by_kind(points):
+    """``( 18 c,  11 a,  18 +,  18 -,   0 r,   7 f)``: rows of T by kind (a dict kind -> count)."""
+    return ", ".join(f"{points.get(kind, 0):>3} {letter}" for kind, letter in
+                     (("contact", "c"), ("arm", "a"), ("above", "+"), ("below", "-"),
+                      ("region", "r"), ("free", "f"))).join("()")
+
+
 def summary_line(record, total_wraps):
     """The progress line printed per wrap."""
     p = record.points
@@ -112,7 +119,5 @@ def summary_line(record, total_wraps):
         u = max(finite) if finite else None
     u_text = "   -  " if u is None else f"{u:6.3f}"
     return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>8} {record.why:<10} "
-            f"{record.status:<8} {sum(p.values()):>5} ({p['contact']:>3} c, {p['arm']:>3} a, "
-            f"{p['above']:>3} +, {p['below']:>3} -, {p.get('region', 0):>3} r, "
-            f"{p.get('free', 0):>3} f)  {u_text}  "
+            f"{record.status:<8} {sum(p.values()):>5} {points_by_kind(p)}  {u_text}  "
             f"{record.fit_time_s:6.2f}")
