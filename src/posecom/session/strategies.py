@@ -20,7 +20,16 @@ from ..errors import ConfigError
 
 @runtime_checkable
 class Strategy(Protocol):
-    """The protocol of a strategy (see the module notes)."""
+    """The protocol of a strategy: a ``name`` (the ``why`` of its steps) and ``choose``.
+
+    ``choose(assessment, available, settings, rng)`` returns the index in ``available`` (the
+    candidate planes not yet wrapped, a list of CandidatePlane) of the plane to wrap next.
+    ``assessment.uncertainties`` is lined up with ``available`` (u of each plane, NaN where it
+    does not cut the estimate); ``assessment.model`` and ``assessment.isosurface`` are the
+    estimate; ``rng`` is the session's seeded generator, the only randomness allowed. A
+    strategy given to the engine as an object takes the place of ``settings.strategy``, which
+    then names only the default; the engine's ``strategy.name`` and its state say which ran.
+    """
 
     name: str
 
