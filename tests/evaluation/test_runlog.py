@@ -160,3 +160,25 @@ def test_the_generality_set_refuses_what_it_would_ignore(run, tmp_path, args, fr
     result = run("bench", "--set", "generality", *args, "--out", tmp_path / "b")
     assert result.exit_code == 2, result.output
     assert fragment in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_generated_members_run_without_pybullet(run, tmp_path, monkeypatch):
+    """--objects of generated members only needs no pybullet; a pybullet member still says
+    which extra to install."""
+    from posecom.errors import MissingDependencyError
+    from posecom.scene import testset
+
+    def no_pybullet():
+        raise MissingDependencyError('the pybullet members need pybullet: pip install '
+                                     '"posecom[bunny]"')
+
+    monkeypatch.setattr(testset, "generality_set", no_pybullet)
+    calls = []
+    monkeypatch.setattr(generality, "_score_named", _fake_session(calls))
+    ok = run("bench", "--set", "generality", "--objects", "can,mug", "--jobs", 1,
+             "--out", tmp_path / "a")
+    assert ok.exit_code == 0, ok.output
+    assert sorted(calls) == [("can", 0), ("mug", 0)]
+    missing = run("bench", "--set", "generality", "--objects", "can,pb_duck", "--out",
+                  tmp_path / "b")
+    assert missing.exit_code == 3 and 'pip install "posecom[bunny]"' in missing.output

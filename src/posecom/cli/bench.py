@@ -109,17 +109,19 @@ def _given(name):
 def _generality_choice(objects):
     """The generality set's members of ``--objects`` (all without it), checked; the paper
     set's options are refused, not ignored."""
-    from ..scene.testset import generality_set
+    from ..scene.testset import GENERATED, generality_set
 
     paper_only = [f"--{n.replace('_', '-')}" for n in ("strategies", "noise_object", "quick",
                                                         "from_runs") if _given(n)]
     if paper_only:
         raise PosecomError(f"{', '.join(paper_only)}: options of --set paper; --set generality "
                            f"runs one full session per member (--objects chooses members)")
-    members = generality_set()
-    if objects is None:
+    names = None if objects is None else [o for o in objects.split(",") if o]
+    if names and all(n in GENERATED for n in names):
+        return names  # the generated members need no pybullet
+    members = generality_set()  # all of them, or a pybullet one: pybullet's data files
+    if names is None:
         return members
-    names = [o for o in objects.split(",") if o]
     bad = [o for o in names if o not in members]
     if bad or not names:
         raise PosecomError(f"not member(s) of the generality set: {', '.join(bad) or '(none)'};"
