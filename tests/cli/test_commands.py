@@ -208,3 +208,16 @@ def test_a_reader_that_leaves_early_ends_the_command_quietly():
     _, err = child.communicate(timeout=120)
     assert child.returncode == 141, err
     assert err.decode().strip() == ""
+
+
+def test_a_broken_pipe_that_is_not_stdout_is_an_error(run, monkeypatch):
+    """A broken pipe of something else (a worker's) is a failure said in one line, not the
+    quiet end of a reader that left."""
+    import posecom.scene.objects as objects
+
+    def broken():
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(objects, "list_objects", broken)
+    result = run("objects")
+    assert result.exit_code == 2 and result.output.splitlines()[-1] == "error: Broken pipe"

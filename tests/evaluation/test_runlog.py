@@ -149,6 +149,12 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
     assert over.exit_code == 0, over.output
     assert not (out / "noise.md").exists()
     assert [r["object"] for r in json.loads((out / "generality.json").read_text())] == ["can"]
+    other = tmp_path / "a run"  # not a bench's folder: --overwrite removes none of its files
+    other.mkdir()
+    (other / "report.html").write_text("a run's report")
+    assert run("bench", "--set", "generality", "--jobs", 1, "--objects", "can", "--out", other,
+               "--overwrite").exit_code == 0
+    assert (other / "report.html").read_text() == "a run's report"
 
 
 @pytest.mark.parametrize(("args", "fragment"), [

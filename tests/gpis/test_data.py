@@ -196,3 +196,23 @@ def test_swept_points_are_free_points_one_per_voxel_near_the_contacts():
     np.testing.assert_allclose(T.X[T.kind == "free"], F)
     assert np.all(T.y[T.kind == "free"] == 1.0) and np.all(T.wrap[T.kind == "free"] == -1)
     assert training_set([touched], offset=0.005, free=region).counts()["free"] == 0
+
+
+def test_outward_normals_are_judged_only_where_they_decide():
+    """Contact normals around a section: outward passes, flipped is refused; contacts on one
+    flat face (normal across the offsets from their centre) or at one point decide nothing,
+    whatever the rounding (a partial wrap across a box top at 110 heights)."""
+    from posecom.errors import DataError
+    from posecom.gpis.data import check_outward_normals
+
+    t = np.linspace(0.0, 2.0 * np.pi, 30, endpoint=False)
+    ring = np.c_[0.05 + 0.03 * np.cos(t), 0.05 + 0.03 * np.sin(t), np.full(30, 0.03)]
+    out = np.c_[np.cos(t), np.sin(t), np.zeros(30)]
+    check_outward_normals([(ring, out)])
+    with pytest.raises(DataError, match="30 of 30 contact normals point into the object"):
+        check_outward_normals([(ring, -out)])
+    up = np.tile([0.0, 0.0, 1.0], (12, 1))
+    for h in np.linspace(0.01, 0.1, 110):
+        top = np.c_[np.linspace(0.02, 0.08, 12), np.full(12, 0.05), np.full(12, h)]
+        check_outward_normals([(top, up), (top, -up)])
+        check_outward_normals([(np.tile(top[:1], (12, 1)), -up)])

@@ -72,7 +72,9 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     if resume and overwrite:
         raise PosecomError("--resume keeps the runs in --out, --overwrite drops them: give one")
     if test_set == "generality":
-        members = _generality_choice(objects if _given("objects") else None)
+        given = _given(objects=objects, strategies=strategies, noise_object=noise_object,
+                       quick=quick, from_runs=from_runs)
+        members = _generality_choice(objects if "objects" in given else None, given)
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
                           overwrite, members)
         return
@@ -100,33 +102,26 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
                f"({_where(engine, address, jobs)}); wrote {out}/")
 
 
-def _given(name):
-    """Whether the option ``name`` was given on the command line (not its default)."""
-    source = click.get_current_context().get_parameter_source(name)
-    return source is not None and source.name == "COMMANDLINE"
+def _given(**values):
+    """The names of the options among ``values`` that differ from their defaults (given, on
+    the command line or by a caller of the command)."""
+    params = {p.name: p for p in bench.params}
+    return {name for name, value in values.items()
+            if (bool(value) if getattr(params[name], "is_flag", False)  # a flag: set or not
+                else value != params[name].default)}
 
 
-def _generality_choice(objects):
-    """The generality set's members of ``--objects`` (all without it), checked; the paper
-    set's options are refused, not ignored."""
-    from ..scene.testset import GENERATED, generality_set
+def _generality_choice(objects, given):
+    """The generality set's members of ``--objects`` (all without it); the paper set's options
+    among ``given`` are refused, not ignored."""
+    from ..scene.testset import check_members
 
     paper_only = [f"--{n.replace('_', '-')}" for n in ("strategies", "noise_object", "quick",
-                                                        "from_runs") if _given(n)]
+                                                        "from_runs") if n in given]
     if paper_only:
         raise PosecomError(f"{', '.join(paper_only)}: options of --set paper; --set generality "
                            f"runs one full session per member (--objects chooses members)")
-    names = None if objects is None else [o for o in objects.split(",") if o]
-    if names and all(n in GENERATED for n in names):
-        return names  # the generated members need no pybullet
-    members = generality_set()  # all of them, or a pybullet one: pybullet's data files
-    if names is None:
-        return members
-    bad = [o for o in names if o not in members]
-    if bad or not names:
-        raise PosecomError(f"not member(s) of the generality set: {', '.join(bad) or '(none)'};"
-                           f" its members: {', '.join(members)}")
-    return names
+    return check_members(None if objects is None else [o for o in objects.split(",") if o])
 
 
 def _grid_choice(objects, strategies):

@@ -61,12 +61,26 @@ class _Group(click.Group):
                 _fail(str(err), 3)
             except PosecomError as err:
                 _fail(str(err))
-            except BrokenPipeError:  # `posecom ... | head`: the reader left; say nothing more
-                _quiet_exit()
+            except BrokenPipeError as err:  # `posecom ... | head`: the reader left, say no more
+                if _stdout_broken():
+                    _quiet_exit()
+                _fail(f"{err.strerror or err}")  # another pipe (a worker's): a real failure
             except OSError as err:
                 _fail(f"{err.strerror or err}: {err.filename or ''}".rstrip(": "))
             except KeyboardInterrupt:  # `run` and `bench` keep their work and say so first
                 _fail("interrupted", 130)
+
+
+def _stdout_broken():
+    """Whether our own stdout is a pipe whose reader has gone (poll says POLLERR on it)."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poll.poll(0))
+    except (AttributeError, OSError, ValueError):  # no file descriptor, or no poll
+        return False
 
 
 def _quiet_exit():

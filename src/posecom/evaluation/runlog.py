@@ -15,7 +15,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import FolderError
 
-__all__ = ["LOG_NAME", "RunLog", "open_run_log"]
+__all__ = ["BENCH_OUTPUTS", "LOG_NAME", "RunLog", "open_run_log"]
 
 #: The log's file name in the sweep's output folder.
 LOG_NAME = "runs.log.jsonl"
@@ -91,8 +91,8 @@ def open_run_log(folder, sweep, resume=False, overwrite=False):
     if finished and not overwrite:
         raise FolderError(f"{folder} holds a finished bench ({finished[0]}): give another "
                           f"--out, or --overwrite to replace it")
-    if overwrite:  # the old tables go too: none of them may outlive their runs
-        for name in BENCH_OUTPUTS:
+    if overwrite and (finished or path.exists()):  # a bench's folder: none of its old tables
+        for name in BENCH_OUTPUTS:               # may outlive their runs; others' files stay
             (Path(folder) / name).unlink(missing_ok=True)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(header) + "\n")

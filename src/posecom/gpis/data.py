@@ -54,6 +54,9 @@ REGION_POINT_SPACING = 0.02
 #: not judged.
 OUTWARD_SHARE = 0.5
 MIN_OUTWARD_CONTACTS = 10
+#: A contact's normal decides its side where its component along the contact's offset from
+#: the wrap's centre exceeds this share of the wrap's RMS spread (m / m).
+OUTWARD_TOLERANCE = 1e-3
 
 #: Offset d (m) of the generated points along the contact normal: two arm radii, so the point
 #: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md,
@@ -267,17 +270,25 @@ def check_outward_normals(wraps, source="the recorded wraps"):
     Raises
     ------
     DataError
-        When fewer than :data:`OUTWARD_SHARE` of the contacts of wraps of 3 or more point
-        away from their wrap's centre (with :data:`MIN_OUTWARD_CONTACTS` or more in all).
+        When fewer than :data:`OUTWARD_SHARE` of the decided contacts point away from their
+        wrap's centre (with :data:`MIN_OUTWARD_CONTACTS` or more decided in all). A contact
+        is decided where its normal's component along the offset from the centre exceeds
+        :data:`OUTWARD_TOLERANCE` of the wrap's spread: contacts on one flat face (a partial
+        wrap across a box top) or at one point say nothing.
     """
     outward = total = 0
     for points, normals in wraps:
         p = np.asarray(points, float).reshape(-1, 3)
         if len(p) < 3:
             continue
-        n = np.asarray(normals, float).reshape(-1, 3)
-        outward += int((np.einsum("ij,ij->i", n, p - p.mean(axis=0)) > 0).sum())
-        total += len(p)
+        offset = p - p.mean(axis=0)
+        spread = float(np.sqrt((offset ** 2).sum(axis=1).mean()))
+        if spread < 1e-6:  # every contact at one point (m): no side to take
+            continue
+        along = np.einsum("ij,ij->i", np.asarray(normals, float).reshape(-1, 3), offset)
+        decided = np.abs(along) > OUTWARD_TOLERANCE * spread
+        outward += int((along[decided] > 0).sum())
+        total += int(decided.sum())
     if total >= MIN_OUTWARD_CONTACTS and outward < OUTWARD_SHARE * total:
         raise DataError(f"{source}: {total - outward} of {total} contact normals point into "
                         f"the object (toward the middle of their wrap's contacts): a normal "

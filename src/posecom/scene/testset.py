@@ -32,7 +32,7 @@ from posecom.scene.objects import SceneObject
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
 __all__ = ["GENERATED", "MIN_FACES", "N_RANDOM", "PYBULLET_NAMED", "SEED", "SIZE_RANGE",
-           "WALL_CLEARANCE", "WORKSPACE", "generality_set", "testset_object"]
+           "WALL_CLEARANCE", "WORKSPACE", "check_members", "generality_set", "testset_object"]
 
 #: Seed of every random choice of the set (which random meshes, their sizes).
 SEED = 2026
@@ -353,6 +353,32 @@ def generality_set():
         Without pybullet's data files (the set would be incomplete).
     """
     return list(GENERATED) + list(_pybullet_members())
+
+
+def check_members(names=None):
+    """The members ``names`` of the test set, checked (all of :func:`generality_set` if None).
+
+    The generated members need nothing; a pybullet one (``pb_...``), or the whole set, needs
+    pybullet's data files.
+
+    Raises
+    ------
+    ConfigError
+        For a name that is no member (said without loading the pybullet meshes).
+    MissingDependencyError
+        For a pybullet member, or the whole set, without pybullet.
+    """
+    if names is None:
+        return generality_set()
+    bad = [n for n in names if n not in GENERATED and not n.startswith("pb_")]
+    if not bad and any(n not in GENERATED for n in names):  # a pb_ name: the meshes' list
+        members = generality_set()
+        bad = [n for n in names if n not in members]
+    if bad or not names:
+        raise ConfigError(f"not member(s) of the generality set: {', '.join(bad) or '(none)'}; "
+                          f"its members: {', '.join(GENERATED)} and the pb_ meshes of "
+                          f"pybullet (posecom.scene.generality_set)")
+    return list(names)
 
 
 def testset_object(name):
