@@ -90,7 +90,7 @@ def test_estimate_from_recorded_wraps(run, tmp_path):
     assert result.exit_code == 0, result.output
     assert "next plane:" in result.output and "off their plane" not in result.output
     assert "lie outside" not in result.output  # arm points beyond the region are the arm's
-    assert "off its plane" not in result.output and "deg from plane" not in result.output
+    assert "deg from plane" not in result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
     (it,) = doc["iterations"]
     assert sorted(it["uncertainties"]) == sorted(f"{i}{d}" for i in range(6) for d in

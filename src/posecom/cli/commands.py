@@ -308,9 +308,10 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     from ..progress import Progress
     from ..simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
     from ..simulator.session import simulated_session
+    from ..simulator.turntable import turntable_candidates
 
     table = recorder.turntable  # every plane at every table angle is a candidate
-    n_candidates = len(planes) * (len(table.angles) if table is not None else 1)
+    n_candidates = len(planes if table is None else turntable_candidates(planes, table))
     bar = Progress("wraps", total=n_candidates, echo=click.echo)
 
     def progress(record, session):

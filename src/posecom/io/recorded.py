@@ -320,8 +320,9 @@ def check_planes(observations, candidates, source="wraps.json"):
         if plane is None:
             raise DataError(f"{source}: wraps[{i}].plane.index: {obs.plane_index} is not a "
                             f"plane of the wrap set (indices {min(by_index)}..{max(by_index)}"
-                            f" for this region); record the index of the robot's plane, or "
-                            f"give --planes/--region of the robot's wrap set")
+                            f" for this region); record the index of the robot's plane (and "
+                            f"list it in wrap_set), or give --planes/--region of the robot's "
+                            f"wrap set")
         cos = abs(float(np.dot(plane.normal, obs.plane_normal)))
         angle = math.degrees(math.acos(min(1.0, cos)))
         if angle > PLANE_ANGLE_TOLERANCE:

@@ -93,6 +93,14 @@ def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
     if document.get("turntable") is None:
         own = recorded_wrap_set(document) if recorded else None
         return candidate_planes(planes) if own is None else own
+    if document.get("wrap_set"):
+        import warnings
+
+        from ..errors import DataWarning
+
+        warnings.warn(f"{source}: wrap_set is not used with a turntable: the candidates are the "
+                      f"planes of --planes/--region at every table angle", DataWarning,
+                      stacklevel=2)
     from .turntable import Turntable, turntable_candidates
 
     table = Turntable.from_dict(document["turntable"], f"{source}: turntable")

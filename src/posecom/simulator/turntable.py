@@ -141,7 +141,7 @@ def parse_turntable(angles_deg, axis=None, default_axis=None, region=None):
     if turned:
         raise ConfigError(f"--turntable {turned[0]:g}: a table angle is within one turn "
                           f"(-360..360 deg); {turned[0]:g} deg is the position "
-                          f"{math.fmod(turned[0], 360.0):g}")
+                          f"{math.fmod(turned[0], 360.0) + 0.0:g}")
     xy = default_axis if axis is None else _numbers(axis, "--turntable-axis",
                                                     "X,Y in metres, e.g. 0.05,0.05")
     table = Turntable(tuple(xy), tuple(math.radians(a) for a in angles))
