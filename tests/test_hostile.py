@@ -138,6 +138,9 @@ def test_inverted_mesh_is_turned_outward_with_a_warning(tmp_path):
     ("kappa_max = -1\n", ("kappa_max must be a positive",)),
     ("wheels = 3\n", ("unknown key(s) wheels",)),
     ("n_sections = 5.5\n", ("n_sections",)),
+    ("kappa_max = true\n", ("kappa_max must be a positive number", "got True")),
+    ("n_sections = true\n", ("n_sections must be an integer",)),
+    ("name = 5\n", ("name must be a string",)),
     ("[robot\n", ("not valid TOML",)),
 ])
 def test_run_refuses_a_robot_config(run, tmp_path, toml, fragments):

@@ -221,3 +221,27 @@ def test_a_broken_pipe_that_is_not_stdout_is_an_error(run, monkeypatch):
     monkeypatch.setattr(objects, "list_objects", broken)
     result = run("objects")
     assert result.exit_code == 2 and result.output.splitlines()[-1] == "error: Broken pipe"
+
+
+@pytest.mark.parametrize("flags", [("--scale", 0.5), ("--y-up",), ("--keep-position",),
+                                   ("--fit-region",)])
+def test_mesh_placement_options_are_refused_for_a_built_in_object(run, tmp_path, flags):
+    """--scale and the other placement options of a --mesh are refused, not ignored, for a
+    built-in object (which stands as it is)."""
+    for command in (("run", "--max-wraps", 4, "--no-figures"), ("wrap", "--all")):
+        result = run(*command, "--object", "apple", *flags, "--out", tmp_path / command[0])
+        assert result.exit_code == 2, result.output
+        assert f"{flags[0]}: options of a --mesh" in result.output
+
+
+def test_wrap_refuses_a_start_inside_the_object_as_run_does(run, tmp_path):
+    """A robot whose initial configuration lies in the object (kappa_max 50 1/m curls the
+    apple's cw starts into it) is refused by wrap as by run, not wrapped from inside."""
+    config = tmp_path / "curled.toml"
+    config.write_text("kappa_max = 50.0\n")
+    for command in (("run", "--max-wraps", 4), ("wrap", "--all")):
+        result = run(*command, "--object", "apple", "--config", config, "--no-figures",
+                     "--out", tmp_path / command[0])
+        assert result.exit_code == 2, result.output
+        assert "blocks the arm's initial configuration" in result.output
+        assert "use a robot whose initial configuration clears it" in result.output

@@ -47,7 +47,8 @@ def test_a_box_over_the_base_axis_is_refused(default_spec):
     assert "\n" not in message
     assert message == ("the object blocks the arm's initial configuration on plane 0 ccw (it "
                        "intersects the arm): move it away from the base axis (default placement "
-                       "keeps 2 cm), or scale it down")
+                       "keeps 2 cm), scale it down, or use a robot whose initial configuration "
+                       "clears it (its kappa_max and sections set where the arm starts)")
 
 
 def test_a_box_grazing_the_arm_is_refused_with_its_distance(default_spec):

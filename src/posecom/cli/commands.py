@@ -153,6 +153,7 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     from ..limits import check_tilts_degrees, check_wrap_choice
     from ..robot.spec import load_spec
     from ..scene.placement import check_placement
+    from ..wrapping.clearance import check_initial_clearance
     from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, wrapping_planes
 
     spec = load_spec(config)
@@ -165,6 +166,7 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
                                ALL_DIRECTIONS if direction == "cw-low" else DIRECTIONS)
     planes = [p for p in wrap_set if plane_index in (None, p.index)
               and direction in (None, p.direction)]
+    check_initial_clearance(obj, spec, planes)  # a start inside the object senses nothing true
     with RunFolder(out or Path("out") / obj.name, overwrite, "wrap") as out:
         _wrap_planes(obj, spec, planes, out, no_figures, wrap_set)
 

@@ -13,6 +13,12 @@ def load_scene_object(object_name, mesh, scale, fit_region, recentre, y_up):
         if object_name is not None:
             raise PosecomError("give either --object or --mesh, not both")
         return load_mesh(mesh, scale=scale, fit_region=fit_region, recentre=recentre, y_up=y_up)
+    placing = [flag for flag, on in (("--scale", scale != 1.0), ("--fit-region", fit_region),
+                                     ("--keep-position", not recentre), ("--y-up", y_up)) if on]
+    if placing:
+        raise PosecomError(f"{', '.join(placing)}: options of a --mesh; a built-in object stands "
+                           f"as it is (to change one: posecom objects --export NAME FILE, then "
+                           f"--mesh FILE)")
     return builtin_object(object_name or DEFAULT_OBJECT)
 
 

@@ -93,13 +93,17 @@ class RobotSpec:
     def __post_init__(self):
         object.__setattr__(self, "base_tangent", tuple(float(v) for v in self.base_tangent))
         problems = []
-        if not (isinstance(self.n_sections, int) and 1 <= self.n_sections <= 20):
+        if not (isinstance(self.n_sections, int) and not isinstance(self.n_sections, bool)
+                and 1 <= self.n_sections <= 20):
             problems.append(f"n_sections must be an integer in [1, 20], got {self.n_sections!r}")
         for key in ("radius", "s_min", "s_max", "kappa_max", "taxel_spacing",
                     "contact_tolerance", "arm_point_spacing"):
             value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, int | float) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0):  # true is an int to Python
                 problems.append(f"{key} must be a positive number (SI units), got {value!r}")
+        if not isinstance(self.name, str):
+            problems.append(f"name must be a string, got {self.name!r}")
         if problems:
             raise ConfigError("; ".join(problems))
         if self.s_min >= self.s_max:

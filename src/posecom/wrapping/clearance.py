@@ -68,5 +68,6 @@ def _blocked_message(plane, gap):
     where = "it intersects the arm" if gap <= 0.0 else f"{1e3 * gap:.1f} mm from the arm"
     keeps = f"{1e2 * AXIS_CLEARANCE:g} cm"
     return (f"the object blocks the arm's initial configuration on {plane.name} ({where}): "
-            f"move it away from the base axis (default placement keeps {keeps}), or scale it "
-            f"down")
+            f"move it away from the base axis (default placement keeps {keeps}), scale it "
+            f"down, or use a robot whose initial configuration clears it (its kappa_max and "
+            f"sections set where the arm starts)")
