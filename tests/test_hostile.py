@@ -45,6 +45,7 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--grid-step", 0.0002), ("grid points", "GB", "--grid-step")),
     (("--grid-step", 0), ("grid step",)),
     (("--grid-step", "nan"), ("grid step",)),
+    (("--grid-step", 0.1), ("grid step 0.1 m is coarser than 0.02 m",)),
     (("--region", HUGE), ("grid points", "min", "smaller --region")),
     # 7,601 region points: within the local GPIS's budget, but not the grid
     (("--region", HUGE, "--prior", "zero"), ("grid points", "smaller --region")),

@@ -82,7 +82,13 @@ def resolve_region(region=None, name="region"):
     if values.size != 6:
         raise ValueError(f"{name} must be six numbers XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (m), got "
                          f"{values.size}")
-    return check_region(values.reshape(3, 2), name)
+    box = values.reshape(3, 2)
+    empty = [(axis, lo, hi) for axis, (lo, hi) in zip("xyz", box, strict=True) if not lo < hi]
+    if empty and np.all(np.isfinite(box)):
+        axis, lo, hi = empty[0]
+        raise ValueError(f"{name} {','.join(f'{v:g}' for v in values)}: each axis needs min < max "
+                         f"({axis} from {lo:g} to {hi:g}); give XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (m)")
+    return check_region(box, name)
 
 
 def region_name(region):

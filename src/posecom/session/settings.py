@@ -73,6 +73,10 @@ def chosen_model(gpis, m):
 #: isosurface broke into sheets); with the region points the fitted l is 0.9-2.6 cm on its own
 #: (docs/estimation.md; ``benchmarks/bench_session.py --length-scale-min 0.02``).
 SESSION_BOUNDS = DEFAULT_BOUNDS
+#: Coarsest isosurface grid step (m) a session takes: twice the length-scale floor of its
+#: geometric priors (1 cm); on a 0.1 m step a session ran all its wraps and then found no
+#: surface on the grid.
+MAX_GRID_STEP = 0.02
 
 #: With a geometric prior the length scale is kept >= this many offsets d: the targets are a
 #: step of width 2 d across the surface (-1 at -d, 0, +1 at +d), so structure finer than 2 d
@@ -249,6 +253,10 @@ class SessionSettings:
             raise ConfigError(f"threshold must be a positive number, got {self.threshold}")
         if not (np.isfinite(self.grid_step) and self.grid_step > 0):
             raise ConfigError(f"grid step must be a positive length (m), got {self.grid_step}")
+        if self.grid_step > MAX_GRID_STEP:
+            raise ConfigError(f"grid step {self.grid_step:g} m is coarser than {MAX_GRID_STEP:g} "
+                              f"m: an isosurface on it cannot follow an object of a few cm "
+                              f"(the default is {DEFAULT_GRID_STEP:g} m)")
         if not (isinstance(self.steering_grid_factor, int) and self.steering_grid_factor >= 1):
             raise ConfigError(f"the steering grid factor must be an integer >= 1, got "
                               f"{self.steering_grid_factor!r}")
