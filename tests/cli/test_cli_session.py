@@ -15,6 +15,8 @@ def test_run_writes_every_output(run, tmp_path):
     assert "stopped: max wraps after 5 wraps" in result.output
     doc = json.loads((out / "session.json").read_text())
     assert doc["settings"]["seed"] == 0 and doc["settings"]["threshold"] == 0.15
+    assert doc["wrap_set"]["planes"] == 6 and doc["wrap_set"]["directions"] == ["ccw", "cw"]
+    assert np.allclose(np.degrees(doc["wrap_set"]["tilts"]), np.linspace(10, 50, 6))
     assert doc["robot"]["n_sections"] == 4 and doc["object"]["name"] == "pentagon"
     its = doc["iterations"]
     assert [it["why"] for it in its] == ["initial"] * 4 + ["active"]

@@ -294,8 +294,8 @@ def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_ite
     from ..io.session import SessionWriter
     from ..simulator.runs import WrapRecorder, run_header
 
-    writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise), figures=figures,
-                           save_iterations=save_iterations)
+    writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise, planes),
+                           figures=figures, save_iterations=save_iterations)
     recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
                             turntable=turntable, wrap_set=planes)
     _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)

@@ -151,12 +151,18 @@ class WrapRecorder:
         return None if self.rng is None else self.rng.bit_generator.state
 
 
-def run_header(obj, spec, settings, skin_noise):
-    """The settings block of a simulated run's ``session.json``."""
-    return {"object": {"name": obj.name, "source": obj.source,
-                       "transform": obj.transform.tolist()},
-            "robot": spec.to_dict(), "settings": settings.to_dict(),
-            "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
+def run_header(obj, spec, settings, skin_noise, planes=None):
+    """The settings block of a simulated run's ``session.json``; with ``planes`` (the wrap
+    set), its planes, their tilts (rad) and directions as ``wrap_set``."""
+    header = {"object": {"name": obj.name, "source": obj.source,
+                         "transform": obj.transform.tolist()},
+              "robot": spec.to_dict(), "settings": settings.to_dict(),
+              "skin_noise": {"position_std": skin_noise[0], "normal_std": skin_noise[1]}}
+    if planes is not None:
+        tilts = {p.index: float(p.tilt) for p in planes}
+        header["wrap_set"] = {"planes": len(tilts), "tilts": [tilts[i] for i in sorted(tilts)],
+                              "directions": list(dict.fromkeys(p.direction for p in planes))}
+    return header
 
 
 def save_state(out, explorer, recorder, plane_count, save_iterations=False):
