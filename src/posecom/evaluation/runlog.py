@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import FolderError
+from ..io.rundir import remove_run
 
 __all__ = ["BENCH_OUTPUTS", "LOG_NAME", "RunLog", "open_run_log"]
 
@@ -92,8 +93,7 @@ def open_run_log(folder, sweep, resume=False, overwrite=False):
         raise FolderError(f"{folder} holds a finished bench ({finished[0]}): give another "
                           f"--out, or --overwrite to replace it")
     if overwrite and (finished or path.exists()):  # a bench's folder: none of its old tables
-        for name in BENCH_OUTPUTS:               # may outlive their runs; others' files stay
-            (Path(folder) / name).unlink(missing_ok=True)
+        remove_run(folder, BENCH_OUTPUTS, (), ())  # may outlive their runs; others' files stay
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(header) + "\n")
     return RunLog(path, {})

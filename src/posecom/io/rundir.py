@@ -40,17 +40,17 @@ def holds_run(out):
     return [name for name in RUN_MARKERS if (out / name).exists()]
 
 
-def remove_run(out):
-    """Remove the files posecom wrote into ``out``; return how many entries were removed."""
+def remove_run(out, files=OUTPUT_FILES, patterns=OUTPUT_PATTERNS, dirs=OUTPUT_DIRS):
+    """Remove the files posecom wrote into ``out`` (a run's by default: the names ``files``,
+    the globs ``patterns``, the folders ``dirs``); return how many entries were removed."""
     out = Path(out)
     removed = 0
-    paths = [out / n for n in OUTPUT_FILES] + [p for pat in OUTPUT_PATTERNS
-                                               for p in out.glob(pat)]
+    paths = [out / n for n in files] + [p for pat in patterns for p in out.glob(pat)]
     for path in paths:
         if path.is_file() or path.is_symlink():
             path.unlink()
             removed += 1
-    for name in OUTPUT_DIRS:
+    for name in dirs:
         if (out / name).is_dir() and not (out / name).is_symlink():
             shutil.rmtree(out / name)
             removed += 1

@@ -137,9 +137,8 @@ def contacts_from_taxels(points, tangents, section, taxel, distance, closest, sp
     -------
     Contacts
     """
-    touching = distance <= spec.radius + spec.contact_tolerance
     # a backbone point on the surface itself (a plane in the table's face) has no normal there
-    touching &= row_norms(points - closest)[:, 0] > 1e-9
+    touching = (distance <= spec.radius + spec.contact_tolerance) & (distance > 1e-9)
     if not touching.any():
         return Contacts.empty()
     p, c = points[touching], closest[touching]
