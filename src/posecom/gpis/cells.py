@@ -147,7 +147,7 @@ def p99(values):
 
 def exact_mean(X, r, noise, Q, sf2, scale):
     """k(Q, X) (K + diag(noise))^-1 r: an exact GP's mean (residual part) at Q."""
-    L = cholesky(kernel(X, X, sf2, scale) + np.diag(noise), lower=True, check_finite=False)
+    L = cholesky(noisy_kernel(X, noise, sf2, scale), lower=True, check_finite=False)
     return kernel(Q, X, sf2, scale) @ cho_solve((L, True), r, check_finite=False)
 
 
@@ -157,6 +157,14 @@ def kernel(A, B, sf2, scale):
     K *= scale
     np.exp(K, out=K)
     K *= sf2
+    return K
+
+
+def noisy_kernel(X, noise, sf2, scale):
+    """K(X, X) + diag(noise), the noise added on the diagonal in place (``np.diag`` would
+    build a second (n, n) array: a fifth of the local experts' factorisation time)."""
+    K = kernel(X, X, sf2, scale)
+    K.flat[::len(X) + 1] += noise
     return K
 
 

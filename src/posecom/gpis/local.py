@@ -52,6 +52,7 @@ from posecom.gpis.cells import (
     kernel,
     merge_error,
     merge_rows,
+    noisy_kernel,
     p99,
     plan_experts,
 )
@@ -72,9 +73,8 @@ AGREEMENT = 0.05
 MAX_CHECK_BYTES = 3e9
 #: Rows an expert should hold at most: merging coarsens until the largest fits (if it can).
 MAX_EXPERT_ROWS = 1500
-#: A warm fit re-optimises the hyperparameters once T has grown by this factor since they
-#: were last optimised (a doubling schedule would leave them stale for too long on a session
-#: whose T grows by a few percent a wrap).
+#: A warm fit re-optimises the hyperparameters once T has grown by this factor since they were
+#: last optimised (doubling would leave them stale on a T that grows a few percent a wrap).
 REOPTIMISE_GROWTH = 1.25
 
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
@@ -94,8 +94,7 @@ class LocalGPIS(Params):
     sigma_f, length_scale, sigma_n, optimize, bounds, n_restarts, random_state, optimizer, prior,
     restart_subsample, fit_subsample
         As :class:`posecom.gpis.model.GPIS`; ``fit_subsample`` (rows of the hyperparameter
-        fit) defaults to 1200 here, since the exact likelihood of all rows is what this model
-        avoids.
+        fit) defaults to 1200 here: the exact likelihood of all rows is what this model avoids.
     overlap : float, default=OVERLAP
         First margin h of an expert's rows around its cell, in length scales; it doubles while
         the experts disagree (module notes).
@@ -267,7 +266,7 @@ class LocalGPIS(Params):
             self._max_voxel = self.voxel_ / 2  # merge finer
         self._max_voxel = self.voxel_  # the margins' levels keep this merging
         P, self.disagreement_ = self._probes(Xm), 0.0
-        while True:
+        while not self._whole():
             here, mean_here = self._level(), self._residual_mean(P)
             if 2 * self.overlap_ > MAX_OVERLAP * (1 + 1e-9):
                 break
@@ -292,6 +291,12 @@ class LocalGPIS(Params):
                           f"{self.overlap_:g} length scales: the estimate may differ from the "
                           f"exact GPIS by as much; use --gpis exact if it fits",
                           PosecomWarning, stacklevel=3)
+
+    def _whole(self):
+        """Whether every expert holds every merged row: 2 h then adds none, and gives each probe
+        (within l of a row: in a cell with an expert at h >= l) the same exact-GP answer."""
+        return self.overlap_ >= 1 and all(len(e.X) == self.n_merged_
+                                          for e in self.experts_.values())
 
     _LEVEL = ("overlap_", "margin_", "cell_", "voxel_", "n_merged_", "experts_",
               "n_factorised_", "n_extended_", "n_reused_")
@@ -355,8 +360,7 @@ class LocalGPIS(Params):
         if old is None or k > len(Xe) or not (np.array_equal(old.X, Xe[:k])
                                               and np.array_equal(old.noise, ne[:k])):
             self.n_factorised_ += 1
-            return cholesky(kernel(Xe, Xe, sf2, scale) + np.diag(ne), lower=True,
-                            check_finite=False)
+            return cholesky(noisy_kernel(Xe, ne, sf2, scale), lower=True, check_finite=False)
         if k == len(Xe):
             self.n_reused_ += 1
             return old.L
@@ -365,7 +369,8 @@ class LocalGPIS(Params):
         new = Xe[k:]
         L21 = solve_triangular(old.L, kernel(Xe[:k], new, sf2, scale), lower=True,
                                check_finite=False).T
-        S = kernel(new, new, sf2, scale) + np.diag(ne[k:]) - L21 @ L21.T
+        S = noisy_kernel(new, ne[k:], sf2, scale)
+        S -= L21 @ L21.T
         L = np.zeros((len(Xe), len(Xe)))
         L[:k, :k], L[k:, :k] = old.L, L21
         L[k:, k:] = cholesky(S, lower=True, check_finite=False)
