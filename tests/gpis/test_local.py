@@ -252,3 +252,40 @@ def test_the_margin_check_bounds_the_error_against_the_exact_gpis():
     error = np.percentile(np.abs(local.predict(P) - exact.predict(P)), 99)
     # what doubling the margin would add is of the size of what the margin leaves out
     assert error <= 2 * max(local.disagreement_, 0.01), (error, local.disagreement_)
+
+
+def test_noisy_kernel_adds_the_noise_on_the_diagonal_only():
+    from posecom.gpis.cells import kernel, noisy_kernel
+
+    X = np.random.default_rng(0).uniform(0, 0.05, (40, 3))
+    noise = np.linspace(1e-4, 1e-2, 40)
+    np.testing.assert_array_equal(noisy_kernel(X, noise, 0.3, -0.5 / 0.01 ** 2),
+                                  kernel(X, X, 0.3, -0.5 / 0.01 ** 2) + np.diag(noise))
+
+
+def test_a_margin_that_holds_every_row_is_not_doubled(monkeypatch):
+    # at l = 0.2 m every expert holds all rows: doubling the margin cannot move the mean, so
+    # the check is skipped, with the same model as the check would have kept and one
+    # factorisation fewer
+    X, y = ellipsoid_set(300)
+    long = (0.5, 0.2, 0.05)
+    calls = {"n": 0}
+    factor = LocalGPIS._factor
+
+    def counted(self, *args):
+        calls["n"] += 1
+        return factor(self, *args)
+
+    monkeypatch.setattr(LocalGPIS, "_factor", counted)
+    quick = LocalGPIS(optimize=False, merge=False).fit(X, y, warm_start=long)
+    quick_calls = calls["n"]
+    monkeypatch.setattr(LocalGPIS, "_whole", lambda self: False)
+    checked = LocalGPIS(optimize=False, merge=False).fit(X, y, warm_start=long)
+    assert calls["n"] - quick_calls > quick_calls  # the check factorised the doubled level
+    assert quick.overlap_ == checked.overlap_ and quick.disagreement_ == 0.0
+    assert all(len(e.X) == len(X) for e in quick.experts_.values())
+    Q = surface_queries()
+    np.testing.assert_array_equal(quick.predict(Q, return_std=True),
+                                  checked.predict(Q, return_std=True))
+    exact = GPIS(optimize=False).fit(X, y, warm_start=long)
+    np.testing.assert_allclose(quick.predict(Q), exact.predict(Q), atol=1e-6)
