@@ -1,13 +1,14 @@
 """Sessions on the generality test set (objects nobody tuned on), scored against the truth.
 
     python benchmarks/bench_generality.py [--jobs 2] [--objects can mug ...] [--out table.md]
-                                          [--seed 0] [--max-wraps N]
+                                          [--seed 0] [--max-wraps N] [--held-out DRAW]
 
 Runs one simulated session per member of posecom.scene.testset.generality_set() (or the
-``--objects`` given) with the query region set to the workspace box x, y in [0, 0.2] m,
-z in [0, 0.3] m, and prints the Markdown table: object, extents, wraps, stop reason,
-F-score@5 mm, Chamfer distance, session time, then the median / minimum F-score line. The
-table is also written to ``--out`` if given.
+``--objects`` given, or the 12 meshes of held-out draw ``--held-out``: held_out_set) with
+the query region set to the workspace box x, y in [0, 0.2] m, z in [0, 0.3] m, and prints
+the Markdown table: object, extents, wraps, stop reason, F-score@5 mm, Chamfer distance,
+session time, then the median / minimum F-score line. The table is also written to ``--out``
+if given.
 """
 
 import argparse
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from posecom.evaluation.generality import format_table, run_set, write_table
 from posecom.region import resolve_region
-from posecom.scene.testset import generality_set
+from posecom.scene.testset import generality_set, held_out_set
 
 
 def main(argv=None):
@@ -26,6 +27,8 @@ def main(argv=None):
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--objects", nargs="+", metavar="NAME",
                         help="a subset of the set's members (default: all)")
+    parser.add_argument("--held-out", type=int, metavar="DRAW",
+                        help="12 pybullet meshes outside the set (held-out draw DRAW >= 1)")
     parser.add_argument("--out", help="also write the Markdown table to this file")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-wraps", type=int, default=None)
@@ -35,7 +38,8 @@ def main(argv=None):
                         help="a SessionSettings field, e.g. prior=zero, stop=paper, "
                              "final_fit=warm, region_points=true (repeatable)")
     args = parser.parse_args(argv)
-    names = args.objects or generality_set()
+    names = (held_out_set(args.held_out) if args.held_out is not None
+             else args.objects or generality_set())
     kwargs = {"region": tuple(map(tuple, resolve_region(args.region).tolist()))}
     for item in args.setting:
         key, _, value = item.partition("=")

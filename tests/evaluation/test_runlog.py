@@ -161,11 +161,30 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
     (("--quick",), "--quick: options of --set paper"),
     (("--strategies", "random"), "--strategies: options of --set paper"),
     (("--objects", "teapot"), "not member(s) of the generality set: teapot"),
+    (("--objects", "can", "--held-out", "1"), "--objects and --held-out both choose"),
+    (("--held-out", "0"), "held-out draw must be an integer >= 1"),
 ])
 def test_the_generality_set_refuses_what_it_would_ignore(run, tmp_path, args, fragment):
     result = run("bench", "--set", "generality", *args, "--out", tmp_path / "b")
     assert result.exit_code == 2, result.output
     assert fragment in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_held_out_is_an_option_of_the_generality_set(run, tmp_path):
+    result = run("bench", "--held-out", "1", "--out", tmp_path / "b")
+    assert result.exit_code == 2 and "add --set generality" in result.output
+
+
+def test_a_held_out_draw_runs_its_members(run, tmp_path, monkeypatch):
+    pytest.importorskip("pybullet_data", reason='pip install "posecom[bunny]"')
+    from posecom.scene.testset import held_out_set
+
+    calls = []
+    monkeypatch.setattr(generality, "_score_named", _fake_session(calls))
+    ok = run("bench", "--set", "generality", "--held-out", "2", "--jobs", 1,
+             "--out", tmp_path / "h")
+    assert ok.exit_code == 0, ok.output
+    assert sorted(calls) == sorted((n, 0) for n in held_out_set(2))
 
 
 def test_generated_members_run_without_pybullet(run, tmp_path, monkeypatch):

@@ -13,7 +13,9 @@ from posecom.scene.testset import (
     GENERATED,
     WALL_CLEARANCE,
     WORKSPACE,
+    check_members,
     generality_set,
+    held_out_set,
 )
 from posecom.scene.testset import (
     testset_object as make_member,  # aliased: pytest would collect test*-named functions
@@ -158,3 +160,25 @@ def test_fit_scale_only_scales_down():
 def test_unknown_member_lists_the_valid_names():
     with pytest.raises(ConfigError, match="unknown test-set member 'nope'.*tall_bottle"):
         make_member("nope")
+
+
+@NEEDS_PYBULLET
+def test_held_out_draws_are_outside_the_set_and_placed_by_its_rules(members):
+    first, second = held_out_set(1), held_out_set(2)
+    assert len(first) == len(second) == testset.N_RANDOM
+    assert not set(first) & set(members) and not set(second) & set(members)
+    assert first != second and held_out_set(1) == first  # seeded by the draw alone
+    assert check_members(first) == first
+    obj = make_member(first[0])
+    lo, hi = obj.mesh.bounds
+    assert np.all(lo >= np.array(WORKSPACE)[:, 0] - 1e-9) and lo[2] == pytest.approx(0.0)
+    assert np.all(hi <= np.array(WORKSPACE)[:, 1] - WALL_CLEARANCE + 1e-9)
+    assert max(hi - lo) <= testset.SIZE_RANGE[1] + 1e-9
+
+
+@NEEDS_PYBULLET
+def test_held_out_draw_and_unknown_random_names_are_refused():
+    with pytest.raises(ConfigError, match="held-out draw must be an integer >= 1"):
+        held_out_set(0)
+    with pytest.raises(ConfigError, match="pb_rand_x/y"):
+        check_members(["pb_rand_x/y"])

@@ -48,6 +48,9 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
               help="'paper': the six objects on the paper's box (Tables 1-2, ablations); "
                    "'generality': 24 objects nobody tuned on, in the default workspace "
                    "(docs/results.md).")
+@click.option("--held-out", type=int, default=None, metavar="DRAW",
+              help="--set generality: instead of its members, 12 pybullet meshes outside it "
+                   "(held-out draw DRAW >= 1, by the set's rules): objects no one has run.")
 @click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
 @click.option("--resume", is_flag=True,
               help="Continue the interrupted bench in --out (the same options): the runs it "
@@ -56,7 +59,7 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
               help="Start afresh even if --out holds a bench, interrupted or finished (its "
                    "tables, plots and runs are removed first).")
 def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address, from_runs,
-          test_set, out, resume, overwrite):
+          test_set, held_out, out, resume, overwrite):
     """Evaluate the method against ground truth: Tables 1 and 2, accuracy, ablations.
 
     Every run is kept in OUT/runs.log.jsonl as it finishes: after a Ctrl-C or a kill, the same
@@ -74,10 +77,12 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     if test_set == "generality":
         given = _given(objects=objects, strategies=strategies, noise_object=noise_object,
                        quick=quick, from_runs=from_runs)
-        members = _generality_choice(objects if "objects" in given else None, given)
+        members = _generality_choice(objects if "objects" in given else None, given, held_out)
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
                           overwrite, members)
         return
+    if held_out is not None:
+        raise PosecomError("--held-out draws members for --set generality; add --set generality")
     if from_runs:
         write_reports(load_scores(from_runs), out, get_preset("default"))
         _write_bench_report(out)
@@ -111,16 +116,20 @@ def _given(**values):
                 else value != params[name].default)}
 
 
-def _generality_choice(objects, given):
-    """The generality set's members of ``--objects`` (all without it); the paper set's options
-    among ``given`` are refused, not ignored."""
-    from ..scene.testset import check_members
+def _generality_choice(objects, given, held_out=None):
+    """The generality set's members of ``--objects`` (all without it) or the held-out draw; the
+    paper set's options among ``given`` are refused, not ignored."""
+    from ..scene.testset import check_members, held_out_set
 
     paper_only = [f"--{n.replace('_', '-')}" for n in ("strategies", "noise_object", "quick",
                                                         "from_runs") if n in given]
     if paper_only:
         raise PosecomError(f"{', '.join(paper_only)}: options of --set paper; --set generality "
                            f"runs one full session per member (--objects chooses members)")
+    if held_out is not None:
+        if objects is not None:
+            raise PosecomError("--objects and --held-out both choose the members: give one")
+        return held_out_set(held_out)
     return check_members(None if objects is None else [o for o in objects.split(",") if o])
 
 

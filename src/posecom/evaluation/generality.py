@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, PosecomError
+from ..errors import PosecomError
 
 __all__ = ["COLUMNS", "EARLY_F5", "format_table", "run_set", "score_object", "summary",
            "write_table"]
@@ -139,17 +139,10 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     ConfigError
         For a name that is not a member, before any session runs.
     """
-    from ..scene.testset import GENERATED, generality_set
+    from ..scene.testset import check_members
     from .engines import map_jobs
 
-    names = list(names)
-    unknown = [n for n in names if n not in GENERATED]
-    if unknown:
-        valid = generality_set()
-        bad = [n for n in unknown if n not in valid]
-        if bad:
-            raise ConfigError(f"unknown test-set member(s) {', '.join(bad)}; choose among "
-                              f"{', '.join(valid)}")
+    names = check_members(list(names))
     seeds = [seed] if isinstance(seed, int | np.integer) else list(seed)
     plan = [(n, s) for n in names for s in seeds]
     runs = [f"{n}/seed {s}" for n, s in plan]

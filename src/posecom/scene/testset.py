@@ -32,7 +32,8 @@ from posecom.scene.objects import SceneObject
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
 __all__ = ["GENERATED", "MIN_FACES", "N_RANDOM", "PYBULLET_NAMED", "SEED", "SIZE_RANGE",
-           "WALL_CLEARANCE", "WORKSPACE", "check_members", "generality_set", "testset_object"]
+           "WALL_CLEARANCE", "WORKSPACE", "check_members", "generality_set", "held_out_set",
+           "testset_object"]
 
 #: Seed of every random choice of the set (which random meshes, their sizes).
 SEED = 2026
@@ -313,6 +314,35 @@ def _pybullet_members():
     return members
 
 
+def _random_path(name):
+    """The ``random_urdfs`` file of a ``pb_rand_<stem>`` name (member or not), or None."""
+    stem = name.removeprefix("pb_rand_")
+    if stem == name or not stem.isalnum():
+        return None
+    path = _data_dir() / "random_urdfs" / stem / f"{stem}.obj"
+    return path if path.is_file() else None
+
+
+def _held_out(draw, n):
+    """The first ``n`` non-degenerate meshes of the draw's permutation outside the set."""
+    root, taken = _data_dir(), set(_pybullet_members())
+    files = sorted((root / "random_urdfs").glob("*/*.obj"),
+                   key=lambda p: p.relative_to(root).as_posix())
+    names = []
+    for i in np.random.default_rng([SEED, draw]).permutation(len(files)):
+        name = f"pb_rand_{files[i].stem}"
+        if len(names) == n:
+            break
+        if name in taken:
+            continue
+        try:
+            _read(files[i])
+        except MeshError:
+            continue
+        names.append(name)
+    return names
+
+
 def _size(name):
     """The largest extent (m) a pybullet member is scaled to, seeded by SEED and its name."""
     rng = np.random.default_rng([SEED, zlib.crc32(name.encode())])
@@ -320,7 +350,8 @@ def _size(name):
 
 
 def _pybullet_object(name):
-    path, y_up = _pybullet_members()[name]
+    members = _pybullet_members()
+    path, y_up = members[name] if name in members else (_random_path(name), False)
     v, f = _read(path)
     T = np.eye(4)
     if y_up:
@@ -355,6 +386,35 @@ def generality_set():
     return list(GENERATED) + list(_pybullet_members())
 
 
+def held_out_set(draw=1, n=N_RANDOM):
+    """Names of ``n`` pybullet meshes outside the set: a held-out draw, by the set's rules.
+
+    The first ``n`` non-degenerate ``random_urdfs`` meshes of a permutation drawn with
+    ``np.random.default_rng([SEED, draw])`` that are not members of :func:`generality_set`;
+    each is sized and placed as a member is (its size seeded by its name). A second test set
+    no one has looked at: what the set's figures say about objects never seen.
+
+    Parameters
+    ----------
+    draw : int, default=1
+        Which held-out draw (any integer >= 1).
+    n : int, default=N_RANDOM
+
+    Returns
+    -------
+    list of str
+        ``pb_rand_<stem>`` names, accepted by :func:`testset_object` and ``--objects``.
+
+    Raises
+    ------
+    MissingDependencyError
+        Without pybullet's data files.
+    """
+    if not (isinstance(draw, int | np.integer) and draw >= 1):
+        raise ConfigError(f"the held-out draw must be an integer >= 1, got {draw!r}")
+    return _held_out(int(draw), int(n))
+
+
 def check_members(names=None):
     """The members ``names`` of the test set, checked (all of :func:`generality_set` if None).
 
@@ -373,11 +433,12 @@ def check_members(names=None):
     bad = [n for n in names if n not in GENERATED and not n.startswith("pb_")]
     if not bad and any(n not in GENERATED for n in names):  # a pb_ name: the meshes' list
         members = generality_set()
-        bad = [n for n in names if n not in members]
+        bad = [n for n in names if n not in members and _random_path(n) is None]
     if bad or not names:
         raise ConfigError(f"not member(s) of the generality set: {', '.join(bad) or '(none)'}; "
                           f"its members: {', '.join(GENERATED)} and the pb_ meshes of "
-                          f"pybullet (posecom.scene.generality_set)")
+                          f"pybullet (posecom.scene.generality_set; any pb_rand_<NNN> of "
+                          f"pybullet_data/random_urdfs is accepted too)")
     return list(names)
 
 
@@ -418,7 +479,7 @@ def testset_object(name):
         members = _pybullet_members()
     except MissingDependencyError:
         members = {}
-    if name in members:
+    if name in members or (members and _random_path(name) is not None):
         return _pybullet_object(name)
     valid = list(GENERATED) + list(members)
     raise ConfigError(f"unknown test-set member {name!r}; choose one of {', '.join(valid)}"
