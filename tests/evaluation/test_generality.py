@@ -47,21 +47,25 @@ def test_write_table(tmp_path):
     stops = ["threshold", "threshold", "max wraps", "planes exhausted", "error: bad | mesh"]
     rows = [{"object": f"o{i}", "extents_cm": (1.0, 2.5, 3.0), "wraps": 6, "stop_reason": s,
              "f5": f, "chamfer_mm": math.nan if s.startswith("error") else 3.21,
-             "reach_f5": min(1.0, f + 0.05), "time_s": 4.56}
-            for i, (f, s) in enumerate(zip(f5, stops, strict=True))]
+             "reach_f5": min(1.0, f + 0.05), "time_s": 4.56, "unsupported": u}
+            for i, (f, s, u) in enumerate(zip(f5, stops, [0.01, 0.12, 0.2, None, None],
+                                              strict=True))]
     path = tmp_path / "generality.md"
     text = write_table(rows, path)
     assert path.read_text() == text
     lines = text.splitlines()
     assert lines[0].startswith("| object | extents (cm) | wraps | stop reason | F-score@5 mm")
     assert len([ln for ln in lines if ln.startswith("| o") and not ln.startswith("| object")]) == 5
-    assert "| o0 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.910 | 3.21 | 0.960 | 4.6 |" in lines
+    assert "| o0 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.910 | 3.21 | 0.960 | 1.0 | 4.6 |" in lines
+    assert "| o1 | 1.0 x 2.5 x 3.0 | 6 | threshold | 0.420 | 3.21 | 0.470 | **12.0** | 4.6 |" \
+        in lines  # bold: over the low-confidence share
     assert "error: bad / mesh" in text  # a '|' in a message does not break the table
     last = lines[-1]
     assert last == summary(rows)
     assert f"median F-score@5 mm {np.median(f5):.3f}" in last
     assert f"minimum {np.min(f5):.3f}" in last
-    assert "; 1 stopped on \"threshold\" with F-score@5 mm < 0.80" in last
+    assert ("; 1 stopped on \"threshold\" with F-score@5 mm < 0.80 (1 of them flagged "
+            "low-confidence); 2 flagged low-confidence in all.") in last
 
 
 def test_table_has_a_seed_column_when_rows_hold_more_than_one_seed():
@@ -73,10 +77,10 @@ def test_table_has_a_seed_column_when_rows_hold_more_than_one_seed():
     two = format_table([dict(row, seed=0), dict(row, seed=1, f5=0.25)]).splitlines()
     assert two[0].startswith("| object | seed | extents (cm) | wraps |")
     assert two[2:4] == [
-        "| can | 0 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.500 | 3.00 | 0.750 | 2.0 |",
-        "| can | 1 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.250 | 3.00 | 0.750 | 2.0 |"]
+        "| can | 0 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.500 | 3.00 | 0.750 | — | 2.0 |",
+        "| can | 1 | 10.0 x 10.0 x 12.0 | 4 | max wraps | 0.250 | 3.00 | 0.750 | — | 2.0 |"]
     no_reach = {k: v for k, v in row.items() if k != "reach_f5"}
-    assert format_table([no_reach]).splitlines()[2].endswith("| 3.00 | — | 2.0 |")
+    assert format_table([no_reach]).splitlines()[2].endswith("| 3.00 | — | — | 2.0 |")
     assert two[-1].startswith("2 sessions: median F-score@5 mm 0.375")
 
 
@@ -95,3 +99,17 @@ def test_run_set_runs_every_member_once_per_seed(monkeypatch):
                                                         for s in range(3)]
     assert sorted(calls) == sorted((n, s) for n in ("can", "cone") for s in range(3))
     assert [r["seed"] for r in run_set(["can"], jobs=1, echo=None, seed=5)] == [5]
+
+
+@pytest.mark.skipif(not __import__("importlib").util.find_spec("pybullet_data"),
+                    reason='pip install "posecom[bunny]" for the pybullet members')
+def test_a_threshold_stop_on_a_guess_is_flagged_low_confidence():
+    """The held-out mesh pb_rand_632 (a figure on an arch with thin bars at table height):
+    the session stops on "threshold" with F5 < 0.80, every plane sure; most of what it misses
+    no wrap touched, and the estimate's surface far from every contact says so."""
+    from posecom.scene.testset import held_out_set
+
+    assert "pb_rand_632" in held_out_set(2)
+    row = score_object(testset.testset_object("pb_rand_632"), {"region": SMALL["region"]})
+    assert row["stop_reason"] == "threshold" and row["f5"] < 0.80 < row["reach_f5"]
+    assert "1 of them flagged low-confidence" in summary([row])

@@ -1,5 +1,6 @@
 """report.html of a run folder: self-contained, within budget, the session's numbers."""
 
+import html
 import json
 import re
 
@@ -57,6 +58,9 @@ def test_report_scores_the_final_estimate_against_the_truth(report_run):
     text = (report_run / "report.html").read_text()
     assert f"{m['f2']:.3f} / {m['f5']:.3f} / {m['f10']:.3f}" in text
     assert "stop reason" in text and "max wraps" in text
+    session = json.loads((report_run / "session.json").read_text())
+    assert html.escape(session["low_confidence"]) in text  # "" in any text
+    assert ("low confidence" in text) == bool(session["low_confidence"])
 
 
 def test_report_command_remakes_the_same_page(report_run, run, tmp_path):

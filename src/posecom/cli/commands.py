@@ -344,12 +344,14 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     except PosecomError as err:
         writer.fail(str(err))
         raise
-    finish(writer, session.isosurfaces_[-1], session.stop_reason_, out)
+    low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
     click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
                f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
     if session.stop_reason_ != "threshold" and session.continue_reason_:
         click.echo(f"warning: the estimate is not known to be complete: "
                    f"{session.continue_reason_}", err=True)
+    if low:
+        click.echo(f"warning: low confidence: {low}", err=True)
     _write_report(out)
     click.echo(f"score it against the true object: posecom evaluate {shlex.quote(str(out))}")
 
@@ -412,7 +414,7 @@ def _report_estimate(r, writer, observations, settings, out):
                    f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
                    err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
-    finish(writer, r.assessment.isosurface, r.stop, out)
+    low = finish(writer, r.assessment, r.stop, out, settings)
     _write_report(out)
     a = r.assessment
     click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
@@ -428,6 +430,8 @@ def _report_estimate(r, writer, observations, settings, out):
                    f"next: {r.why_not_done})")
     if r.stop == "threshold":
         click.echo("the estimate is known: every plane is below the threshold")
+    if low:
+        click.echo(f"warning: low confidence: {low}", err=True)
 
 
 @main.command()

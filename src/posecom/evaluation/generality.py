@@ -25,7 +25,7 @@ COLUMNS = ("object", "extents_cm", "wraps", "stop_reason", "f5", "chamfer_mm", "
 #: F-score@5 mm below which a session that stopped on its threshold counts as stopped early.
 EARLY_F5 = 0.80
 _HEADER = ("object", "extents (cm)", "wraps", "stop reason", "F-score@5 mm", "Chamfer (mm)",
-           "F-score@5 mm, reachable part", "time (s)")
+           "F-score@5 mm, reachable part", "unsupported %", "time (s)")
 
 
 def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, samples=5000):
@@ -55,7 +55,9 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         ``chamfer_mm`` NaN), ``f5`` in [0, 1], ``chamfer_mm`` (mm) and ``time_s``, the session's
         wall time (s); plus ``f2``, ``f10`` and ``reach_f5`` (F-score@5 mm on the part of the
         true surface within 5 mm of a contact of some wrap of the default candidate set of the
-        session's region on the true mesh, docs/metrics.md, "The reachable part").
+        session's region on the true mesh, docs/metrics.md, "The reachable part") and
+        ``unsupported``, the final estimate's share far from every contact
+        (:mod:`posecom.session.support`).
     """
     from ..robot.spec import get_preset
     from ..session.explore import SessionSettings
@@ -74,6 +76,7 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         session, _ = simulated_session(obj, spec, settings, planes=planes)
         row["time_s"] = time.perf_counter() - start
         row["wraps"], row["stop_reason"] = len(session.iterations), session.stop_reason_
+        row["unsupported"] = session.unsupported_share_  # the low-confidence flag's share
         truth = GroundTruth.of(obj, spec, samples, region=settings.region)  # the session's wraps
         scores = surface_scores(session.isosurfaces_[-1], truth)
     except PosecomError as err:
@@ -174,14 +177,25 @@ def _cell(value, digits):
     return "—" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
 
 
+def _low_confidence(row):
+    from ..session.support import low_confidence_reason
+
+    return bool(low_confidence_reason(row.get("unsupported")))
+
+
 def summary(rows):
-    """The summary line: median and minimum F-score@5 mm, early threshold stops."""
+    """The summary line: median and minimum F-score@5 mm, early threshold stops (and how many
+    of them were flagged low-confidence, :mod:`posecom.session.support`)."""
     f5 = np.array([r["f5"] for r in rows], dtype=np.float64)
-    early = sum(r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5 for r in rows)
+    early = [r for r in rows if r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5]
     if not len(f5):
         return "No sessions."
+    flagged = sum(map(_low_confidence, early))
+    low = sum(map(_low_confidence, rows))
     return (f"{len(rows)} sessions: median F-score@5 mm {np.median(f5):.3f}, minimum "
-            f"{f5.min():.3f}; {early} stopped on \"threshold\" with F-score@5 mm < {EARLY_F5:.2f}.")
+            f"{f5.min():.3f}; {len(early)} stopped on \"threshold\" with F-score@5 mm < "
+            f"{EARLY_F5:.2f} ({flagged} of them flagged low-confidence); {low} flagged "
+            f"low-confidence in all.")
 
 
 def format_table(rows):
@@ -195,9 +209,16 @@ def format_table(rows):
         cells = (r["object"], *((str(r.get("seed")),) * seeded), ext, str(r["wraps"]),
                  r["stop_reason"].replace("|", "/"), _cell(r["f5"], 3),
                  _cell(r["chamfer_mm"], 2), _cell(r.get("reach_f5", math.nan), 3),
-                 _cell(r["time_s"], 1))
+                 _unsupported_cell(r), _cell(r["time_s"], 1))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n\n" + summary(rows) + "\n"
+
+
+def _unsupported_cell(row):
+    """The unsupported share in percent, bold where it flags the result low-confidence."""
+    share = row.get("unsupported")
+    cell = _cell(None if share is None else 100.0 * share, 1)
+    return f"**{cell}**" if _low_confidence(row) else cell
 
 
 def write_table(rows, path_md):

@@ -42,12 +42,13 @@ class SessionWriter:
         self.header, self.figures, self.save_iterations = header, figures, save_iterations
         self.report = report
         self.iterations, self.stop_reason, self.error = [], None, None
+        self.confidence = {}
         self.vmax = STD_SCALE
         self.n_initial = 0
 
     def document(self):
         return {"format": SESSION_FORMAT, **self.header, "iterations": self.iterations,
-                "stop_reason": self.stop_reason, "error": self.error}
+                "stop_reason": self.stop_reason, **self.confidence, "error": self.error}
 
     def write(self):
         write_json(self.out / "session.json", self.document())
@@ -86,11 +87,15 @@ class SessionWriter:
                           title=f"after {record.number} wraps", points=training_set.X,
                           point_kinds=training_set.kind, vmax=self.vmax)
 
-    def finish(self, isosurface, stop_reason):
-        """Write the final estimate and close the session record."""
+    def finish(self, isosurface, stop_reason, unsupported_share=None, low_confidence=""):
+        """Write the final estimate and close the session record (with its support: the share
+        of its surface far from every contact, and why it is low-confidence, "" if not)."""
         from ..report.estimate import write_estimate_ply
 
         self.stop_reason = stop_reason
+        if unsupported_share is not None:
+            self.confidence = {"unsupported_share": unsupported_share,
+                               "low_confidence": low_confidence}
         write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
         self.write()
         if self.figures and self.report and len(self.iterations) > 1:

@@ -142,6 +142,8 @@ def _summary(run):
             ("wraps", _wraps(s)), ("stop reason", stop)]
     if its and its[-1].get("continue_reason"):
         rows.append(("not known because", its[-1]["continue_reason"]))
+    if s.get("low_confidence"):
+        rows.append(("low confidence", s["low_confidence"]))
     rows += [("strategy", st.get("strategy", "-")), ("seed", st.get("seed", "-")),
              ("prior / stop rule", f"{st.get('prior', '-')} / {st.get('stop', '-')}"),
              ("threshold", st.get("threshold", "-")),

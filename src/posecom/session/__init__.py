@@ -20,8 +20,16 @@ from .settings import (
 )
 from .stopping import STOP_RULES, check_stop
 from .strategies import BUILTIN_STRATEGIES, Strategy, make_strategy
+from .support import (
+    UNSUPPORTED_DISTANCE,
+    UNSUPPORTED_SHARE,
+    low_confidence_reason,
+    unsupported_share,
+)
 
 __all__ = ["Assessment", "BUILTIN_STRATEGIES", "CandidatePlane", "Explorer", "Iteration",
            "PAPER_METHOD", "RecordedEstimate", "STOP_RULES", "STRATEGIES", "Session",
-           "SessionSettings", "Step", "Stop", "Strategy", "assess", "check_stop",
-           "estimate_recorded", "make_strategy", "settings_from_options"]
+           "SessionSettings", "Step", "Stop", "Strategy", "UNSUPPORTED_DISTANCE",
+           "UNSUPPORTED_SHARE", "assess", "check_stop", "estimate_recorded",
+           "low_confidence_reason", "make_strategy", "settings_from_options",
+           "unsupported_share"]

@@ -38,6 +38,7 @@ from .settings import (  # noqa: F401  (the session's names, re-exported from po
     settings_from_options,  # noqa: F401
 )
 from .stopping import check_stop, relative_uncertainties
+from .support import unsupported_share
 
 
 @dataclasses.dataclass
@@ -140,6 +141,15 @@ class Assessment:
         i = available.index(plane)
         return {"plane": plane.key, "u": float(u[i]) if np.isfinite(u[i]) else None,
                 "max_u": None if best is None else float(u[best])}
+
+    def unsupported_share(self, settings):
+        """Share of this estimate's surface farther than ``UNSUPPORTED_DISTANCE`` from every
+        contact (:func:`posecom.session.support.unsupported_share`; the table's face left out);
+        above ``UNSUPPORTED_SHARE`` the result is low-confidence."""
+        iso, T = self.isosurface, self.training_set
+        floor = settings.region[2][0] if settings.table else None
+        return unsupported_share(iso.vertices, iso.faces, T.X[T.kind == "contact"], floor,
+                                 iso.step)
 
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule
@@ -328,6 +338,9 @@ class Session:
     stop_reason_ : str
     continue_reason_ : str
         Why the last threshold check did not stop ("" if it did, or was never made).
+    unsupported_share_ : float or None
+        Share of the final estimate's surface far from every contact: above
+        ``UNSUPPORTED_SHARE``, low-confidence whatever the stop (:mod:`posecom.session.support`).
     """
 
     def __init__(self, candidates, wrap, settings=None, on_iteration=None, strategy=None,
@@ -352,6 +365,13 @@ class Session:
             return [] if name in ("iterations", "observations", "isosurfaces_") else (
                 "" if name == "continue_reason_" else None)
         return getattr(explorer, names[name])
+
+    @property
+    def unsupported_share_(self):
+        """The final estimate's :meth:`Assessment.unsupported_share` (None before a fit)."""
+        explorer = self.__dict__.get("explorer_")
+        a = None if explorer is None else explorer.assessment_
+        return None if a is None or a.model is None else a.unsupported_share(self.settings)
 
     def run(self):
         """Wrap the planes the engine asks for until it stops; returns self."""

@@ -175,14 +175,26 @@ def save_state(out, explorer, recorder, plane_count, save_iterations=False):
                                   "explorer": explorer.state_dict()})
 
 
-def finish(writer, isosurface, stop_reason, out):
-    """Write the final estimate; refuse an estimate with no surface (kept on disk)."""
-    writer.finish(isosurface, stop_reason)
+def finish(writer, assessment, stop_reason, out, settings):
+    """Write the final estimate with its support; refuse one with no surface (kept on disk).
+
+    Returns
+    -------
+    str
+        Why the estimate is low-confidence ("" if it is not; :mod:`posecom.session.support`).
+    """
+    from ..session.support import low_confidence_reason
+
+    isosurface = assessment.isosurface
+    share = None if isosurface.empty else assessment.unsupported_share(settings)
+    reason = "" if share is None else low_confidence_reason(share)
+    writer.finish(isosurface, stop_reason, share, reason)
     if isosurface.empty:
         writer.fail("the region holds no surface: the estimate's mean has no zero crossing "
                     "near the contacts")
         raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/); widen "
                            "the region or check the data")
+    return reason
 
 
 def finish_interrupted(writer, recorder, planes, settings):
