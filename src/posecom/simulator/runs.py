@@ -183,11 +183,8 @@ def finish(writer, assessment, stop_reason, out, settings):
     str
         Why the estimate is low-confidence ("" if it is not; :mod:`posecom.session.support`).
     """
-    from ..session.support import low_confidence_reason
-
     isosurface = assessment.isosurface
-    share = None if isosurface.empty else assessment.unsupported_share(settings)
-    reason = "" if share is None else low_confidence_reason(share)
+    share, reason = _support(assessment, settings)
     writer.finish(isosurface, stop_reason, share, reason)
     if isosurface.empty:
         writer.fail("the region holds no surface: the estimate's mean has no zero crossing "
@@ -195,6 +192,16 @@ def finish(writer, assessment, stop_reason, out, settings):
         raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/); widen "
                            "the region or check the data")
     return reason
+
+
+def _support(assessment, settings):
+    """(unsupported share, low-confidence reason) of an estimate; (None, "") if it is empty."""
+    from ..session.support import low_confidence_reason
+
+    if assessment.isosurface.empty:
+        return None, ""
+    share = assessment.unsupported_share(settings)
+    return share, low_confidence_reason(share)
 
 
 def finish_interrupted(writer, recorder, planes, settings):
@@ -227,7 +234,7 @@ def finish_interrupted(writer, recorder, planes, settings):
             r.record.why = "interrupted"
             writer.iteration(r.record, a.training_set, a.isosurface, settings.n_initial)
         write_points_npz(writer.out / "points.npz", a.training_set)
-        writer.finish(a.isosurface, "interrupted")
+        writer.finish(a.isosurface, "interrupted", *_support(a, settings))
     except KeyboardInterrupt:
         writer.write()
         return (f"interrupted again: kept wraps.json ({len(observations)} wraps) and "
