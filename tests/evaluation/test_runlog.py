@@ -184,6 +184,7 @@ def test_a_held_out_draw_runs_its_members(run, tmp_path, monkeypatch):
     ok = run("bench", "--set", "generality", "--held-out", "2", "--jobs", 1,
              "--out", tmp_path / "h")
     assert ok.exit_code == 0, ok.output
+    assert "12 objects of held-out draw 2 x 1 seed(s)" in ok.output
     assert sorted(calls) == sorted((n, 0) for n in held_out_set(2))
 
 

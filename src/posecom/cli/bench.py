@@ -79,7 +79,8 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
                        quick=quick, from_runs=from_runs)
         members = _generality_choice(objects if "objects" in given else None, given, held_out)
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
-                          overwrite, members)
+                          overwrite, members, "the generality set" if held_out is None
+                          else f"held-out draw {held_out}")
         return
     if held_out is not None:
         raise PosecomError("--held-out draws members for --set generality; add --set generality")
@@ -176,13 +177,14 @@ def _write_bench_report(out):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, names):
-    """``posecom bench --set generality``: the test set's table (docs/results.md)."""
+def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, names, which):
+    """``posecom bench --set generality``: the test set's table (docs/results.md) of the
+    members ``names`` of ``which`` (the set, or a held-out draw)."""
     from ..evaluation.generality import run_set, write_table
 
     log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds}, resume,
                        overwrite)
-    click.echo(f"{len(names)} objects of the generality set x {seeds} seed(s), default "
+    click.echo(f"{len(names)} objects of {which} x {seeds} seed(s), default "
                f"settings, {_where(engine, address, jobs)}"
                + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))
     start = time.perf_counter()
