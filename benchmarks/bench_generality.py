@@ -38,6 +38,8 @@ def main(argv=None):
                         help="a SessionSettings field, e.g. prior=zero, stop=paper, "
                              "final_fit=warm, region_points=true (repeatable)")
     args = parser.parse_args(argv)
+    if args.held_out is not None and args.objects:
+        parser.error("--objects and --held-out both choose the members: give one")
     names = (held_out_set(args.held_out) if args.held_out is not None
              else args.objects or generality_set())
     kwargs = {"region": tuple(map(tuple, resolve_region(args.region).tolist()))}

@@ -205,6 +205,7 @@ def test_skin_noise_changes_the_contacts_reproducibly(run, tmp_path):
     assert doc["skin_noise"] == {"position_std": 0.001, "normal_std": 0.05}
 
 
+@pytest.mark.slow  # a wrap, an estimate and a 12-wrap session: ~5 s
 def test_an_estimate_far_from_its_contacts_says_it_is_low_confidence(run, tmp_path):
     """One wrap of the sphere: most of the estimate is the prior's guess, and the result says
     so (session.json and a warning); a run on the apple's wraps to its stop does not."""
@@ -217,7 +218,7 @@ def test_an_estimate_far_from_its_contacts_says_it_is_low_confidence(run, tmp_pa
     assert result.exit_code == 0, result.output
     doc = json.loads((tmp_path / "e" / "session.json").read_text())
     assert doc["unsupported_share"] > UNSUPPORTED_SHARE
-    assert doc["low_confidence"].startswith(f"{100 * doc['unsupported_share']:.0f} % of the ")
+    assert doc["low_confidence"].startswith(f"{100 * doc['unsupported_share']:.1f} % of the ")
     assert f"warning: low confidence: {doc['low_confidence']}" in result.output
     result = run("run", "--object", "apple", "--region", "paper", "--out", tmp_path / "r",
                  "--no-figures")

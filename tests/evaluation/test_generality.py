@@ -101,6 +101,7 @@ def test_run_set_runs_every_member_once_per_seed(monkeypatch):
     assert [r["seed"] for r in run_set(["can"], jobs=1, echo=None, seed=5)] == [5]
 
 
+@pytest.mark.slow  # one 40-wrap session and its ground truth: ~8 s
 @pytest.mark.skipif(not __import__("importlib").util.find_spec("pybullet_data"),
                     reason='pip install "posecom[bunny]" for the pybullet members')
 def test_a_threshold_stop_on_a_guess_is_flagged_low_confidence():

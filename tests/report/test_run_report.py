@@ -59,8 +59,9 @@ def test_report_scores_the_final_estimate_against_the_truth(report_run):
     assert f"{m['f2']:.3f} / {m['f5']:.3f} / {m['f10']:.3f}" in text
     assert "stop reason" in text and "max wraps" in text
     session = json.loads((report_run / "session.json").read_text())
-    assert html.escape(session["low_confidence"]) in text  # "" in any text
-    assert ("low confidence" in text) == bool(session["low_confidence"])
+    # five wraps leave much of the estimate far from every contact: the page says so
+    assert session["unsupported_share"] > 0.05 and session["low_confidence"]
+    assert f"<th>low confidence</th><td>{html.escape(session['low_confidence'])}" in text
 
 
 def test_report_command_remakes_the_same_page(report_run, run, tmp_path):

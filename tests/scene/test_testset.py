@@ -168,6 +168,8 @@ def test_held_out_draws_are_outside_the_set_and_placed_by_its_rules(members):
     assert len(first) == len(second) == testset.N_RANDOM
     assert not set(first) & set(members) and not set(second) & set(members)
     assert first != second and held_out_set(1) == first  # seeded by the draw alone
+    draws = [set(held_out_set(d)) for d in range(1, 7)]
+    assert sum(map(len, draws)) == len(set().union(*draws))  # no two draws share a mesh
     assert check_members(first) == first
     obj = make_member(first[0])
     lo, hi = obj.mesh.bounds

@@ -50,6 +50,6 @@ def test_the_reason_names_the_share_and_the_distance():
     assert low_confidence_reason(UNSUPPORTED_SHARE) == ""
     assert low_confidence_reason(float("nan")) == "" and low_confidence_reason(None) == ""
     reason = low_confidence_reason(0.12)
-    assert reason.startswith("12 % of the estimate's surface is more than "
+    assert reason.startswith("12.0 % of the estimate's surface is more than "
                              f"{100 * UNSUPPORTED_DISTANCE:g} cm from every contact")
     assert low_confidence_reason(0.12, limit=0.2) == ""

@@ -124,11 +124,13 @@ def test_an_interrupted_run_resumes(run, tmp_path, monkeypatch):
 
     out = tmp_path / "r"
     monkeypatch.setattr(simulate, "plan_wrap", interrupt_on_the_fifth)
-    assert run(*RUN, "--max-wraps", 6, "--out", out).exit_code == 130
+    interrupted = run(*RUN, "--max-wraps", 6, "--out", out)
+    assert interrupted.exit_code == 130
     stopped = json.loads((out / "session.json").read_text())
     assert stopped["stop_reason"] == "interrupted"
     assert 0.0 <= stopped["unsupported_share"] <= 1.0  # its estimate says how well supported
-    assert isinstance(stopped["low_confidence"], str)
+    assert stopped["low_confidence"]  # four wraps: far from complete, and the line says so
+    assert f"; low confidence: {stopped['low_confidence']}" in interrupted.output
     monkeypatch.setattr(simulate, "plan_wrap", real)
     result = run("run", "--resume", "--out", out)
     assert result.exit_code == 0 and "after 4 wraps" in result.output

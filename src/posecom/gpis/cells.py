@@ -162,7 +162,7 @@ def kernel(A, B, sf2, scale):
 
 def noisy_kernel(X, noise, sf2, scale):
     """K(X, X) + diag(noise), the noise added on the diagonal in place (``np.diag`` would
-    build a second (n, n) array: a fifth of the local experts' factorisation time)."""
+    build a second (n, n) array: a quarter of the local experts' factorisation time)."""
     K = kernel(X, X, sf2, scale)
     K.flat[::len(X) + 1] += noise
     return K

@@ -93,8 +93,9 @@ class SessionWriter:
         from ..report.estimate import write_estimate_ply
 
         self.stop_reason = stop_reason
-        if unsupported_share is not None:
-            self.confidence = {"unsupported_share": unsupported_share,
+        if unsupported_share is not None:  # NaN (nothing to support) is written as null
+            finite = bool(np.isfinite(unsupported_share))
+            self.confidence = {"unsupported_share": unsupported_share if finite else None,
                                "low_confidence": low_confidence}
         write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
         self.write()

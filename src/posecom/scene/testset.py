@@ -323,9 +323,12 @@ def _random_path(name):
     return path if path.is_file() else None
 
 
+@lru_cache(maxsize=16)
 def _held_out(draw, n):
-    """The first ``n`` non-degenerate meshes of the draw's permutation outside the set."""
-    root, taken = _data_dir(), set(_pybullet_members())
+    """The first ``n`` non-degenerate meshes of the draw's permutation outside the set and
+    outside every earlier draw (so that no two draws share a mesh)."""
+    root = _data_dir()
+    taken = set(_pybullet_members()).union(*(_held_out(d, n) for d in range(1, draw)))
     files = sorted((root / "random_urdfs").glob("*/*.obj"),
                    key=lambda p: p.relative_to(root).as_posix())
     names = []
@@ -340,7 +343,7 @@ def _held_out(draw, n):
         except MeshError:
             continue
         names.append(name)
-    return names
+    return tuple(names)
 
 
 def _size(name):
@@ -390,7 +393,8 @@ def held_out_set(draw=1, n=N_RANDOM):
     """Names of ``n`` pybullet meshes outside the set: a held-out draw, by the set's rules.
 
     The first ``n`` non-degenerate ``random_urdfs`` meshes of a permutation drawn with
-    ``np.random.default_rng([SEED, draw])`` that are not members of :func:`generality_set`;
+    ``np.random.default_rng([SEED, draw])`` that are neither members of :func:`generality_set`
+    nor of an earlier draw (draws 1, 2, ... share no mesh);
     each is sized and placed as a member is (its size seeded by its name). A second test set
     no one has looked at: what the set's figures say about objects never seen.
 
@@ -412,7 +416,7 @@ def held_out_set(draw=1, n=N_RANDOM):
     """
     if not (isinstance(draw, int | np.integer) and draw >= 1):
         raise ConfigError(f"the held-out draw must be an integer >= 1, got {draw!r}")
-    return _held_out(int(draw), int(n))
+    return list(_held_out(int(draw), int(n)))
 
 
 def check_members(names=None):

@@ -147,9 +147,8 @@ class Assessment:
         contact (:func:`posecom.session.support.unsupported_share`; the table's face left out);
         above ``UNSUPPORTED_SHARE`` the result is low-confidence."""
         iso, T = self.isosurface, self.training_set
-        floor = settings.region[2][0] if settings.table else None
-        return unsupported_share(iso.vertices, iso.faces, T.X[T.kind == "contact"], floor,
-                                 iso.step)
+        return unsupported_share(iso.vertices, iso.faces, T.X[T.kind == "contact"],
+                                 settings.table_height, iso.step)
 
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule

@@ -52,7 +52,8 @@ def unsupported_share(vertices, faces, contacts, floor=None, step=0.0, distance=
     Returns
     -------
     float
-        In [0, 1]; NaN for an empty estimate, 1.0 with no contact.
+        In [0, 1]; 1.0 with no contact; NaN for an estimate with no face outside the table's
+        band (nothing to support: no flag).
     """
     from scipy.spatial import cKDTree
 
@@ -83,6 +84,6 @@ def low_confidence_reason(share, distance=None, limit=None):
     limit = UNSUPPORTED_SHARE if limit is None else limit
     if share is None or not np.isfinite(share) or share <= limit:
         return ""
-    return (f"{100 * share:.0f} % of the estimate's surface is more than {100 * distance:g} cm "
+    return (f"{100 * share:.1f} % of the estimate's surface is more than {100 * distance:g} cm "
             f"from every contact: there it is the prior's guess (a concavity or a part no wrap "
             f"reached), not a measurement")

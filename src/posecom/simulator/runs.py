@@ -234,7 +234,8 @@ def finish_interrupted(writer, recorder, planes, settings):
             r.record.why = "interrupted"
             writer.iteration(r.record, a.training_set, a.isosurface, settings.n_initial)
         write_points_npz(writer.out / "points.npz", a.training_set)
-        writer.finish(a.isosurface, "interrupted", *_support(a, settings))
+        share, low = _support(a, settings)
+        writer.finish(a.isosurface, "interrupted", share, low)
     except KeyboardInterrupt:
         writer.write()
         return (f"interrupted again: kept wraps.json ({len(observations)} wraps) and "
@@ -244,7 +245,8 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.fail(str(err))
         return f"interrupted after {len(observations)} wraps; kept wraps.json, no estimate: {err}"
     return (f"interrupted after {len(observations)} wraps: kept wraps.json, wrote their "
-            f"estimate (estimate.ply, session.json with stop_reason interrupted)")
+            f"estimate (estimate.ply, session.json with stop_reason interrupted)"
+            + (f"; low confidence: {low}" if low else ""))
 
 
 class ResumedRun:
@@ -326,7 +328,8 @@ def resume_run(out, figures=True, save_iterations=False):
     figures = figures and outputs.get("figures", True)
     save_iterations = save_iterations or outputs.get("save_iterations", False)
     header = {k: v for k, v in session.items()
-              if k not in ("format", "iterations", "stop_reason", "error")}
+              if k not in ("format", "iterations", "stop_reason", "error", "unsupported_share",
+                           "low_confidence")}
     settings = SessionSettings.from_dict(state["explorer"]["settings"])
     spec = spec_from_dict(header["robot"], source=str(out / "session.json"))
     # The directions of the run's own wrap set, as its candidates name them.
