@@ -2,6 +2,7 @@
 
     python benchmarks/bench_generality.py [--jobs 2] [--objects can mug ...] [--out table.md]
                                           [--seed 0] [--max-wraps N] [--held-out DRAW]
+                                          [--strategies active random sequential]
 
 Runs one simulated session per member of posecom.scene.testset.generality_set() (or the
 ``--objects`` given, or the 12 meshes of held-out draw ``--held-out``: held_out_set) with
@@ -29,6 +30,9 @@ def main(argv=None):
                         help="a subset of the set's members (default: all)")
     parser.add_argument("--held-out", type=int, metavar="DRAW",
                         help="12 pybullet meshes outside the set (held-out draw DRAW >= 1)")
+    parser.add_argument("--strategies", nargs="+", metavar="NAME",
+                        help="compare these strategies (active, random, sequential): every "
+                             "member once per strategy, and a table per strategy")
     parser.add_argument("--out", help="also write the Markdown table to this file")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-wraps", type=int, default=None)
@@ -50,7 +54,7 @@ def main(argv=None):
         kwargs["max_wraps"] = args.max_wraps
     start = time.perf_counter()
     rows = run_set(names, jobs=args.jobs, echo=lambda line: print(line, file=sys.stderr),
-                   seed=args.seed, **kwargs)
+                   seed=args.seed, strategies=args.strategies, **kwargs)
     wall = time.perf_counter() - start
     text = write_table(rows, args.out) if args.out else format_table(rows)
     if args.out:  # every score of every row, for what the table leaves out

@@ -114,3 +114,31 @@ def test_a_threshold_stop_on_a_guess_is_flagged_low_confidence():
     row = score_object(testset.testset_object("pb_rand_632"), {"region": SMALL["region"]})
     assert row["stop_reason"] == "threshold" and row["f5"] < 0.80 < row["reach_f5"]
     assert "1 of them flagged low-confidence" in summary([row])
+
+
+def test_run_set_compares_strategies_member_by_member(monkeypatch):
+    from posecom.evaluation import generality
+
+    calls = []
+
+    def fake(name, settings_kwargs, seed, spec, planes_factory):
+        kind = settings_kwargs.get("strategy", "active")
+        calls.append((name, kind))
+        f5 = {"active": 0.95, "random": 0.70, "sequential": 0.85}[kind]
+        return dict(generality._blank_row(name, (1.0, 1.0, 1.0), "threshold"), f5=f5,
+                    wraps={"active": 30, "random": 40, "sequential": 44}[kind], seed=seed,
+                    strategy=kind)
+
+    monkeypatch.setattr(generality, "_score_named", fake)
+    rows = run_set(["can", "cone"], jobs=1, echo=None, strategies=["active", "random"])
+    assert [(r["object"], r["strategy"]) for r in rows] == [
+        ("can", "active"), ("can", "random"), ("cone", "active"), ("cone", "random")]
+    assert sorted(calls) == sorted((n, k) for n in ("can", "cone") for k in ("active", "random"))
+    text = format_table(rows)
+    assert text.splitlines()[0].startswith("| object | strategy | extents (cm) |")
+    assert "| active | 2 | 0.950 | 0.950 | 30 | 0 | 0 |" in text
+    assert "| random | 2 | 0.700 | 0.700 | 40 | 2 | 0 |" in text  # two early threshold stops
+    with pytest.raises(ConfigError, match="probe: give distinct ones among active, random"):
+        run_set(["can"], jobs=1, echo=None, strategies=["active", "probe"])
+    with pytest.raises(ConfigError, match="distinct"):
+        run_set(["can"], jobs=1, echo=None, strategies=["random", "random"])

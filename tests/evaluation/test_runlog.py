@@ -159,7 +159,7 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
 
 @pytest.mark.parametrize(("args", "fragment"), [
     (("--quick",), "--quick: options of --set paper"),
-    (("--strategies", "random"), "--strategies: options of --set paper"),
+    (("--strategies", "active,probe"), "probe: give distinct ones among active, random"),
     (("--objects", "teapot"), "not member(s) of the generality set: teapot"),
     (("--objects", "can", "--held-out", "1"), "--objects and --held-out both choose"),
     (("--held-out", "0"), "held-out draw must be an integer >= 1"),
@@ -168,6 +168,27 @@ def test_the_generality_set_refuses_what_it_would_ignore(run, tmp_path, args, fr
     result = run("bench", "--set", "generality", *args, "--out", tmp_path / "b")
     assert result.exit_code == 2, result.output
     assert fragment in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_the_generality_set_compares_strategies(run, tmp_path, monkeypatch):
+    calls = []
+
+    def fake(name, settings_kwargs, seed, spec, planes_factory):
+        kind = settings_kwargs["strategy"]
+        calls.append((name, kind))
+        return dict(generality._blank_row(name, (1.0, 2.0, 3.0), "threshold"), seed=seed,
+                    strategy=kind, f5=0.9 if kind == "active" else 0.7)
+
+    monkeypatch.setattr(generality, "_score_named", fake)
+    out = tmp_path / "s"
+    ok = run("bench", "--set", "generality", "--objects", "can,mug", "--strategies",
+             "active,random", "--jobs", 1, "--out", out)
+    assert ok.exit_code == 0, ok.output
+    assert "2 objects of the generality set x 1 seed(s) x 2 strategies" in ok.output
+    assert sorted(calls) == [("can", "active"), ("can", "random"), ("mug", "active"),
+                             ("mug", "random")]
+    table = (out / "generality.md").read_text()
+    assert "| random | 2 | 0.700 | 0.700 |" in table and "| can | random |" in table
 
 
 def test_held_out_is_an_option_of_the_generality_set(run, tmp_path):

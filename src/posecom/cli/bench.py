@@ -28,7 +28,9 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
               help="Seeds 0..N-1 per run; default 5 with --set paper (1 with --quick), 1 with "
                    "--set generality.")
 @click.option("--strategies", default="active,random,sequential,probe", show_default=True,
-              help="Comma-separated: active, random, sequential, probe.")
+              help="Comma-separated: active, random, sequential, probe (--set paper); with "
+                   "--set generality, any of active, random, sequential to compare (default: "
+                   "the defaults' active alone).")
 @click.option("--noise-object", default="sphere", show_default=True,
               help="Object of the skin-noise robustness curve ('' to skip).")
 @click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
@@ -78,9 +80,10 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
         given = _given(objects=objects, strategies=strategies, noise_object=noise_object,
                        quick=quick, from_runs=from_runs)
         members = _generality_choice(objects if "objects" in given else None, given, held_out)
+        kinds = [k for k in strategies.split(",") if k] if "strategies" in given else None
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
                           overwrite, members, "the generality set" if held_out is None
-                          else f"held-out draw {held_out}")
+                          else f"held-out draw {held_out}", kinds)
         return
     if held_out is not None:
         raise PosecomError("--held-out draws members for --set generality; add --set generality")
@@ -122,8 +125,8 @@ def _generality_choice(objects, given, held_out=None):
     paper set's options among ``given`` are refused, not ignored."""
     from ..scene.testset import check_members, held_out_set
 
-    paper_only = [f"--{n.replace('_', '-')}" for n in ("strategies", "noise_object", "quick",
-                                                        "from_runs") if n in given]
+    paper_only = [f"--{n.replace('_', '-')}" for n in ("noise_object", "quick", "from_runs")
+                  if n in given]
     if paper_only:
         raise PosecomError(f"{', '.join(paper_only)}: options of --set paper; --set generality "
                            f"runs one full session per member (--objects chooses members)")
@@ -177,21 +180,26 @@ def _write_bench_report(out):
     click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
 
 
-def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, names, which):
+def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, names, which,
+                      strategies=None):
     """``posecom bench --set generality``: the test set's table (docs/results.md) of the
-    members ``names`` of ``which`` (the set, or a held-out draw)."""
-    from ..evaluation.generality import run_set, write_table
+    members ``names`` of ``which`` (the set, or a held-out draw), per strategy if given."""
+    from ..evaluation.generality import check_strategies, run_set, write_table
 
-    log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds}, resume,
-                       overwrite)
-    click.echo(f"{len(names)} objects of {which} x {seeds} seed(s), default "
+    if strategies is not None:
+        check_strategies(strategies)
+    log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds,
+                             **({} if strategies is None else {"strategies": strategies})},
+                       resume, overwrite)
+    click.echo(f"{len(names)} objects of {which} x {seeds} seed(s)"
+               + ("" if strategies is None else f" x {len(strategies)} strategies") + ", default "
                f"settings, {_where(engine, address, jobs)}"
                + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))
     start = time.perf_counter()
     with _kept_on_interrupt(log):
         rows = run_set(names, jobs=max(jobs, 1), echo=click.echo,
                        seed=0 if seeds == 1 else range(seeds), engine=engine,
-                       address=address, log=log)
+                       address=address, log=log, strategies=strategies)
     out = Path(out)
     (out / "generality.json").write_text(json.dumps(rows, indent=1))
     log.remove()

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import PosecomError
+from ..errors import ConfigError, PosecomError
 
-__all__ = ["COLUMNS", "EARLY_F5", "format_table", "run_set", "score_object", "summary",
-           "write_table"]
+__all__ = ["COLUMNS", "EARLY_F5", "check_strategies", "format_table", "run_set", "score_object",
+           "strategy_table", "summary", "write_table"]
 
 #: Keys of every row, in table order.
 COLUMNS = ("object", "extents_cm", "wraps", "stop_reason", "f5", "chamfer_mm", "time_s")
@@ -98,15 +98,16 @@ def _score_named(name, settings_kwargs, seed, spec, planes_factory):
     """Build the member ``name`` and score it (module level, so worker processes can run it)."""
     from ..scene.testset import testset_object
 
+    tag = {"seed": seed, "strategy": settings_kwargs.get("strategy", "active")}
     try:
         obj = testset_object(name)
     except PosecomError as err:
-        return dict(_blank_row(name, (math.nan,) * 3, f"error: {err}"), seed=seed)
-    return dict(score_object(obj, settings_kwargs, seed, spec, planes_factory), seed=seed)
+        return dict(_blank_row(name, (math.nan,) * 3, f"error: {err}"), **tag)
+    return dict(score_object(obj, settings_kwargs, seed, spec, planes_factory), **tag)
 
 
 def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, engine="local",
-            address=None, log=None, **settings_kwargs):
+            address=None, log=None, strategies=None, **settings_kwargs):
     """Score a session on each member of the test set, in ``jobs`` worker processes.
 
     Parameters
@@ -128,14 +129,19 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     log : RunLog, optional
         Records each row as its session finishes; the rows it holds already are not run again
         (:mod:`posecom.evaluation.runlog`, ``posecom bench --resume``).
+    strategies : sequence of str, optional
+        Run every member and seed once per strategy (``SessionSettings.strategy``: ``active``,
+        ``random``, ``sequential``) to compare them (:func:`strategy_table`); the settings'
+        strategy if None.
     **settings_kwargs
         Passed to :class:`~posecom.session.explore.SessionSettings` unchanged.
 
     Returns
     -------
     list of dict
-        One row per name, or per name and seed (member by member, seed by seed), in the order
-        of ``names``: :func:`score_object`'s keys and the row's ``seed``.
+        One row per name, seed and strategy (member by member, then seed, then strategy), in
+        the order of ``names``: :func:`score_object`'s keys, the row's ``seed`` and
+        ``strategy``.
 
     Raises
     ------
@@ -147,8 +153,9 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
 
     names = check_members(list(names))
     seeds = [seed] if isinstance(seed, int | np.integer) else list(seed)
-    plan = [(n, s) for n in names for s in seeds]
-    runs = [f"{n}/seed {s}" for n, s in plan]
+    kinds = [None] if strategies is None else check_strategies(strategies)
+    plan = [(n, s, k) for n in names for s in seeds for k in kinds]
+    runs = [f"{n}/seed {s}" + ("" if k is None else f"/{k}") for n, s, k in plan]
     done = {} if log is None else log.done
     rows = [dict(done[r], extents_cm=tuple(done[r]["extents_cm"])) if r in done else None
             for r in runs]
@@ -162,15 +169,30 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
             log.add(runs[i], row)
         if echo is not None:
             count = sum(r is not None for r in rows)
-            which = row["object"] + (f" seed {row['seed']}" if len(seeds) > 1 else "")
+            which = (row["object"] + (f" seed {row['seed']}" if len(seeds) > 1 else "")
+                     + (f" {row['strategy']}" if len(kinds) > 1 else ""))
             echo(f"[{count:>2}/{len(plan)}] {which:<14} {row['wraps']:>2} wraps, "
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 
-    map_jobs(_score_named, [(plan[i][0], settings_kwargs, plan[i][1], spec, planes_factory)
-                            for i in todo], jobs, report, engine=engine, address=address,
+    jobs_args = [(plan[i][0], settings_kwargs if plan[i][2] is None else
+                  dict(settings_kwargs, strategy=plan[i][2]), plan[i][1], spec, planes_factory)
+                 for i in todo]
+    map_jobs(_score_named, jobs_args, jobs, report, engine=engine, address=address,
              names=[runs[i] for i in todo])
     return rows
+
+
+def check_strategies(strategies):
+    """The strategies to compare, checked against the session's built-ins."""
+    from ..session.settings import STRATEGIES
+
+    kinds = list(strategies)
+    bad = [k for k in kinds if k not in STRATEGIES]
+    if bad or not kinds or len(set(kinds)) < len(kinds):
+        raise ConfigError(f"strategies {', '.join(map(str, kinds)) or '(none)'}: give distinct "
+                          f"ones among {', '.join(STRATEGIES)}")
+    return kinds
 
 
 def _cell(value, digits):
@@ -198,20 +220,39 @@ def summary(rows):
             f"low-confidence in all.")
 
 
+def strategy_table(rows):
+    """Markdown of the strategies compared (one line each): sessions, median and minimum
+    F-score@5 mm, median wraps, early threshold stops, results flagged low-confidence."""
+    lines = ["| strategy | sessions | median F-score@5 mm | minimum | median wraps | "
+             f"\"threshold\" stops < {EARLY_F5:.2f} | low-confidence |", "|---" * 7 + "|"]
+    for kind in dict.fromkeys(r.get("strategy", "active") for r in rows):
+        mine = [r for r in rows if r.get("strategy", "active") == kind]
+        f5 = np.array([r["f5"] for r in mine], dtype=np.float64)
+        early = sum(r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5 for r in mine)
+        lines.append(f"| {kind} | {len(mine)} | {np.median(f5):.3f} | {f5.min():.3f} | "
+                     f"{np.median([r['wraps'] for r in mine]):g} | {early} | "
+                     f"{sum(map(_low_confidence, mine))} |")
+    return "\n".join(lines) + "\n"
+
+
 def format_table(rows):
     """Markdown of the rows (:data:`COLUMNS`) and the :func:`summary` line below them; a
-    ``seed`` column after the object's when the rows hold more than one seed."""
+    ``seed`` column after the object's when the rows hold more than one seed, a ``strategy``
+    column and the :func:`strategy_table` when they hold more than one strategy."""
     seeded = len({r.get("seed") for r in rows}) > 1
-    header = _HEADER[:1] + ("seed",) * seeded + _HEADER[1:]
+    compared = len({r.get("strategy", "active") for r in rows}) > 1
+    header = _HEADER[:1] + ("seed",) * seeded + ("strategy",) * compared + _HEADER[1:]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         ext = " x ".join(_cell(e, 1) for e in r["extents_cm"])
-        cells = (r["object"], *((str(r.get("seed")),) * seeded), ext, str(r["wraps"]),
+        cells = (r["object"], *((str(r.get("seed")),) * seeded),
+                 *((r.get("strategy", "active"),) * compared), ext, str(r["wraps"]),
                  r["stop_reason"].replace("|", "/"), _cell(r["f5"], 3),
                  _cell(r["chamfer_mm"], 2), _cell(r.get("reach_f5", math.nan), 3),
                  _unsupported_cell(r), _cell(r["time_s"], 1))
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n\n" + summary(rows) + "\n"
+    text = "\n".join(lines) + "\n\n"
+    return text + (strategy_table(rows) + "\n" if compared else "") + summary(rows) + "\n"
 
 
 def _unsupported_cell(row):

@@ -289,6 +289,12 @@ def _resumed_turntable(document, out):
     return Turntable.from_dict(document["turntable"], f"{out}/wraps.json: turntable")
 
 
+#: The keys of a run's session.json that are its end, not its header: a resumed run writes
+#: them anew (a flag of an interrupted run's estimate is not the resumed one's).
+_NOT_HEADER = ("format", "iterations", "stop_reason", "error", "unsupported_share",
+               "low_confidence")
+
+
 def resume_run(out, figures=True, save_iterations=False):
     """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
 
@@ -327,9 +333,7 @@ def resume_run(out, figures=True, save_iterations=False):
     outputs = state.get("outputs", {})  # the run's own; --no-figures, --save-iterations add
     figures = figures and outputs.get("figures", True)
     save_iterations = save_iterations or outputs.get("save_iterations", False)
-    header = {k: v for k, v in session.items()
-              if k not in ("format", "iterations", "stop_reason", "error", "unsupported_share",
-                           "low_confidence")}
+    header = {k: v for k, v in session.items() if k not in _NOT_HEADER}
     settings = SessionSettings.from_dict(state["explorer"]["settings"])
     spec = spec_from_dict(header["robot"], source=str(out / "session.json"))
     # The directions of the run's own wrap set, as its candidates name them.
