@@ -160,3 +160,28 @@ def test_a_killed_process_not_yet_reaped_holds_no_lock():
     finally:
         child.wait()
     assert not pid_alive(child.pid)
+
+
+def test_an_interrupted_turntable_run_recommends_among_its_own_candidates(run, tmp_path,
+                                                                         monkeypatch):
+    """The estimate written after a Ctrl-C in a fit (the wrap made, not yet told) measures
+    the turntable's candidates (plane and table angle), not the plain planes."""
+    from posecom.session.engine import Explorer
+
+    real, calls = Explorer._steering_assessment, []
+
+    def interrupt_the_second(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Explorer, "_steering_assessment", interrupt_the_second)
+    out = tmp_path / "t"
+    assert run(*RUN, "--turntable", "0,180", "--out", out).exit_code == 130
+    doc = json.loads((out / "session.json").read_text())
+    last = doc["iterations"][-1]
+    assert doc["stop_reason"] == "interrupted" and last["why"] == "interrupted"
+    # candidates of the table at 180 deg are numbered from 16 on (angle x 16 planes + plane)
+    indices = {int(key.rstrip("abcdeflosw-")) for key in last["uncertainties"]}
+    assert max(indices) >= 16 and len(last["uncertainties"]) > 48

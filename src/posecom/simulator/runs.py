@@ -215,6 +215,7 @@ def finish_interrupted(writer, recorder, planes, settings):
     from ..io.files import write_points_npz
     from ..session.explore import estimate_recorded
     from .session import candidate_planes
+    from .turntable import turntable_candidates
 
     writer.stop_reason = "interrupted"
     observations = recorder.observations()
@@ -228,7 +229,10 @@ def finish_interrupted(writer, recorder, planes, settings):
                 f"object yet (the session was still looking for it): kept wraps.json, no "
                 f"estimate; `posecom run --resume` goes on looking")
     try:
-        r = estimate_recorded(observations, candidate_planes(planes), settings)
+        table = recorder.turntable  # its candidates are the planes at every table angle
+        candidates = candidate_planes(planes) if table is None else \
+            turntable_candidates(planes, table)
+        r = estimate_recorded(observations, candidates, settings)
         a = r.assessment
         if len(observations) > len(writer.iterations):
             r.record.why = "interrupted"
