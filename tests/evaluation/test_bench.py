@@ -39,6 +39,9 @@ def test_bench_quick_tables(run, tmp_path):
     assert full and ablation
     assert all(r["arm_point_count"] > 0 for r in full)
     assert all(r["arm_point_count"] == 0 for r in ablation)
+    # every session's record carries its final estimate's unsupported share; the probe's none
+    assert all(0.0 <= r["unsupported"] <= 1.0 for r in runs if r["method"] != "probe")
+    assert all(r["unsupported"] is None for r in runs if r["method"] == "probe")
     noise = read_csv(out / "noise.csv")
     assert len(noise) == 4 and number(noise[0]["position std mm"]) == 0
     assert np.all([0 <= number(r["F@5mm"]) <= 1 for r in noise])

@@ -134,6 +134,7 @@ class RunScore:
     curve: list  # per wrap or probe: {"motions", "points", chamfer/F-scores...}
     checkpoints: list  # {"wraps", "wrap_distance", "iou"}
     time_s: float
+    unsupported: float | None = None  # the final estimate's (posecom.session.support); probe: None
 
     def to_dict(self):
         return dataclasses.asdict(self)
@@ -203,7 +204,7 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
     return RunScore(name, method, seed, arm_points, tuple(noise), done, session.stop_reason_,
                     counts["contact"], counts["arm"],
                     float(np.median([r.time_ms for r in results])), curve, marks,
-                    time.perf_counter() - start)
+                    time.perf_counter() - start, session.unsupported_share_)
 
 
 def evaluate_directory(run_dir, spec=None, samples=20000):
