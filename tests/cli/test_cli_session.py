@@ -226,3 +226,17 @@ def test_an_estimate_far_from_its_contacts_says_it_is_low_confidence(run, tmp_pa
     doc = json.loads((tmp_path / "r" / "session.json").read_text())
     assert 0.0 <= doc["unsupported_share"] <= UNSUPPORTED_SHARE and doc["low_confidence"] == ""
     assert "low confidence" not in result.output
+
+
+def test_estimate_of_every_plane_says_why_it_is_not_known(run, tmp_path):
+    """With no plane left to recommend, `posecom estimate` says why the estimate is not known,
+    as `posecom run` does at such a stop (and records it in session.json)."""
+    assert run("wrap", "--object", "apple", "--all", "--out", tmp_path / "w",
+               "--no-figures").exit_code == 0
+    result = run("estimate", "--data", tmp_path / "w" / "wraps.json", "--out", tmp_path / "e",
+                 "--no-figures")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "e" / "session.json").read_text())
+    reason = doc["iterations"][-1]["continue_reason"]
+    assert doc["stop_reason"] == "planes exhausted" and reason
+    assert f"warning: the estimate is not known to be complete: {reason}" in result.output

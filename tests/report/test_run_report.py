@@ -62,6 +62,8 @@ def test_report_scores_the_final_estimate_against_the_truth(report_run):
     # five wraps leave much of the estimate far from every contact: the page says so
     assert session["unsupported_share"] > 0.05 and session["low_confidence"]
     assert f"<th>low confidence</th><td>{html.escape(session['low_confidence'])}" in text
+    assert (f"<th>surface far from every contact</th><td>{100 * session['unsupported_share']:.1f}"
+            f" %") in text
 
 
 def test_report_command_remakes_the_same_page(report_run, run, tmp_path):

@@ -422,6 +422,9 @@ def _report_estimate(r, writer, observations, settings, out):
                f"{a.fit_time_s:.2f} s; wrote {out}/")
     if r.next_plane is None:
         click.echo(f"no recommendation: {r.stop}")
+        if r.stop != "threshold" and r.why_not_done:  # as `posecom run` at such a stop
+            click.echo(f"warning: the estimate is not known to be complete: {r.why_not_done}",
+                       err=True)
     else:
         p = r.next_plane
         u = r.record.chosen["u"]

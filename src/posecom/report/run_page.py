@@ -142,6 +142,9 @@ def _summary(run):
             ("wraps", _wraps(s)), ("stop reason", stop)]
     if its and its[-1].get("continue_reason"):
         rows.append(("not known because", its[-1]["continue_reason"]))
+    if s.get("unsupported_share") is not None:  # the low-confidence flag's measure
+        rows.append(("surface far from every contact", f"{100 * s['unsupported_share']:.1f} % "
+                     f"(low confidence above 5 %)"))
     if s.get("low_confidence"):
         rows.append(("low confidence", s["low_confidence"]))
     rows += [("strategy", st.get("strategy", "-")), ("seed", st.get("seed", "-")),

@@ -39,7 +39,6 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..gpis.data import SWEEPING_DIRECTIONS, check_outward_normals
 from ..gpis.local import REOPTIMISE_GROWTH
-from ..gpis.surface import plane_uncertainties
 from .explore import (
     Assessment,
     assess,
@@ -52,7 +51,6 @@ from .explore import (
 )
 from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
-from .stopping import reads_wrapped_u, why_not_known
 from .strategies import make_strategy
 
 ENGINE_FORMAT = "posecom.explorer/1"
@@ -316,6 +314,8 @@ class Explorer:
         self.initial_ = []
         a = assess(self.observations_, self.available_, self.settings)
         nxt, chosen, stop = self._decide(a)
+        if stop not in (None, "threshold"):  # as a session's end: why it is not known
+            self.continue_reason_ = a.why_not_known(self.candidates, self.settings)
         last = observations[-1]
         plane = CandidatePlane(last.plane_index, last.direction, last.plane_point,
                                last.plane_normal, last.tilt)
@@ -409,21 +409,7 @@ class Explorer:
             final = measure(a.training_set, a.model, available, s, a.fit_time_s)
         if stop == "threshold":
             return final, ("threshold" if final.check_stop(s)[0] else None)
-        # Why the final estimate is not known, over every candidate plane: the planes left
-        # are measured already (final.uncertainties), the wrapped ones here if the reason
-        # depends on them (a (v x m) triangular solve on their cuts otherwise unused).
-        left = dict(zip(final.keys, final.uncertainties, strict=True))
-        wrapped = np.array([p.key not in left for p in self.candidates])
-        u = np.array([left.get(p.key, np.nan) for p in self.candidates])
-        if wrapped.any() and reads_wrapped_u(u, wrapped, final.isosurface.grid_mean, s.stop,
-                                             final.model.sigma_f_, s.sigma_f_max):
-            u[wrapped], _ = plane_uncertainties(
-                final.model, final.isosurface,
-                [(p.point, p.normal) for p, w in zip(self.candidates, wrapped, strict=True) if w],
-                spacing=s.steering_step)
-        self.continue_reason_ = why_not_known(u, wrapped, final.model.sigma_f_,
-                                              final.isosurface.grid_mean, s.threshold, s.stop,
-                                              s.sigma_f_max)
+        self.continue_reason_ = final.why_not_known(self.candidates, s)
         return final, stop
 
     def _record(self, plane, why, observation, a, nxt, chosen, stop, wrap_ms):

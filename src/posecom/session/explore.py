@@ -37,7 +37,7 @@ from .settings import (  # noqa: F401  (the session's names, re-exported from po
     session_bounds,  # noqa: F401
     settings_from_options,  # noqa: F401
 )
-from .stopping import check_stop, relative_uncertainties
+from .stopping import check_stop, reads_wrapped_u, relative_uncertainties, why_not_known
 from .support import unsupported_share
 
 
@@ -149,6 +149,25 @@ class Assessment:
         iso, T = self.isosurface, self.training_set
         return unsupported_share(iso.vertices, iso.faces, T.X[T.kind == "contact"],
                                  settings.table_height, iso.step)
+
+    def why_not_known(self, candidates, settings):
+        """Why this estimate, at a session's end, is not known over every candidate plane
+        (:func:`posecom.session.stopping.why_not_known`; "" if it is).
+
+        The planes left are measured already (``uncertainties``), the wrapped ones here if the
+        reason depends on them (a (v x m) triangular solve on cuts otherwise unused).
+        """
+        s, left = settings, dict(zip(self.keys, self.uncertainties, strict=True))
+        wrapped = np.array([p.key not in left for p in candidates])
+        u = np.array([left.get(p.key, np.nan) for p in candidates])
+        if wrapped.any() and reads_wrapped_u(u, wrapped, self.isosurface.grid_mean, s.stop,
+                                             self.model.sigma_f_, s.sigma_f_max):
+            u[wrapped], _ = plane_uncertainties(
+                self.model, self.isosurface,
+                [(p.point, p.normal) for p, w in zip(candidates, wrapped, strict=True) if w],
+                spacing=s.steering_step)
+        return why_not_known(u, wrapped, self.model.sigma_f_, self.isosurface.grid_mean,
+                             s.threshold, s.stop, s.sigma_f_max)
 
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule

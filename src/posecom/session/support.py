@@ -86,4 +86,5 @@ def low_confidence_reason(share, distance=None, limit=None):
         return ""
     return (f"{100 * share:.1f} % of the estimate's surface is more than {100 * distance:g} cm "
             f"from every contact: there it is the prior's guess (a concavity or a part no wrap "
-            f"reached), not a measurement")
+            f"reached), not a measurement; more planes or a turntable (--turntable 0,180) may "
+            f"reach it")
