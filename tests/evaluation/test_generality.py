@@ -138,7 +138,11 @@ def test_run_set_compares_strategies_member_by_member(monkeypatch):
     assert text.splitlines()[0].startswith("| object | strategy | extents (cm) |")
     assert "| active | 2 | 0.950 | 0.950 | 30 | 0 | 0 |" in text
     assert "| random | 2 | 0.700 | 0.700 | 40 | 2 | 0 |" in text  # two early threshold stops
-    with pytest.raises(ConfigError, match="probe: give distinct ones among active, random"):
+    with pytest.raises(ConfigError, match="probe is the paper set's point-probe baseline"):
         run_set(["can"], jobs=1, echo=None, strategies=["active", "probe"])
-    with pytest.raises(ConfigError, match="distinct"):
+    with pytest.raises(ConfigError, match="unknown strategy greedy: choose among active"):
+        run_set(["can"], jobs=1, echo=None, strategies=["greedy"])
+    with pytest.raises(ConfigError, match="each once"):
         run_set(["can"], jobs=1, echo=None, strategies=["random", "random"])
+    assert [r["strategy"] for r in run_set(["can"], jobs=1, echo=None,
+                                           strategies="random")] == ["random"]

@@ -159,7 +159,7 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
 
 @pytest.mark.parametrize(("args", "fragment"), [
     (("--quick",), "--quick: options of --set paper"),
-    (("--strategies", "active,probe"), "probe: give distinct ones among active, random"),
+    (("--strategies", "active,probe"), "probe is the paper set's point-probe baseline"),
     (("--objects", "teapot"), "not member(s) of the generality set: teapot"),
     (("--objects", "can", "--held-out", "1"), "--objects and --held-out both choose"),
     (("--held-out", "0"), "held-out draw must be an integer >= 1"),
@@ -184,7 +184,7 @@ def test_the_generality_set_compares_strategies(run, tmp_path, monkeypatch):
     ok = run("bench", "--set", "generality", "--objects", "can,mug", "--strategies",
              "active,random", "--jobs", 1, "--out", out)
     assert ok.exit_code == 0, ok.output
-    assert "2 objects of the generality set x 1 seed(s) x 2 strategies" in ok.output
+    assert "2 objects (--objects) x 1 seed(s) x 2 strategies" in ok.output
     assert sorted(calls) == [("can", "active"), ("can", "random"), ("mug", "active"),
                              ("mug", "random")]
     table = (out / "generality.md").read_text()

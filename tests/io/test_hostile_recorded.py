@@ -75,6 +75,10 @@ C3 = ("wraps", 0, "contacts", 3)
     (_drop(("wraps", 1, "contacts")), ("wraps[1].contacts: missing",)),
     (_drop(("wraps", 1, "arm_points")), ("wraps[1].arm_points: missing",)),
     (_set(("wraps", 0, "plane", "tilt"), NAN), ("wraps[0].plane.tilt: NaN",)),
+    (_set(("wraps", 0, "plane", "tilt"), 35.72),
+     ("wraps[0].plane.tilt: 35.72 is not a tilt from the table in radians, 0 to pi/2 (in "
+      "degrees? 35.72 deg is 0.6234 rad)",)),
+    (_set(("wraps", 0, "plane", "tilt"), -0.3), ("plane.tilt: -0.3 is not a tilt",)),
     (_set(("wraps", 0, "plane", "normal"), [0, 0, 0]), ("plane.normal: zero vector",)),
     (_set(("wraps", 0, "plane", "normal"), [0, 0, 2]), ("not a unit vector (norm 2)",)),
     (_set(("format",), "posecom.wraps/99"), ("a version this posecom does not read",)),

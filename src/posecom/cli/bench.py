@@ -82,8 +82,9 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
         members = _generality_choice(objects if "objects" in given else None, given, held_out)
         kinds = [k for k in strategies.split(",") if k] if "strategies" in given else None
         _bench_generality(out, jobs, 1 if seeds is None else seeds, engine, address, resume,
-                          overwrite, members, "the generality set" if held_out is None
-                          else f"held-out draw {held_out}", kinds)
+                          overwrite, members, f"of held-out draw {held_out}" if held_out
+                          is not None else "(--objects)" if "objects" in given
+                          else "of the generality set", kinds)
         return
     if held_out is not None:
         raise PosecomError("--held-out draws members for --set generality; add --set generality")
@@ -191,7 +192,7 @@ def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, name
     log = open_run_log(out, {"set": "generality", "objects": names, "seeds": seeds,
                              **({} if strategies is None else {"strategies": strategies})},
                        resume, overwrite)
-    click.echo(f"{len(names)} objects of {which} x {seeds} seed(s)"
+    click.echo(f"{len(names)} objects {which} x {seeds} seed(s)"
                + ("" if strategies is None else f" x {len(strategies)} strategies") + ", default "
                f"settings, {_where(engine, address, jobs)}"
                + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))

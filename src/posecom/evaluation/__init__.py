@@ -30,7 +30,7 @@ _EXPORTS = {
     # posecom bench: the paper's grid, and the generality set
     "run_grid": ".bench", "write_reports": ".bench", "load_scores": ".bench",
     "PAPER_TABLE1": ".bench", "PAPER_TABLE2": ".bench", "run_set": ".generality",
-    "score_object": ".generality",
+    "score_object": ".generality", "strategy_table": ".generality",
     # where a sweep's runs execute, and its finished runs kept (posecom bench --resume)
     "ENGINES": ".engines", "check_engine": ".engines", "map_jobs": ".engines",
     "worker_blas_threads": ".engines",
@@ -46,7 +46,7 @@ __all__ = ["DEFAULT_REACH_RADIUS", "DEFAULT_THRESHOLDS", "ENGINES", "FScore",
            "iou_of_masks", "load_scores", "map_jobs", "mean_config_distance",
            "mesh_chamfer", "mesh_f_score", "nearest_distance", "normalized_config",
            "open_run_log", "reachable_mask", "run_grid", "run_set", "sample_surface",
-           "score_object", "scores_from_distances", "surface_distances",
+           "score_object", "scores_from_distances", "strategy_table", "surface_distances",
            "surface_scores", "volumetric_iou", "voxel_centres", "worker_blas_threads",
            "write_reports"]
 

@@ -184,14 +184,20 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
 
 
 def check_strategies(strategies):
-    """The strategies to compare, checked against the session's built-ins."""
+    """The strategies to compare (a name, or a sequence of names), checked against the
+    session's built-ins."""
     from ..session.settings import STRATEGIES
 
-    kinds = list(strategies)
-    bad = [k for k in kinds if k not in STRATEGIES]
-    if bad or not kinds or len(set(kinds)) < len(kinds):
-        raise ConfigError(f"strategies {', '.join(map(str, kinds)) or '(none)'}: give distinct "
-                          f"ones among {', '.join(STRATEGIES)}")
+    kinds = [strategies] if isinstance(strategies, str) else list(strategies)
+    if "probe" in kinds:
+        raise ConfigError("probe is the paper set's point-probe baseline, not a session "
+                          f"strategy: --set generality compares {', '.join(STRATEGIES)}")
+    bad = [str(k) for k in kinds if k not in STRATEGIES]
+    if bad or not kinds:
+        raise ConfigError(f"unknown strategy {', '.join(bad) or '(none given)'}: choose among "
+                          f"{', '.join(STRATEGIES)}")
+    if len(set(kinds)) < len(kinds):
+        raise ConfigError(f"strategies {', '.join(kinds)}: each once")
     return kinds
 
 

@@ -182,6 +182,12 @@ def _check_plane(where, plane, source):
     if "tilt" in plane and not (abs(plane["tilt"]) < 1e308 and math.isfinite(plane["tilt"])):
         raise DataError(f"{source}: {where}.tilt: {_short(plane['tilt'])}; give the "
                         f"plane's tilt from the table (rad) or leave the key out")
+    tilt = plane.get("tilt", 0.0)
+    if not -1e-6 <= tilt <= math.pi / 2 + 1e-6:  # 0: the table plane, pi/2: orthogonal to it
+        hint = (f" (in degrees? {tilt:g} deg is {math.radians(tilt):.4g} rad)"
+                if 0 < tilt <= 90 else "")
+        raise DataError(f"{source}: {where}.tilt: {tilt:g} is not a tilt from the table in "
+                        f"radians, 0 to pi/2{hint}; fix it or leave the key out")
 
 
 def _check_wrap_set(entries, source):
