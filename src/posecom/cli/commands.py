@@ -429,8 +429,8 @@ def _report_estimate(r, writer, observations, settings, out):
         p = r.next_plane
         u = r.record.chosen["u"]
         click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} "
-                   f"deg, {p.direction}), u = {'-' if u is None else f'{u:.3f}'} (wrap it "
-                   f"next: {r.why_not_done})")
+                   f"deg, {p.direction}), u = {'-' if u is None else f'{u:.3f}'}; not known "
+                   f"yet: {r.why_not_done}")
     if r.stop == "threshold":
         click.echo("the estimate is known: every plane is below the threshold")
     if low:

@@ -162,6 +162,12 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     todo = [i for i, r in enumerate(runs) if r not in done]
     start = time.perf_counter()
 
+    def label(name, seed, kind):
+        return (name + (f" seed {seed}" if len(seeds) > 1 else "")
+                + (f" {kind}" if len(kinds) > 1 else ""))
+
+    width = max([14] + [len(label(*p)) for p in plan])
+
     def report(j, row):
         i = todo[j]
         rows[i] = row
@@ -169,9 +175,8 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
             log.add(runs[i], row)
         if echo is not None:
             count = sum(r is not None for r in rows)
-            which = (row["object"] + (f" seed {row['seed']}" if len(seeds) > 1 else "")
-                     + (f" {row['strategy']}" if len(kinds) > 1 else ""))
-            echo(f"[{count:>2}/{len(plan)}] {which:<14} {row['wraps']:>2} wraps, "
+            which = label(row["object"], row["seed"], row.get("strategy"))
+            echo(f"[{count:>2}/{len(plan)}] {which:<{width}} {row['wraps']:>2} wraps, "
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 

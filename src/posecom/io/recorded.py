@@ -103,7 +103,8 @@ def _describe(error):
     if rule == "type":
         wanted = "an integer" if error.validator_value == "integer" else \
             _json_type(_EXAMPLE[error.validator_value])
-        return field_path(path), f"expected {wanted}, got {_json_type(value)} {_short(value)}"
+        got = _json_type(value) if value is None else f"{_json_type(value)} {_short(value)}"
+        return field_path(path), f"expected {wanted}, got {got}"
     if rule in ("enum", "const"):
         allowed = error.validator_value if rule == "enum" else [error.validator_value]
         return field_path(path), f"{_short(value)} is not one of " \
@@ -299,7 +300,7 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
             where = f"wraps[{i}].contacts[{j}].point" if key == "contacts" else \
                 f"wraps[{i}].{key}[{j}]"
             hint = " millimetres? posecom reads metres (divide by 1000)" \
-                if np.abs(rows).max() > 10 else ""
+                if np.abs(rows).max() > 10 else " (posecom reads metres)"
             raise DataError(f"{source}: {where}: {np.round(rows[j], 4).tolist()} lies "
                             f"{dist:.3g} m outside the query region "
                             f"{np.asarray(region).tolist()}: wrong units?{hint}; give the data "

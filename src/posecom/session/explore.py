@@ -234,8 +234,8 @@ def session_training_set(observations, settings, require_contact=True):
                      thin_spacing=s.thin, below=s.below_points,
                      free=s.region if s.free_points else None)
     if require_contact and T.counts()["contact"] == 0:
-        raise DataError("no contact points in the wraps so far: the robot never touched the "
-                        "object (is it within reach of the wrapping planes?)")
+        raise DataError(f"no contact points in the {len(observations)} wraps: the robot never "
+                        f"touched the object (is it within reach of the wrapping planes?)")
     return T
 
 
