@@ -245,3 +245,26 @@ def test_wrap_refuses_a_start_inside_the_object_as_run_does(run, tmp_path):
         assert result.exit_code == 2, result.output
         assert "blocks the arm's initial configuration" in result.output
         assert "use a robot whose initial configuration clears it" in result.output
+
+
+def test_a_run_whose_reader_leaves_keeps_its_work():
+    """``posecom run | head -3``: the run ends quietly with SIGPIPE's status, its folder kept
+    as an interrupted run (the finished wraps' estimate, resumable), not half-written."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    out = Path(tempfile.mkdtemp()) / "r"
+    child = subprocess.Popen([sys.executable, "-c", "from posecom.cli import main; main()",
+                              "run", "--object", "sphere", "--region", "paper", "--no-figures",
+                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for _ in range(6):  # the header lines and the first wraps' rows
+        child.stdout.readline()
+    child.stdout.close()
+    _, err = child.communicate(timeout=300)
+    assert child.returncode == 141, err
+    doc = json.loads((out / "session.json").read_text())
+    assert doc["stop_reason"] == "interrupted" and doc["error"] is None
+    assert (out / "state.json").is_file() and (out / "estimate.ply").is_file()

@@ -341,6 +341,9 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     except KeyboardInterrupt:
         click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
         sys.exit(INTERRUPTED_EXIT)
+    except BrokenPipeError:  # `posecom run | head`: the reader left; keep the run, as Ctrl-C
+        finish_interrupted(writer, recorder, planes, settings)
+        raise
     except PosecomError as err:
         writer.fail(str(err))
         raise
