@@ -21,8 +21,14 @@ def test_a_log_reopened_holds_its_runs_and_refuses_another_sweep(tmp_path):
     back = open_run_log(tmp_path, SWEEP, resume=True)
     assert back.done.keys() == {"a/seed 0", "b/seed 0"} and back.done["a/seed 0"] == {"f5": 0.5}
     assert math.isnan(back.done["b/seed 0"]["f5"])
-    with pytest.raises(FolderError, match="another sweep"):
+    with pytest.raises(FolderError, match="another sweep") as refused:
         open_run_log(tmp_path, dict(SWEEP, seeds=3), resume=True)
+    assert f"seeds {SWEEP['seeds']}" in str(refused.value)  # the log's options, readable
+    long = dict(SWEEP, objects=[f"pb_rand_{i:03d}" for i in range(12)])
+    open_run_log(tmp_path / "h", long)
+    with pytest.raises(FolderError, match=r"objects pb_rand_000,pb_rand_001,pb_rand_002,\.\.\. "
+                                          r"\(12 in all\)"):
+        open_run_log(tmp_path / "h", SWEEP, resume=True)
     with pytest.raises(FolderError, match="unfinished bench \\(2 runs done"):
         open_run_log(tmp_path, SWEEP)  # neither --resume nor --overwrite: nothing is dropped
     assert open_run_log(tmp_path, SWEEP, overwrite=True).done == {}

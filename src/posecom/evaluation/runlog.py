@@ -99,6 +99,21 @@ def open_run_log(folder, sweep, resume=False, overwrite=False):
     return RunLog(path, {})
 
 
+def _options(sweep):
+    """A sweep's options as one short line: ``key value`` pairs, long lists cut to their first
+    three names and their count (a held-out draw's 12 members would fill the screen)."""
+    if not isinstance(sweep, dict):
+        return json.dumps(sweep)
+
+    def value(v):
+        if isinstance(v, list):
+            names = ",".join(map(str, v[:3]))
+            return names + (f",... ({len(v)} in all)" if len(v) > 3 else "")
+        return json.dumps(v) if not isinstance(v, str) else v
+
+    return ", ".join(f"{k} {value(v)}" for k, v in sweep.items())
+
+
 def _read(path, header):
     """The runs of the log at ``path``, checked to be ``header``'s sweep."""
     if not path.exists():
@@ -114,7 +129,7 @@ def _read(path, header):
                           "another --out")
     if first != header:
         what = ("posecom " + str(first.get("posecom"))
-                if first.get("posecom") != __version__ else json.dumps(first.get("sweep")))
+                if first.get("posecom") != __version__ else _options(first.get("sweep")))
         raise FolderError(f"--resume: {path} was written by another sweep ({what}); give its "
                           "options again, or --overwrite to start afresh")
     done = {}
