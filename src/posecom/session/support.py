@@ -8,11 +8,10 @@ sure of, since the prior says so, and wrong. Such surface lies far from every co
 the estimator can see. So every result carries the share of its surface area farther than
 :data:`UNSUPPORTED_DISTANCE` from every contact (faces on the table excluded: the robot never
 touches the face the object stands on, nor the band where the estimate is closed onto it),
-and a share above :data:`UNSUPPORTED_SHARE` flags it
-as low-confidence, whatever the stop reason.
+and a share above :data:`UNSUPPORTED_SHARE` flags it as low-confidence, whatever the stop.
 
-Measured on the generality set and two held-out draws (docs/results.md, "Held-out draws"):
-the share is what separates the estimates that miss parts of the object from those that do not.
+The constants were set on the generality set and two held-out draws and checked, unchanged,
+on six more (docs/estimation.md, "Low confidence"; docs/results.md, "Held-out draws").
 """
 
 import numpy as np
