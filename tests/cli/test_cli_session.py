@@ -240,3 +240,21 @@ def test_estimate_of_every_plane_says_why_it_is_not_known(run, tmp_path):
     reason = doc["iterations"][-1]["continue_reason"]
     assert doc["stop_reason"] == "planes exhausted" and reason
     assert f"warning: the estimate is not known to be complete: {reason}" in result.output
+
+
+def test_a_wrap_off_the_files_own_wrap_set_is_told_to_fix_the_file(run, tmp_path):
+    """With the file's own wrap_set, a wrap whose plane is not the set's is told to fix the
+    file (not to give --planes/--region, which would replace the set)."""
+    assert run("wrap", "--object", "sphere", "--plane", 2, "--out", tmp_path / "w",
+               "--no-figures").exit_code == 0
+    path = tmp_path / "w" / "wraps.json"
+    document = json.loads(path.read_text())
+    n = np.array(document["wraps"][0]["plane"]["normal"])
+    turn = np.radians(10.0)  # 10 deg about x
+    rot = np.array([[1, 0, 0], [0, np.cos(turn), -np.sin(turn)], [0, np.sin(turn), np.cos(turn)]])
+    document["wraps"][0]["plane"]["normal"] = (rot @ n).tolist()
+    path.write_text(json.dumps(document))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
+    assert result.exit_code == 0, result.output
+    assert "of the wrap set: the recommendation assumes the set's planes; fix the wrap's " \
+           "plane or the file's wrap_set" in result.output

@@ -389,7 +389,8 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     settings, planes = session_setup(spec, pop_session_options(options))
     candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen)
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
-    check_planes(observations, candidates, str(data))
+    check_planes(observations, candidates, str(data),
+                 recorded_set=not chosen and bool(document.get("wrap_set")))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)
     with RunFolder(out, overwrite, "estimate") as out:

@@ -178,7 +178,8 @@ def _check_plane(where, plane, source):
         if key in plane:
             _, problem = _first_bad([plane[key]], unit)
             if problem:
-                fix = _FIX["normal"] if unit else "it must be a finite point of the plane (m)"
+                fix = ("a plane's normal must be a finite unit vector" if unit
+                       else "it must be a finite point of the plane (m)")
                 raise DataError(f"{source}: {where}.{key}: {problem}; {fix}")
     if "tilt" in plane and not (abs(plane["tilt"]) < 1e308 and math.isfinite(plane["tilt"])):
         raise DataError(f"{source}: {where}.tilt: {_short(plane['tilt'])}; give the "
@@ -307,7 +308,7 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
                             f"in metres, or the --region that holds the object")
 
 
-def check_planes(observations, candidates, source="wraps.json"):
+def check_planes(observations, candidates, source="wraps.json", recorded_set=False):
     """Refuse plane indices the wrap set does not have; warn on a plane that is not the set's.
 
     Parameters
@@ -315,6 +316,9 @@ def check_planes(observations, candidates, source="wraps.json"):
     observations : sequence of WrapObservation
     candidates : sequence of CandidatePlane
         The robot's wrap set (index, direction, unit normal).
+    recorded_set : bool
+        Whether the set is the file's own ``wrap_set`` (the advice is then to fix the file,
+        not to give ``--planes``/``--region``).
     """
     by_index = {}
     for c in candidates:
@@ -339,6 +343,8 @@ def check_planes(observations, candidates, source="wraps.json"):
         more = f" (and {len(off) - 1} more wraps off their plane)" if len(off) > 1 else ""
         warnings.warn(f"{source}: wraps[{i}].plane.normal is {angle:.1f} deg from plane "
                       f"{index} of the wrap set{more}: the recommendation assumes the set's "
-                      f"planes; give --planes/--region of the robot's wrap set",
+                      f"planes; " + ("fix the wrap's plane or the file's wrap_set"
+                                     if recorded_set else
+                                     "give --planes/--region of the robot's wrap set"),
                       DataWarning, stacklevel=2)
 
