@@ -29,7 +29,7 @@ def main(argv=None):
     parser.add_argument("--objects", nargs="+", metavar="NAME",
                         help="a subset of the set's members (default: all)")
     parser.add_argument("--held-out", type=int, metavar="DRAW",
-                        help="12 pybullet meshes outside the set (held-out draw DRAW >= 1)")
+                        help="12 pybullet meshes outside the set (held-out draw DRAW, 1-40)")
     parser.add_argument("--strategies", nargs="+", metavar="NAME",
                         help="compare these strategies (active, random, sequential): every "
                              "member once per strategy, and a table per strategy")

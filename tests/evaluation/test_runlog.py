@@ -168,7 +168,8 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
     (("--strategies", "active,probe"), "probe is the paper set's point-probe baseline"),
     (("--objects", "teapot"), "not member(s) of the generality set: teapot"),
     (("--objects", "can", "--held-out", "1"), "--objects and --held-out both choose"),
-    (("--held-out", "0"), "held-out draw must be an integer >= 1"),
+    (("--held-out", "0"), "held-out draw must be an integer from 1 to 40"),
+    (("--held-out", "100000"), "held-out draw must be an integer from 1 to 40"),
 ])
 def test_the_generality_set_refuses_what_it_would_ignore(run, tmp_path, args, fragment):
     result = run("bench", "--set", "generality", *args, "--out", tmp_path / "b")

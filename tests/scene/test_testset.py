@@ -180,7 +180,9 @@ def test_held_out_draws_are_outside_the_set_and_placed_by_its_rules(members):
 
 @NEEDS_PYBULLET
 def test_held_out_draw_and_unknown_random_names_are_refused():
-    with pytest.raises(ConfigError, match="held-out draw must be an integer >= 1"):
+    with pytest.raises(ConfigError, match="held-out draw must be an integer from 1 to 40"):
         held_out_set(0)
+    with pytest.raises(ConfigError, match="from 1 to 40, got 41"):
+        held_out_set(41)  # not a recursion through every draw before it
     with pytest.raises(ConfigError, match="pb_rand_x/y"):
         check_members(["pb_rand_x/y"])

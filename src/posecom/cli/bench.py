@@ -52,7 +52,7 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
                    "(docs/results.md).")
 @click.option("--held-out", type=int, default=None, metavar="DRAW",
               help="--set generality: instead of its members, 12 pybullet meshes outside it "
-                   "(held-out draw DRAW >= 1, by the set's rules): objects no one has run.")
+                   "(held-out draw DRAW, 1-40, by the set's rules): objects no one has run.")
 @click.option("--out", type=click.Path(file_okay=False), default="results", show_default=True)
 @click.option("--resume", is_flag=True,
               help="Continue the interrupted bench in --out (the same options): the runs it "

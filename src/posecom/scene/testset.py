@@ -31,14 +31,17 @@ from posecom.scene.geometry import profile_arc, profile_line, revolve, stitch_ri
 from posecom.scene.objects import SceneObject
 from posecom.wrapping.planes import AXIS_CLEARANCE
 
-__all__ = ["GENERATED", "MIN_FACES", "N_RANDOM", "PYBULLET_NAMED", "SEED", "SIZE_RANGE",
-           "WALL_CLEARANCE", "WORKSPACE", "check_members", "generality_set", "held_out_set",
-           "testset_object"]
+__all__ = ["GENERATED", "MAX_HELD_OUT_DRAW", "MIN_FACES", "N_RANDOM", "PYBULLET_NAMED", "SEED",
+           "SIZE_RANGE", "WALL_CLEARANCE", "WORKSPACE", "check_members", "generality_set",
+           "held_out_set", "testset_object"]
 
 #: Seed of every random choice of the set (which random meshes, their sizes).
 SEED = 2026
 #: Number of meshes drawn from ``pybullet_data/random_urdfs``.
 N_RANDOM = 12
+#: Highest held-out draw (:func:`held_out_set`): 40 draws of 12 take 480 of the ~975 meshes
+#: outside the set; each draw reads the meshes of every draw before it.
+MAX_HELD_OUT_DRAW = 40
 #: Range (m) of the largest extent a pybullet mesh is scaled to.
 SIZE_RANGE = (0.06, 0.20)
 #: A pybullet mesh with fewer faces than this (after cleaning) is skipped.
@@ -323,27 +326,35 @@ def _random_path(name):
     return path if path.is_file() else None
 
 
-@lru_cache(maxsize=16)
-def _held_out(draw, n):
-    """The first ``n`` non-degenerate meshes of the draw's permutation outside the set and
-    outside every earlier draw (so that no two draws share a mesh)."""
+@lru_cache(maxsize=4)
+def _held_out(last, n):
+    """Draws 1 to ``last``: each the first ``n`` non-degenerate meshes of its permutation
+    outside the set and outside every earlier draw (so that no two draws share a mesh)."""
     root = _data_dir()
-    taken = set(_pybullet_members()).union(*(_held_out(d, n) for d in range(1, draw)))
+    taken = set(_pybullet_members())
     files = sorted((root / "random_urdfs").glob("*/*.obj"),
                    key=lambda p: p.relative_to(root).as_posix())
-    names = []
-    for i in np.random.default_rng([SEED, draw]).permutation(len(files)):
-        name = f"pb_rand_{files[i].stem}"
-        if len(names) == n:
-            break
-        if name in taken:
-            continue
-        try:
-            _read(files[i])
-        except MeshError:
-            continue
-        names.append(name)
-    return tuple(names)
+    draws = []
+    for draw in range(1, last + 1):
+        names = []
+        for i in np.random.default_rng([SEED, draw]).permutation(len(files)):
+            name = f"pb_rand_{files[i].stem}"
+            if len(names) == n:
+                break
+            if name in taken:
+                continue
+            try:
+                _read(files[i])
+            except MeshError:
+                continue
+            names.append(name)
+        if len(names) < n:
+            raise ConfigError(f"held-out draw {draw}: only {len(names)} meshes of "
+                              f"pybullet_data/random_urdfs are left outside the set and the "
+                              f"draws before it; ask for a lower draw")
+        taken.update(names)
+        draws.append(tuple(names))
+    return tuple(draws)
 
 
 def _size(name):
@@ -401,7 +412,7 @@ def held_out_set(draw=1, n=N_RANDOM):
     Parameters
     ----------
     draw : int, default=1
-        Which held-out draw (any integer >= 1).
+        Which held-out draw, 1 to :data:`MAX_HELD_OUT_DRAW`.
     n : int, default=N_RANDOM
 
     Returns
@@ -414,9 +425,10 @@ def held_out_set(draw=1, n=N_RANDOM):
     MissingDependencyError
         Without pybullet's data files.
     """
-    if not (isinstance(draw, int | np.integer) and draw >= 1):
-        raise ConfigError(f"the held-out draw must be an integer >= 1, got {draw!r}")
-    return list(_held_out(int(draw), int(n)))
+    if not (isinstance(draw, int | np.integer) and 1 <= draw <= MAX_HELD_OUT_DRAW):
+        raise ConfigError(f"the held-out draw must be an integer from 1 to "
+                          f"{MAX_HELD_OUT_DRAW}, got {draw!r}")
+    return list(_held_out(int(draw), int(n))[-1])
 
 
 def check_members(names=None):
