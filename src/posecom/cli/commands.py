@@ -301,6 +301,19 @@ def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_ite
     _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
 
 
+def _session_header(obj, spec, settings, n_candidates, out):
+    """The lines above a session's rows: what runs, the columns and their legend."""
+    click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
+               f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
+               f"{n_candidates} candidate wraps -> {out}/")
+    click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
+               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
+    click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
+               "walls, f free space")
+    click.echo("  why: initial, the strategy's name, or search while nothing is touched; max u: "
+               "of the planes left (- none measured)")
+
+
 def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
                    explorer=None):
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
@@ -322,15 +335,7 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
                          settings.n_initial, model=session.model_)
         save_state(out, session.explorer_, recorder, plane_count, writer.save_iterations)
 
-    click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
-               f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
-               f"{n_candidates} candidate wraps -> {out}/")
-    click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
-               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
-    click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
-               "walls, f free space")
-    click.echo("  why: initial, the strategy's name, or search while nothing is touched; max u: "
-               "of the planes left (- none measured)")
+    _session_header(obj, spec, settings, n_candidates, out)
     start = time.perf_counter()
     try:
         with bar:

@@ -39,8 +39,7 @@ __all__ = ["GENERATED", "MAX_HELD_OUT_DRAW", "MIN_FACES", "N_RANDOM", "PYBULLET_
 SEED = 2026
 #: Number of meshes drawn from ``pybullet_data/random_urdfs``.
 N_RANDOM = 12
-#: Highest held-out draw (:func:`held_out_set`): 40 draws of 12 take 480 of the ~975 meshes
-#: outside the set; each draw reads the meshes of every draw before it.
+#: Highest held-out draw (:func:`held_out_set`): 40 draws of 12, 480 of ~975 meshes outside it.
 MAX_HELD_OUT_DRAW = 40
 #: Range (m) of the largest extent a pybullet mesh is scaled to.
 SIZE_RANGE = (0.06, 0.20)
@@ -330,8 +329,7 @@ def _random_path(name):
 def _held_out(last, n):
     """Draws 1 to ``last``: each the first ``n`` non-degenerate meshes of its permutation
     outside the set and outside every earlier draw (so that no two draws share a mesh)."""
-    root = _data_dir()
-    taken = set(_pybullet_members())
+    root, taken = _data_dir(), set(_pybullet_members())
     files = sorted((root / "random_urdfs").glob("*/*.obj"),
                    key=lambda p: p.relative_to(root).as_posix())
     draws = []
