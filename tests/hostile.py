@@ -37,3 +37,16 @@ def write_doc(path, doc):
     """``doc`` as JSON at ``path``; returns the path."""
     path.write_text(json.dumps(doc))
     return path
+
+
+def interrupting(function, n):
+    """``function`` that raises KeyboardInterrupt (a Ctrl-C) on its ``n``-th call instead."""
+    calls = []
+
+    def wrapper(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == n:
+            raise KeyboardInterrupt
+        return function(*args, **kwargs)
+
+    return wrapper

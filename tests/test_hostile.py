@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from hostile import WRAP_KEYS, make_wraps_doc, refused
+from hostile import WRAP_KEYS, interrupting, make_wraps_doc, refused
 from hostile import write_doc as _write
 from posecom import budget
 from posecom.errors import ConfigError, DataError, MeshError, ResourceError
@@ -225,15 +225,7 @@ def test_overwrite_never_deletes_the_data_it_reads(run, tmp_path, wraps_doc):
 def _interrupt_on_wrap(monkeypatch, n):
     import posecom.simulator.session as simulate
 
-    calls = []
-
-    def planner(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == n:
-            raise KeyboardInterrupt
-        return plan_wrap(*args, **kwargs)
-
-    monkeypatch.setattr(simulate, "plan_wrap", planner)
+    monkeypatch.setattr(simulate, "plan_wrap", interrupting(plan_wrap, n))
 
 
 def test_sigint_keeps_the_wraps_and_writes_their_estimate(run, tmp_path, monkeypatch):
@@ -261,15 +253,8 @@ def test_sigint_while_still_looking_for_the_object(run, tmp_path, monkeypatch):
 
     far = trimesh.creation.icosphere(radius=0.01)
     nothing = SurfaceDistance(far.vertices + 1.0, far.faces)  # 1 m away: every wrap misses
-    calls = []
-
-    def planner(distance, *args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return plan_wrap(nothing, *args, **kwargs)
-
-    monkeypatch.setattr(simulate, "plan_wrap", planner)
+    monkeypatch.setattr(simulate, "plan_wrap", interrupting(
+        lambda distance, *args, **kwargs: plan_wrap(nothing, *args, **kwargs), 3))
     out = tmp_path / "r"
     result = run(*SMALL_RUN, "--out", out)
     assert result.exit_code == 130, result.output

@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from hostile import interrupting
 from posecom.io.rundir import LOCK_NAME
 
 RUN = ("run", "--object", "sphere", "--max-wraps", "7", "--no-figures")
@@ -114,16 +115,9 @@ def test_an_interrupted_run_resumes(run, tmp_path, monkeypatch):
 
     whole = tmp_path / "whole"
     assert run(*RUN, "--max-wraps", 6, "--out", whole).exit_code == 0
-    real, calls = simulate.plan_wrap, []
-
-    def interrupt_on_the_fifth(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 5:
-            raise KeyboardInterrupt
-        return real(*args, **kwargs)
-
+    real = simulate.plan_wrap
     out = tmp_path / "r"
-    monkeypatch.setattr(simulate, "plan_wrap", interrupt_on_the_fifth)
+    monkeypatch.setattr(simulate, "plan_wrap", interrupting(real, 5))
     interrupted = run(*RUN, "--max-wraps", 6, "--out", out)
     assert interrupted.exit_code == 130
     stopped = json.loads((out / "session.json").read_text())
@@ -168,15 +162,8 @@ def test_an_interrupted_turntable_run_recommends_among_its_own_candidates(run, t
     the turntable's candidates (plane and table angle), not the plain planes."""
     from posecom.session.engine import Explorer
 
-    real, calls = Explorer._steering_assessment, []
-
-    def interrupt_the_second(self, *args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return real(self, *args, **kwargs)
-
-    monkeypatch.setattr(Explorer, "_steering_assessment", interrupt_the_second)
+    monkeypatch.setattr(Explorer, "_steering_assessment",
+                        interrupting(Explorer._steering_assessment, 2))
     out = tmp_path / "t"
     assert run(*RUN, "--turntable", "0,180", "--out", out).exit_code == 130
     doc = json.loads((out / "session.json").read_text())
