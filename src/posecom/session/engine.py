@@ -118,6 +118,9 @@ class Explorer:
     stop_reason_ : str or None
     continue_reason_ : str
         Why the last stopping check did not stop ("" if it did, or was never made).
+    unsupported_share_ : float or None
+        The last estimate's share of surface far from every contact (low-confidence above
+        ``UNSUPPORTED_SHARE``, :mod:`posecom.session.support`); None before a fit.
 
     Raises
     ------
@@ -160,6 +163,11 @@ class Explorer:
         explorer = cls(candidates, settings, strategy, _draw_initial=False)
         explorer.tell_recorded(observations)
         return explorer
+
+    @property
+    def unsupported_share_(self):
+        a = self.assessment_
+        return None if a is None or a.model is None else a.unsupported_share(self.settings)
 
     def ask(self):
         """The next step: a :class:`Step` (plane, why) or, once stopped, a :class:`Stop`."""

@@ -388,8 +388,7 @@ class Session:
     def unsupported_share_(self):
         """The final estimate's :meth:`Assessment.unsupported_share` (None before a fit)."""
         explorer = self.__dict__.get("explorer_")
-        a = None if explorer is None else explorer.assessment_
-        return None if a is None or a.model is None else a.unsupported_share(self.settings)
+        return None if explorer is None else explorer.unsupported_share_
 
     def run(self):
         """Wrap the planes the engine asks for until it stops; returns self."""
