@@ -21,16 +21,19 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
 
 
 @click.command()
-@click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase", show_default=True,
+@click.option("--objects", default="bottle,apple,sphere,bunny,pentagon,vase",
+              show_default="the six built-ins with --set paper; all 24 members with --set "
+                           "generality",
               help="Comma-separated built-in objects (--set paper), or members of the "
-                   "generality set (--set generality; default all 24).")
+                   "generality set (--set generality).")
 @click.option("--seeds", type=int, default=None,
               help="Seeds 0..N-1 per run; default 5 with --set paper (1 with --quick), 1 with "
                    "--set generality.")
-@click.option("--strategies", default="active,random,sequential,probe", show_default=True,
+@click.option("--strategies", default="active,random,sequential,probe",
+              show_default="active,random,sequential,probe with --set paper; active with "
+                           "--set generality",
               help="Comma-separated: active, random, sequential, probe (--set paper); with "
-                   "--set generality, any of active, random, sequential to compare (default: "
-                   "the defaults' active alone).")
+                   "--set generality, any of active, random, sequential to compare.")
 @click.option("--noise-object", default="sphere", show_default=True,
               help="Object of the skin-noise robustness curve ('' to skip).")
 @click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
