@@ -295,21 +295,35 @@ def _read(path):
     return np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64)
 
 
-@lru_cache(maxsize=1)
-def _pybullet_members():
-    """Mapping name -> (path, y_up) of the pybullet members (the seeded draw, then named)."""
-    root = _data_dir()
-    files = sorted((root / "random_urdfs").glob("*/*.obj"),
-                   key=lambda p: p.relative_to(root).as_posix())
-    members = {}
-    for i in np.random.default_rng(SEED).permutation(len(files)):
-        if len(members) == N_RANDOM:
+def _seeded_draw(files, rng, n, taken=()):
+    """Paths of the first ``n`` non-degenerate ``files`` (by the set's rule) in the order of
+    ``rng``'s permutation, leaving out those whose ``pb_rand_<stem>`` name is in ``taken``."""
+    drawn = []
+    for i in rng.permutation(len(files)):
+        if len(drawn) == n:
             break
+        if f"pb_rand_{files[i].stem}" in taken:  # a member, or in an earlier draw
+            continue
         try:
             _read(files[i])
         except MeshError:
-            continue  # degenerate: skipped by rule, the next in the permutation is taken
-        members[f"pb_rand_{files[i].stem}"] = (files[i], False)
+            continue
+        drawn.append(files[i])
+    return drawn
+
+
+def _random_files():
+    """The ``random_urdfs`` meshes of ``pybullet_data``, sorted by path."""
+    root = _data_dir()
+    return sorted((root / "random_urdfs").glob("*/*.obj"),
+                  key=lambda p: p.relative_to(root).as_posix())
+
+
+@lru_cache(maxsize=1)
+def _pybullet_members():
+    """Mapping name -> (path, y_up) of the pybullet members (the seeded draw, then named)."""
+    root, draw = _data_dir(), _seeded_draw(_random_files(), np.random.default_rng(SEED), N_RANDOM)
+    members = {f"pb_rand_{p.stem}": (p, False) for p in draw}
     for name, file in PYBULLET_NAMED.items():
         if (root / file).is_file():
             members[name] = (root / file, True)
@@ -329,29 +343,15 @@ def _random_path(name):
 def _held_out(last, n):
     """Draws 1 to ``last``: each the first ``n`` non-degenerate meshes of its permutation
     outside the set and outside every earlier draw (so that no two draws share a mesh)."""
-    root, taken = _data_dir(), set(_pybullet_members())
-    files = sorted((root / "random_urdfs").glob("*/*.obj"),
-                   key=lambda p: p.relative_to(root).as_posix())
-    draws = []
+    files, taken, draws = _random_files(), set(_pybullet_members()), []
     for draw in range(1, last + 1):
-        names = []
-        for i in np.random.default_rng([SEED, draw]).permutation(len(files)):
-            name = f"pb_rand_{files[i].stem}"
-            if len(names) == n:
-                break
-            if name in taken:
-                continue
-            try:
-                _read(files[i])
-            except MeshError:
-                continue
-            names.append(name)
+        names = tuple(f"pb_rand_{path.stem}" for path in
+                      _seeded_draw(files, np.random.default_rng([SEED, draw]), n, taken))
         if len(names) < n:
-            raise ConfigError(f"held-out draw {draw}: only {len(names)} meshes of "
-                              f"pybullet_data/random_urdfs are left outside the set and the "
-                              f"draws before it; ask for a lower draw")
+            raise ConfigError(f"held-out draw {draw}: only {len(names)} random_urdfs meshes "
+                              f"are left outside the set and earlier draws; ask for a lower one")
         taken.update(names)
-        draws.append(tuple(names))
+        draws.append(names)
     return tuple(draws)
 
 
