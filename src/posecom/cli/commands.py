@@ -322,11 +322,9 @@ def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_cou
     from ..io.session import summary_line
     from ..progress import Progress
     from ..simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
-    from ..simulator.session import simulated_session
-    from ..simulator.turntable import turntable_candidates
+    from ..simulator.session import run_candidates, simulated_session
 
-    table = recorder.turntable  # every plane at every table angle is a candidate
-    n_candidates = len(planes if table is None else turntable_candidates(planes, table))
+    n_candidates = len(run_candidates(planes, recorder.turntable))
     bar = Progress("wraps", total=n_candidates, echo=click.echo)
 
     def progress(record, session):
@@ -385,7 +383,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     from ..io.wraps import read_wraps
     from ..robot.spec import get_preset, spec_from_dict
     from ..session.explore import estimate_recorded
-    from ..simulator.session import wrap_set_candidates
+    from ..simulator.session import uses_recorded_wrap_set, wrap_set_candidates
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
@@ -395,7 +393,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen)
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data),
-                 recorded_set=not chosen and bool(document.get("wrap_set")))
+                 recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)
     with RunFolder(out, overwrite, "estimate") as out:

@@ -214,8 +214,7 @@ def finish_interrupted(writer, recorder, planes, settings):
     """
     from ..io.files import write_points_npz
     from ..session.explore import estimate_recorded
-    from .session import candidate_planes
-    from .turntable import turntable_candidates
+    from .session import run_candidates
 
     writer.stop_reason = "interrupted"
     observations = recorder.observations()
@@ -229,10 +228,8 @@ def finish_interrupted(writer, recorder, planes, settings):
                 f"object yet (the session was still looking for it): kept wraps.json, no "
                 f"estimate; `posecom run --resume` goes on looking")
     try:
-        table = recorder.turntable  # its candidates are the planes at every table angle
-        candidates = candidate_planes(planes) if table is None else \
-            turntable_candidates(planes, table)
-        r = estimate_recorded(observations, candidates, settings)
+        r = estimate_recorded(observations, run_candidates(planes, recorder.turntable),
+                              settings)
         a = r.assessment
         if len(observations) > len(writer.iterations):
             r.record.why = "interrupted"
@@ -327,8 +324,7 @@ def resume_run(out, figures=True, save_iterations=False):
     from ..session.engine import Explorer
     from ..session.settings import SessionSettings
     from ..wrapping.planes import ALL_DIRECTIONS
-    from .session import candidate_planes, planes_for
-    from .turntable import turntable_candidates
+    from .session import planes_for, run_candidates
 
     def r_key(record):
         return f"{record['index']}{record['direction']}"
@@ -347,8 +343,7 @@ def resume_run(out, figures=True, save_iterations=False):
     document = json.loads((out / "wraps.json").read_text()) \
         if (out / "wraps.json").is_file() else {}
     table = _resumed_turntable(document, out)
-    candidates = candidate_planes(planes) if table is None else \
-        turntable_candidates(planes, table)
+    candidates = run_candidates(planes, table)
     if [c.key for c in candidates] != [r_key(c) for c in state["explorer"]["candidates"]]:
         raise FolderError(f"{out}: the run's wrap set is not that of its robot, region and "
                           f"turntable; run it again with --overwrite")

@@ -73,6 +73,23 @@ def candidate_planes(planes):
     return [CandidatePlane(p.index, p.direction, p.origin, p.normal, p.tilt) for p in planes]
 
 
+def run_candidates(planes, turntable=None):
+    """The candidates of a run on ``planes``: those planes, or with a ``turntable`` every plane
+    at every table angle (:func:`posecom.simulator.turntable.turntable_candidates`)."""
+    if turntable is None:
+        return candidate_planes(planes)
+    from .turntable import turntable_candidates
+
+    return turntable_candidates(planes, turntable)
+
+
+def uses_recorded_wrap_set(document, recorded=True):
+    """Whether :func:`wrap_set_candidates` takes the document's own ``wrap_set``: it has one,
+    ``recorded`` (the user chose no planes) and no turntable (whose candidates are the planes at
+    every table angle)."""
+    return bool(recorded and document.get("turntable") is None and document.get("wrap_set"))
+
+
 def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
     """The candidates of recorded wraps: the document's ``wrap_set`` if it has one (and
     ``recorded``), else ``planes``; with the document's ``turntable``, every plane of ``planes``
@@ -90,9 +107,10 @@ def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
     """
     from ..io.wraps import recorded_wrap_set
 
+    if uses_recorded_wrap_set(document, recorded):
+        return recorded_wrap_set(document)
     if document.get("turntable") is None:
-        own = recorded_wrap_set(document) if recorded else None
-        return candidate_planes(planes) if own is None else own
+        return candidate_planes(planes)
     if document.get("wrap_set"):
         import warnings
 
@@ -101,10 +119,10 @@ def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
         warnings.warn(f"{source}: wrap_set is not used with a turntable: the candidates are the "
                       f"planes of --planes/--region at every table angle", DataWarning,
                       stacklevel=2)
-    from .turntable import Turntable, turntable_candidates
+    from .turntable import Turntable
 
-    table = Turntable.from_dict(document["turntable"], f"{source}: turntable")
-    return turntable_candidates(planes, table)
+    return run_candidates(planes, Turntable.from_dict(document["turntable"],
+                                                      f"{source}: turntable"))
 
 
 def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None,
