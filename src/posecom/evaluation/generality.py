@@ -210,6 +210,15 @@ def _cell(value, digits):
     return "—" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
 
 
+def _early(row):
+    """Whether a session stopped on its threshold below :data:`EARLY_F5` (stopped early)."""
+    return row["stop_reason"] == "threshold" and row["f5"] < EARLY_F5
+
+
+def _strategy(row):
+    return row.get("strategy", "active")  # rows from before the strategies were compared
+
+
 def _low_confidence(row):
     from ..session.support import low_confidence_reason
 
@@ -220,7 +229,7 @@ def summary(rows):
     """The summary line: median and minimum F-score@5 mm, early threshold stops (and how many
     of them were flagged low-confidence, :mod:`posecom.session.support`)."""
     f5 = np.array([r["f5"] for r in rows], dtype=np.float64)
-    early = [r for r in rows if r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5]
+    early = [r for r in rows if _early(r)]
     if not len(f5):
         return "No sessions."
     flagged = sum(map(_low_confidence, early))
@@ -236,10 +245,10 @@ def strategy_table(rows):
     F-score@5 mm, median wraps, early threshold stops, results flagged low-confidence."""
     lines = ["| strategy | sessions | median F-score@5 mm | minimum | median wraps | "
              f"\"threshold\" stops < {EARLY_F5:.2f} | low-confidence |", "|---" * 7 + "|"]
-    for kind in dict.fromkeys(r.get("strategy", "active") for r in rows):
-        mine = [r for r in rows if r.get("strategy", "active") == kind]
+    for kind in dict.fromkeys(map(_strategy, rows)):
+        mine = [r for r in rows if _strategy(r) == kind]
         f5 = np.array([r["f5"] for r in mine], dtype=np.float64)
-        early = sum(r["stop_reason"] == "threshold" and r["f5"] < EARLY_F5 for r in mine)
+        early = sum(map(_early, mine))
         lines.append(f"| {kind} | {len(mine)} | {np.median(f5):.3f} | {f5.min():.3f} | "
                      f"{np.median([r['wraps'] for r in mine]):g} | {early} | "
                      f"{sum(map(_low_confidence, mine))} |")
@@ -251,13 +260,13 @@ def format_table(rows):
     ``seed`` column after the object's when the rows hold more than one seed, a ``strategy``
     column and the :func:`strategy_table` when they hold more than one strategy."""
     seeded = len({r.get("seed") for r in rows}) > 1
-    compared = len({r.get("strategy", "active") for r in rows}) > 1
+    compared = len(set(map(_strategy, rows))) > 1
     header = _HEADER[:1] + ("seed",) * seeded + ("strategy",) * compared + _HEADER[1:]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         ext = " x ".join(_cell(e, 1) for e in r["extents_cm"])
         cells = (r["object"], *((str(r.get("seed")),) * seeded),
-                 *((r.get("strategy", "active"),) * compared), ext, str(r["wraps"]),
+                 *((_strategy(r),) * compared), ext, str(r["wraps"]),
                  r["stop_reason"].replace("|", "/"), _cell(r["f5"], 3),
                  _cell(r["chamfer_mm"], 2), _cell(r.get("reach_f5", math.nan), 3),
                  _unsupported_cell(r), _cell(r["time_s"], 1))
