@@ -143,8 +143,10 @@ def _summary(run):
     if its and its[-1].get("continue_reason"):
         rows.append(("not known because", its[-1]["continue_reason"]))
     if s.get("unsupported_share") is not None:  # the low-confidence flag's measure
+        from ..session.support import UNSUPPORTED_SHARE
+
         rows.append(("surface far from every contact", f"{100 * s['unsupported_share']:.1f} % "
-                     f"(low confidence above 5 %)"))
+                     f"(low confidence above {100 * UNSUPPORTED_SHARE:g} %)"))
     if s.get("low_confidence"):
         rows.append(("low confidence", s["low_confidence"]))
     rows += [("strategy", st.get("strategy", "-")), ("seed", st.get("seed", "-")),
