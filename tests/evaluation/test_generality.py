@@ -15,6 +15,7 @@ from posecom.evaluation.generality import (
     write_table,
 )
 from posecom.scene import testset
+from posecom.session.support import UNSUPPORTED_SHARE
 
 SMALL = {"region": ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3)), "max_wraps": 4, "grid_step": 0.01}
 
@@ -101,19 +102,22 @@ def test_run_set_runs_every_member_once_per_seed(monkeypatch):
     assert [r["seed"] for r in run_set(["can"], jobs=1, echo=None, seed=5)] == [5]
 
 
-@pytest.mark.slow  # one 40-wrap session and its ground truth: ~8 s
+@pytest.mark.slow  # one 44-wrap session and its ground truth: ~10 s
 @pytest.mark.skipif(not __import__("importlib").util.find_spec("pybullet_data"),
                     reason='pip install "posecom[bunny]" for the pybullet members')
-def test_a_threshold_stop_on_a_guess_is_flagged_low_confidence():
+def test_a_guess_far_from_the_contacts_is_no_threshold_stop_and_is_flagged():
     """The held-out mesh pb_rand_632 (a figure on an arch with thin bars at table height):
-    the session stops on "threshold" with F5 < 0.80, every plane sure; most of what it misses
-    no wrap touched, and the estimate's surface far from every contact says so."""
+    every plane becomes sure with F5 < 0.80, since most of what the estimate misses no wrap
+    touched. The estimate's surface far from every contact says so: the session does not stop
+    on "threshold" (it stopped so before the rule looked at the support) and is flagged."""
     from posecom.scene.testset import held_out_set
 
     assert "pb_rand_632" in held_out_set(2)
     row = score_object(testset.testset_object("pb_rand_632"), {"region": SMALL["region"]})
-    assert row["stop_reason"] == "threshold" and row["f5"] < 0.80 < row["reach_f5"]
-    assert "1 of them flagged low-confidence" in summary([row])
+    assert row["stop_reason"] == "planes exhausted" and row["f5"] < 0.80 < row["reach_f5"]
+    assert row["unsupported"] > UNSUPPORTED_SHARE
+    assert "0 stopped on \"threshold\"" in summary([row])
+    assert "1 flagged low-confidence in all" in summary([row])
 
 
 def test_run_set_compares_strategies_member_by_member(monkeypatch):

@@ -5,6 +5,7 @@ from posecom.errors import ConfigError, DataError
 from posecom.io import observation_from_record
 from posecom.session.explore import PAPER_METHOD, Session, SessionSettings
 from posecom.session.stopping import surface_closed
+from posecom.session.support import UNSUPPORTED_SHARE
 
 
 def replay(records, log):
@@ -64,14 +65,18 @@ def test_threshold_stops_the_session(sphere_wraps):
     session = Session(candidates, replay(records, []),
                       SessionSettings(threshold=10.0, **PAPER_METHOD)).run()
     assert session.stop_reason_ == "threshold" and len(session.iterations) == 4
-    # The coverage rule stops on the first iteration whose final (cold) estimate is closed and
-    # cut by every plane: after 4 wraps the steering fit is, the cold fit is not (it runs into
-    # the paper box's walls), so the session goes on to the 5th.
+    # The coverage rule stops on the first iteration whose final (cold) estimate is closed,
+    # cut by every plane and supported by the contacts: after 4 wraps the steering fit is
+    # closed, the cold fit is not (it runs into the paper box's walls); after 5 it is closed
+    # but far from the contacts; the session stops after the 6th.
     session = Session(candidates, replay(records, []),
                       SessionSettings(threshold=10.0, region="paper")).run()
-    assert session.stop_reason_ == "threshold" and len(session.iterations) == 5
+    assert session.stop_reason_ == "threshold" and len(session.iterations) == 6
     assert session.iterations[3].continue_reason == "the estimate runs into the region's walls"
+    assert session.iterations[4].continue_reason.endswith(
+        "of the estimate's surface is far from every contact (low confidence)")
     assert surface_closed(session.isosurfaces_[-1].grid_mean)
+    assert session.unsupported_share_ <= UNSUPPORTED_SHARE
 
 
 def test_no_contacts_is_a_clear_error(sphere_wraps):

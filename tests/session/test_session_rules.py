@@ -48,6 +48,24 @@ def test_a_tall_object_is_not_certain_after_its_initial_wraps(default_spec):
     assert session.continue_reason_  # the rule said why it went on after wrap 4
 
 
+def test_a_stop_waits_for_an_estimate_its_contacts_support(scene_objects, default_spec,
+                                                           monkeypatch):
+    """The sphere stops on "threshold" on the paper's box; were its estimate's surface far from
+    the contacts (the share patched to 50 %), no u would let it stop: it wraps every plane and
+    says why its estimate is not known."""
+    from posecom.session import explore
+    from posecom.simulator.session import simulated_session
+
+    settings = SessionSettings(region="paper")
+    session, _ = simulated_session(scene_objects("sphere"), default_spec, settings)
+    assert session.stop_reason_ == "threshold"
+    wraps = len(session.observations)
+    monkeypatch.setattr(explore, "unsupported_share", lambda *args: 0.5)
+    session, _ = simulated_session(scene_objects("sphere"), default_spec, settings)
+    assert session.stop_reason_ == "planes exhausted" and len(session.observations) > wraps
+    assert session.continue_reason_  # the final estimate's first unmet condition
+
+
 def test_an_object_that_blocks_the_arm_is_refused(run, tmp_path):
     import trimesh
 

@@ -48,6 +48,23 @@ def test_coverage_rule_refuses_a_fit_pinned_at_the_sigma_f_bound():
                                           sigma_f_max=2.0)
 
 
+def test_coverage_rule_refuses_an_estimate_far_from_its_contacts():
+    from posecom.session.stopping import why_not_known
+    from posecom.session.support import UNSUPPORTED_SHARE
+
+    closed, u = _grid(), np.array([0.05, 0.1])
+    assert check_stop(u, 1.0, closed, 0.15, unsupported=UNSUPPORTED_SHARE) == (True, "")
+    assert check_stop(u, 1.0, closed, 0.15, unsupported=float("nan")) == (True, "")
+    stop, why = check_stop(u, 1.0, closed, 0.15, unsupported=0.123)
+    assert not stop and why == ("12.3 % of the estimate's surface is far from every contact "
+                                "(low confidence)")
+    # an earlier unmet condition is the reason given; the paper's rule does not look
+    assert "sigma_f" in check_stop(u, 0.5, closed, 0.15, unsupported=0.5)[1]
+    assert check_stop(u, 1.0, closed, 0.15, "paper", unsupported=0.5) == (True, "")
+    assert "low confidence" in why_not_known(u, [True, True], 1.0, closed, 0.15,
+                                             unsupported=0.2)
+
+
 def test_paper_rule_ignores_planes_without_a_cut_and_uses_absolute_u():
     u = np.array([0.05, np.nan])
     assert check_stop(u, 0.01, _grid(inside_box=False), 0.15, "paper") == (True, "")

@@ -96,9 +96,9 @@ def session_options(f):
                           "zero mean (docs/estimation.md).")(f)
     f = click.option("--stop", "stop_rule", type=click.Choice(["coverage", "paper"]),
                      default=None,
-                     help="Stopping rule: 'coverage' (default) needs a closed estimate and a "
-                          "measured u on every plane; 'paper' is the paper's "
-                          "(docs/estimation.md).")(f)
+                     help="Stopping rule: 'coverage' (default) needs a closed estimate, a "
+                          "measured u on every plane and an estimate the contacts support; "
+                          "'paper' is the paper's (docs/estimation.md).")(f)
     f = click.option("--final-fit", type=click.Choice(["cold", "warm"]), default=None,
                      help="The final estimate: a fit on the final data alone ('cold', the "
                           "default: the same wraps give the same estimate in `run` and "

@@ -167,13 +167,14 @@ class Assessment:
                 [(p.point, p.normal) for p, w in zip(candidates, wrapped, strict=True) if w],
                 spacing=s.steering_step)
         return why_not_known(u, wrapped, self.model.sigma_f_, self.isosurface.grid_mean,
-                             s.threshold, s.stop, s.sigma_f_max)
+                             s.threshold, s.stop, s.sigma_f_max, self.unsupported_share(s))
 
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule
         (:func:`posecom.session.stopping.check_stop`)."""
         return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
-                          settings.threshold, settings.stop, settings.sigma_f_max)
+                          settings.threshold, settings.stop, settings.sigma_f_max,
+                          self.unsupported_share(settings))
 
 
 def assess(observations, available, settings, previous=None, vertex_std=True, step=None,

@@ -17,12 +17,18 @@ is fitted far below 1, and every std is small whether or not the shape is known.
   with the bound, not with what is known (docs/estimation.md, "Stopping");
 - every available plane has a measured u: its cut of the estimate is not empty;
 - the largest u, relative to the fitted sigma_f (the prior std, so u / sigma_f is 1 where the
-  data say nothing), is below the threshold.
+  data say nothing), is below the threshold;
+- the estimate is supported: no more than ``UNSUPPORTED_SHARE`` of its surface lies farther
+  than ``UNSUPPORTED_DISTANCE`` from every contact (:mod:`posecom.session.support`). There the
+  surface is the prior mean's guess, which the posterior is sure of whatever the object is
+  (docs/estimation.md, "Low confidence"), so a small u says nothing about it.
 
 ``paper`` is the paper's rule on the absolute u, planes without a cut ignored.
 """
 
 import numpy as np
+
+from .support import low_confidence_reason
 
 STOP_RULES = ("coverage", "paper")
 DEFAULT_STOP = "coverage"
@@ -55,7 +61,7 @@ AT_BOUND = 1e-6
 
 
 def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
-               sigma_f_max=None):
+               sigma_f_max=None, unsupported=None):
     """Whether a session may stop on the threshold, and why not if it may not.
 
     Parameters
@@ -71,6 +77,9 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
     rule : {"coverage", "paper"}
     sigma_f_max : float, optional
         Upper bound of sigma_f in the fit; None skips that condition.
+    unsupported : float, optional
+        The estimate's unsupported share (:func:`posecom.session.support.unsupported_share`);
+        None or NaN skips that condition.
 
     Returns
     -------
@@ -92,11 +101,14 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
         return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
     if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
         return False, "u / sigma_f above the threshold"
+    if low_confidence_reason(unsupported):
+        return False, (f"{100 * unsupported:.1f} % of the estimate's surface is far from every "
+                       f"contact (low confidence)")
     return True, ""
 
 
 def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
-                  sigma_f_max=None):
+                  sigma_f_max=None, unsupported=None):
     """Why a session's final estimate is not known, over every candidate plane ("" if it is).
 
     At a stop other than the threshold (planes exhausted, ``--max-wraps``) the rule is checked
@@ -110,7 +122,7 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
         u of every candidate on the final estimate; NaN where a plane does not cut it.
     wrapped : ndarray of bool, shape (p,)
         Which candidates the session wrapped.
-    sigma_f, grid_mean, threshold, rule, sigma_f_max
+    sigma_f, grid_mean, threshold, rule, sigma_f_max, unsupported
         As :func:`check_stop`.
 
     Returns
@@ -119,7 +131,7 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     """
     u = np.asarray(final_u, float).copy()
     u[np.asarray(wrapped, bool) & ~np.isfinite(u)] = 0.0
-    return check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max)[1]
+    return check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max, unsupported)[1]
 
 
 def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP, sigma_f=None,

@@ -8,7 +8,10 @@ sure of, since the prior says so, and wrong. Such surface lies far from every co
 the estimator can see. So every result carries the share of its surface area farther than
 :data:`UNSUPPORTED_DISTANCE` from every contact (faces on the table excluded: the robot never
 touches the face the object stands on, nor the band where the estimate is closed onto it),
-and a share above :data:`UNSUPPORTED_SHARE` flags it as low-confidence, whatever the stop.
+and a share above :data:`UNSUPPORTED_SHARE` flags it as low-confidence, whatever the stop. The
+``coverage`` stopping rule does not stop on "threshold" while the share is above it: a
+low-confidence result is never a claim that the shape is known (the paper's rule, ``--stop
+paper``, does not look).
 
 The constants were set on the generality set and two held-out draws and checked, unchanged,
 on six more (docs/estimation.md, "Low confidence"; docs/results.md, "Held-out draws").
