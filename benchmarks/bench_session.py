@@ -53,11 +53,15 @@ def main():
     parser.add_argument("--threshold", type=float, default=0.15,
                         help="stop rule; a tiny value such as 1e-9 makes every session use "
                              "all 12 planes")
+    parser.add_argument("--single-steering", action=argparse.BooleanOptionalAction,
+                        default=True, help="steering factors in single precision above "
+                        "FIT_ROWS rows (default); --no-single-steering: double throughout")
     args = parser.parse_args()
     settings = settings_from_options(
         method=args.method, strategy=args.strategy, seed=args.seed, offset=args.offset,
         region_points=args.region_points, threshold=args.threshold, region=args.region,
         prior=args.prior, stop_rule=args.stop, final_fit=args.final_fit)
+    settings = dataclasses.replace(settings, single_steering=args.single_steering)
     if args.length_scale_min is not None:
         f, (_, l_hi), n = session_bounds(settings.prior, args.offset)
         settings = dataclasses.replace(settings, bounds=(f, (args.length_scale_min, l_hi), n))
@@ -69,6 +73,7 @@ def main():
           f"{settings.bounds[1][0]} m, offset {args.offset} m, region {args.region}, prior "
           f"{args.prior}, stop {args.stop}, final fit {args.final_fit}, region points "
           f"{'on' if settings.region_points else 'off'}, threshold {args.threshold}, "
+          f"steering factors {settings.steering_precision(10 ** 9)} above FIT_ROWS, "
           f"{args.repeats} runs")
     header = (f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'l (m)':>7} "
               f"{'sigma_f':>7} {'sigma_n':>7} {'err50 mm':>8} {'err90 mm':>8} "

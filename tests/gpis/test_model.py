@@ -385,3 +385,58 @@ def test_a_refit_at_the_recorded_hyperparameters_is_the_same_model(data, monkeyp
     np.testing.assert_array_equal(again.theta_, fitted.theta_)
     np.testing.assert_array_equal(again.L_, fitted.L_)
     np.testing.assert_array_equal(again.alpha_, fitted.alpha_)
+
+
+# -- the factor of all rows in single precision ------------------------------------------
+
+
+def test_single_precision_predicts_as_sklearn_within_its_rounding(data):
+    """float32 K with cond(K) = 120: the mean and the latent std within 2e-6 (about cond(K)
+    6e-8 sigma_f) of scikit-learn's, and not equal to them: single, not double in disguise."""
+    X, y = data
+    hyper = HYPERS[1]
+    rng = np.random.default_rng(3)
+    Q = np.vstack([rng.uniform(0.0, 0.1, size=(200, 3)), X[:20] + 1e-3])
+    g = GPIS(*hyper, optimize=False, precision="single").fit(X, y)
+    assert g.L_.dtype == np.float32 and not np.triu(g.L_, 1).any()
+    mean, std = g.predict(Q, return_std=True)
+    latent = sk_fit(sklearn_gpr(*hyper, white=False, optimizer=None), X, y)
+    m_l, s_l = latent.predict(Q, return_std=True)
+    assert 0 < np.abs(mean - m_l).max() < 2e-6 and np.abs(std - s_l).max() < 2e-6
+    assert g.log_marginal_likelihood_value_ == pytest.approx(latent.log_marginal_likelihood(),
+                                                             rel=1e-6)
+
+
+def test_single_precision_falls_back_to_double_where_its_solve_is_off():
+    """cond(K) = 6e5 (sigma_n 0.01): in float32 the mean would be 0.016 off; the residual check
+    on sampled rows sees it and the fit is double, the same bits."""
+    from posecom.gpis.likelihood import SINGLE_RESIDUAL
+
+    X, y = sphere_set()
+    hyper = HYPERS[0]
+    single = GPIS(*hyper, optimize=False, precision="single").fit(X, y)
+    double = GPIS(*hyper, optimize=False).fit(X, y)
+    assert single.L_.dtype == np.float64 and SINGLE_RESIDUAL == 1e-4
+    np.testing.assert_array_equal(single.alpha_, double.alpha_)
+
+
+def test_single_precision_falls_back_to_double_where_k_is_singular_in_float32():
+    X, y = sphere_set(n=10, n_shell=5)
+    X, y = np.vstack([X, X]), np.concatenate([y, y])  # repeated rows, tiny noise
+    single = GPIS(sigma_n=1e-5, optimize=False, precision="single").fit(X, y)
+    double = GPIS(sigma_n=1e-5, optimize=False).fit(X, y)
+    assert single.L_.dtype == np.float64
+    np.testing.assert_array_equal(single.alpha_, double.alpha_)
+
+
+def test_single_precision_is_the_factor_of_all_rows_only(data):
+    """An optimisation on all rows is always double; one on a subsample factorises all rows
+    once, in the precision asked; an unknown precision is refused."""
+    X, y = data
+    assert GPIS(precision="single").fit(X, y).L_.dtype == np.float64
+    sub = GPIS(precision="single", fit_subsample=30).fit(X, y)
+    ref = GPIS(fit_subsample=30).fit(X, y)
+    assert sub.L_.dtype == np.float32
+    np.testing.assert_array_equal(sub.theta_, ref.theta_)  # the same optimisation
+    with pytest.raises(ValueError, match="precision"):
+        GPIS(precision="half").fit(X, y)

@@ -483,3 +483,49 @@ def test_an_estimate_kept_after_a_withdrawn_claim_is_the_steering_grids(sphere, 
     it = explorer.tell(missed(records[explorer.ask().plane.key]))
     assert len(explorer.training_set_) == rows
     assert it.fit_time_s > 0.0  # T factorised again, not the final-grid estimate kept (0 s)
+
+
+def test_steering_fits_above_fit_rows_are_single_and_the_final_fit_double(sphere,
+                                                                          monkeypatch):
+    """The steering fits that factorise all of T after optimising on FIT_ROWS rows do it in
+    float32; the final estimate is double; the session wraps the same planes, stops the same
+    way and ends on the same estimate as with every fit double. (FIT_ROWS 1,200 patched to
+    600: the sphere's T on the paper's box grows from 548 to 774 rows.)"""
+    from posecom.session import explore, settings as settings_module
+
+    FIT_ROWS = 600
+    monkeypatch.setattr(settings_module, "FIT_ROWS", FIT_ROWS)
+    monkeypatch.setattr(explore, "FIT_ROWS", FIT_ROWS)
+    records, candidates = sphere
+    runs = {}
+    for single in (True, False):
+        settings = SessionSettings(seed=1, threshold=1e-9, single_steering=single, **SETTINGS)
+        explorer, seen = Explorer(candidates, settings), []
+        while not (step := explorer.ask()).done:
+            explorer.tell(observation_from_record(records[step.plane.key]))
+            if explorer.stop_reason_ is None:
+                seen.append((len(explorer.training_set_), explorer.model_.L_.dtype))
+        runs[single] = explorer, seen
+    explorer, seen = runs[True]
+    assert any(m > FIT_ROWS for m, _ in seen) and any(m <= FIT_ROWS for m, _ in seen)
+    assert all((dtype == np.float32) == (m > FIT_ROWS) for m, dtype in seen)
+    assert all(dtype == np.float64 for _, dtype in runs[False][1])
+    assert explorer.model_.L_.dtype == np.float64  # the final estimate
+    double = runs[False][0]
+    assert [it.plane.key for it in explorer.iterations_] == \
+        [it.plane.key for it in double.iterations_]
+    assert explorer.stop_reason_ == double.stop_reason_
+    np.testing.assert_array_equal(explorer.model_.alpha_, double.model_.alpha_)
+    u, u_double = (np.array([it.chosen["u"] for it in e.iterations_[4:-1]], float)
+                   for e in (explorer, double))
+    np.testing.assert_allclose(u, u_double, rtol=1e-4)
+
+
+def test_the_steering_precision_rule():
+    s = SessionSettings()
+    from posecom.session.settings import FIT_ROWS
+
+    assert (s.steering_precision(FIT_ROWS), s.steering_precision(FIT_ROWS + 1)) == \
+        ("double", "single")
+    for other in ({"single_steering": False}, {"final_fit": "warm"}, {"subsample_fits": False}):
+        assert SessionSettings(**other).steering_precision(FIT_ROWS + 1) == "double"

@@ -20,6 +20,10 @@ from posecom.errors import PosecomError
 
 _LOG_2PI = np.log(2.0 * np.pi)
 _JITTER = (1e-10, 1e-8, 1e-6)  # relative to sigma_f^2, tried when K is not positive definite
+#: Largest residual |y - K alpha| (units of y, sampled rows) of a single-precision solve
+#: (:func:`_single_state`): the posterior mean at the data within about 1e-4 of double's,
+#: where y steps by 1 over the offset d (5 mm): 0.5 um of surface. Above it, double.
+SINGLE_RESIDUAL = 1e-4
 
 
 class LogMarginalLikelihood:
@@ -194,7 +198,7 @@ class LogMarginalLikelihood:
         return L, self.alpha.copy(), lml
 
 
-def cholesky_state(X, y, theta):
+def cholesky_state(X, y, theta, single=False):
     """(L, alpha, lml) at ``theta`` on one (m, m) buffer: a fit's factor of all of T.
 
     The same numbers as :meth:`LogMarginalLikelihood.fitted_state` (the same operations in the
@@ -208,15 +212,20 @@ def cholesky_state(X, y, theta):
     y : ndarray of shape (m,)
     theta : ndarray of shape (3,)
         log(sigma_f, length_scale, sigma_n).
+    single : bool
+        Factorise in single precision (:func:`_single_state`), in double if that fails.
 
     Returns
     -------
     L : ndarray of shape (m, m)
-        Lower Cholesky factor of K (Fortran-ordered, zero above the diagonal).
+        Lower Cholesky factor of K (Fortran-ordered, zero above the diagonal; float32 if
+        ``single``).
     alpha : ndarray of shape (m,)
         K^-1 y.
     lml : float
     """
+    if single and (state := _single_state(X, y, theta)) is not None:
+        return state
     sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
     m = len(y)
     K = np.empty((m, m))
@@ -235,6 +244,42 @@ def cholesky_state(X, y, theta):
     L = K.T
     alpha, _ = lapack.dpotrs(L, y, lower=1)
     lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L)).sum() - 0.5 * m * _LOG_2PI)
+    return L, alpha, lml
+
+
+def _single_state(X, y, theta):
+    """:func:`cholesky_state` in single precision (float32 K, ``spotrf``), or None if K is not
+    positive definite there or the solve is not within :data:`SINGLE_RESIDUAL`.
+
+    Twice the speed of double (LAPACK's single-precision kernels do twice the flops per cycle)
+    and half the memory. The factor is that of K rounded to float32, a relative perturbation of
+    6e-8 per entry, so alpha, the mean and the std are within about cond(K) 6e-8 sigma_f of
+    double's (on a session's T at m = 3,985: the mean within 1.2e-5 and the std within 2.6e-6
+    of sigma_f 0.61; docs/estimation.md, "Speed"). cond(K) is not known beforehand, so the
+    solve is checked: the residual r = y - K alpha on every (m // 256)-th row, with K's rows in
+    double. The error of the mean at the data is -(I - sigma_n^2 K^-1) r, no larger than r in
+    norm (the eigenvalues of sigma_n^2 K^-1 lie in (0, 1]).
+    """
+    sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
+    m = len(y)
+    K = np.empty((m, m), dtype=np.float32)
+    _upper_kernel(X, sf2, l2, K)
+    np.einsum("ii->i", K)[...] += np.float32(sn2)
+    _, info = lapack.spotrf(K.T, lower=1, overwrite_a=1, clean=0)
+    if info != 0:
+        return None
+    for i in range(1, m):
+        K[i, :i] = 0.0
+    L = K.T
+    alpha, _ = lapack.spotrs(L, y.astype(np.float32), lower=1)
+    alpha = alpha.astype(np.float64)
+    rows = np.arange(0, m, max(1, m // 256))
+    K_rows = sf2 * np.exp(cdist(X[rows], X, "sqeuclidean") * (-0.5 / l2))
+    K_rows[np.arange(len(rows)), rows] += sn2
+    if not np.abs(y[rows] - K_rows @ alpha).max() <= SINGLE_RESIDUAL:
+        return None
+    lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L), dtype=np.float64).sum()
+                - 0.5 * m * _LOG_2PI)
     return L, alpha, lml
 
 

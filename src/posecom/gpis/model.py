@@ -32,6 +32,9 @@ DEFAULT_BOUNDS = ((0.05, 10.0), (0.003, 0.2), (1e-3, 1.0))
 OPTIMIZERS = {"newton": maximize_newton, "L-BFGS-B": maximize_lbfgsb}
 
 _CHUNK = 4096  # query rows per block in predict, bounds memory to ~ _CHUNK * m floats
+#: The precisions of :class:`GPIS`'s factorisation of all rows.
+PRECISIONS = ("double", "single")
+
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
                 "random_state", "optimizer", "prior", "restart_subsample", "fit_subsample")
 
@@ -141,6 +144,12 @@ class GPIS(Params):
         best restart) on a subsample of this many rows (chosen as above), then factorise all
         rows once at that optimum: the cost of a fit is then one Cholesky of the full K, not
         one per optimiser step. ``None``: the optimisation runs on all rows.
+    precision : {"double", "single"}, default="double"
+        Precision of the factorisation of all rows at fixed hyperparameters (after an
+        optimisation on ``fit_subsample`` rows, or with ``optimize=False``): ``"single"``
+        factorises K in float32, twice as fast, with the mean and std within about
+        cond(K) 6e-8 of double's (:func:`posecom.gpis.likelihood.cholesky_state`); double if
+        K is not positive definite in float32. The optimisation itself is always double.
 
     Attributes
     ----------
@@ -153,7 +162,8 @@ class GPIS(Params):
     log_marginal_likelihood_value_ : float
         LML at ``theta_``.
     L_ : ndarray of shape (m, m)
-        Lower Cholesky factor of K = K_f + sigma_n^2 I.
+        Lower Cholesky factor of K = K_f + sigma_n^2 I (float32 if factorised in single
+        precision).
     alpha_ : ndarray of shape (m,)
         K^-1 y.
     prior_ : prior object
@@ -163,11 +173,11 @@ class GPIS(Params):
         evaluations, summed over all starts (0 if not optimized).
     """
 
-    _param_names = _PARAM_NAMES
+    _param_names = (*_PARAM_NAMES, "precision")
 
     def __init__(self, sigma_f=1.0, length_scale=0.03, sigma_n=0.01, optimize=True, bounds=None,
                  n_restarts=3, random_state=0, optimizer="newton", prior="zero",
-                 restart_subsample=None, fit_subsample=None):
+                 restart_subsample=None, fit_subsample=None, precision="double"):
         self.sigma_f = sigma_f
         self.length_scale = length_scale
         self.sigma_n = sigma_n
@@ -179,6 +189,7 @@ class GPIS(Params):
         self.prior = prior
         self.restart_subsample = restart_subsample
         self.fit_subsample = fit_subsample
+        self.precision = precision
 
     # -- validation -------------------------------------------------------------------------
 
@@ -241,7 +252,7 @@ class GPIS(Params):
                 state = lik.fitted_state(theta)
             else:  # all rows are factorised once, at the optimum of a subsample (or as given)
                 theta = self._optimised_theta(X, r, theta0, warm_start is not None)
-                state = cholesky_state(X, r, theta)
+                state = cholesky_state(X, r, theta, single=self.precision == "single")
             self.L_, self.alpha_, self.log_marginal_likelihood_value_ = state
         self.X_train_, self.y_train_, self.prior_ = X, y, prior
         self.theta_ = np.asarray(theta, dtype=np.float64).copy()
@@ -267,6 +278,8 @@ class GPIS(Params):
             theta0 = self._log_hyper(warm_start, "warm_start")
         if not isinstance(self.n_restarts, int | np.integer) or self.n_restarts < 0:
             raise ValueError(f"Expected n_restarts as an integer >= 0, got {self.n_restarts!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"Expected precision among {PRECISIONS}, got {self.precision!r}")
         if self.optimize and self.optimizer not in OPTIMIZERS:
             raise ValueError(f"Expected optimizer among {sorted(OPTIMIZERS)}, "
                              f"got {self.optimizer!r}")
@@ -453,9 +466,13 @@ class GPIS(Params):
             Ks *= sf2
             mean[block] = Ks @ self.alpha_ + self.prior_(X[block])
             if return_std:
-                # R&W Alg. 2.1, lines 5-6: v = L \ k*, V[f*] = k** - v^T v
-                V = solve_triangular(self.L_, Ks.T, lower=True, check_finite=False,
-                                     overwrite_b=True)
-                var = sf2 - np.einsum("ij,ij->j", V, V)
+                # R&W Alg. 2.1, lines 5-6: v = L \ k*, V[f*] = k** - v^T v (in L's
+                # precision; the sum of squares in double)
+                V = solve_triangular(self.L_, Ks.T.astype(self.L_.dtype, copy=False),
+                                     lower=True, check_finite=False, overwrite_b=True)
+                if V.dtype == np.float64:
+                    var = sf2 - np.einsum("ij,ij->j", V, V)
+                else:
+                    var = sf2 - np.einsum("ij,ij->j", V, V, dtype=np.float64)
                 std[block] = np.sqrt(np.maximum(var, 0.0))
         return (mean, std) if return_std else mean

@@ -288,7 +288,8 @@ class Explorer:
                 and self.warm_start_[0] < s.sigma_f_max)  # a fit at the bound blocks a stop
         return assess(self.observations_, self.available_, s,
                       self.model_ if scalable else self.warm_start_, vertex_std=False,
-                      step=s.steering_step, training=T, optimize=not keep)
+                      step=s.steering_step, training=T, optimize=not keep,
+                      precision=s.steering_precision(len(T)))
 
     @staticmethod
     def _optimised_on(a):
@@ -480,7 +481,8 @@ class Explorer:
         self.isosurfaces_ = [None] * len(self.iterations_)
         if self.warm_start_ is None:
             return
-        T, model = refit_model(self.observations_, self.settings, self.warm_start_)
+        T, model = refit_model(self.observations_, self.settings, self.warm_start_,
+                               steering=self.stop_reason_ is None)
         if optimised_at is not None and hasattr(model, "optimised_at_"):
             model.optimised_at_ = int(optimised_at)
         self.training_set_, self.model_ = T, model

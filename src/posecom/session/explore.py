@@ -178,7 +178,7 @@ class Assessment:
 
 
 def assess(observations, available, settings, previous=None, vertex_std=True, step=None,
-           training=None, optimize=True):
+           training=None, optimize=True, precision="double"):
     """Build T, fit the GPIS, extract the isosurface, measure each available plane.
 
     The fit starts from ``previous`` (a fitted GPIS: one warm local optimisation, for the
@@ -188,7 +188,9 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     vertex std to be computed when an output needs it (:meth:`Isosurface.with_std`);
     ``step`` is the isosurface's grid step (m), the settings' ``grid_step`` if None;
     ``training`` is T of these wraps if the caller has built it already; ``optimize=False``
-    keeps the hyperparameters of ``previous`` (a tuple) and factorises T at them.
+    keeps the hyperparameters of ``previous`` (a tuple) and factorises T at them;
+    ``precision`` is that of the exact GPIS's factor of all of T (``GPIS.precision``; the
+    scalable models' own).
 
     Raises
     ------
@@ -209,10 +211,11 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     model_class = s.gpis_model(len(T))
     if rows is None and model_class is not GPIS:
         rows = FIT_ROWS
+    exact = {"precision": precision} if model_class is GPIS else {}
     model = model_class(
         bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
         prior=session_prior(observations, s), restart_subsample=COLD_SUBSAMPLE,
-        fit_subsample=rows, optimize=optimize,
+        fit_subsample=rows, optimize=optimize, **exact,
     ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
 
@@ -262,17 +265,22 @@ def blind_assessment(observations, available, settings):
                       tuple(p.key for p in available))
 
 
-def refit(observations, settings, hyperparameters):
+def refit(observations, settings, hyperparameters, steering=False):
     """(T, GPIS) of the wraps at given hyperparameters, not optimised (a model rebuilt).
 
     ``hyperparameters`` is (sigma_f, length_scale, sigma_n) as :func:`hyperparameters` gives
     them; the model is the one fitted at those values on the same T, up to the rounding of
-    ``log(exp(theta))`` in ``theta_`` (one unit in the last place at most).
+    ``log(exp(theta))`` in ``theta_`` (one unit in the last place at most): a steering fit's
+    (in its precision, ``SessionSettings.steering_precision``) if ``steering``, else a final
+    one's.
     """
     s = settings
     T = session_training_set(observations, s)
-    model = s.gpis_model(len(T))(
-        bounds=s.bounds, optimize=False, prior=session_prior(observations, s),
+    model_class = s.gpis_model(len(T))
+    exact = ({"precision": s.steering_precision(len(T)) if steering else "double"}
+             if model_class is GPIS else {})
+    model = model_class(
+        bounds=s.bounds, optimize=False, prior=session_prior(observations, s), **exact,
     ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
     return T, model
 

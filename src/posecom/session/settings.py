@@ -183,6 +183,11 @@ class SessionSettings:
         :data:`posecom.gpis.local.REOPTIMISE_GROWTH` since the last optimisation (or a stop is
         claimed), else keep them. False optimises on all of T after every wrap (the paper's
         tables).
+    single_steering : bool
+        The steering fits between wraps factorise all of T in single precision when they
+        optimised on a subsample and the final fit is cold (:meth:`steering_precision`):
+        twice as fast, u and the mean within about 1e-5 sigma_f of double; the final
+        estimate is always double (docs/estimation.md, "Speed"). False: double throughout.
     table : bool
         The object rests on the table, the region's floor (a tabletop setup): the hull prior
         is that of the contacts and their projections on the table, and the estimate is
@@ -231,6 +236,7 @@ class SessionSettings:
     final_fit: str = "cold"
     steering_grid_factor: int = STEERING_GRID_FACTOR
     subsample_fits: bool = True
+    single_steering: bool = True
     table: bool = True
     consistent_offsets: bool = True
     thin: float | None = THIN_SPACING
@@ -290,6 +296,15 @@ class SessionSettings:
     def steering_step(self):
         """Grid step (m) of the steering assessments between wraps."""
         return self.grid_step * self.steering_grid_factor
+
+    def steering_precision(self, m):
+        """The precision (:data:`posecom.gpis.model.PRECISIONS`) of a steering fit's factor of
+        all of T (``m`` rows): single where the fit factorises T once after optimising on
+        :data:`FIT_ROWS` of them and the final estimate is a cold fit of its own, else double.
+        """
+        single = (self.single_steering and self.subsample_fits and self.final_fit == "cold"
+                  and m > FIT_ROWS)
+        return "single" if single else "double"
 
     @property
     def sigma_f_max(self):
