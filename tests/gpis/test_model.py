@@ -420,10 +420,22 @@ def test_single_precision_falls_back_to_double_where_its_solve_is_off():
     np.testing.assert_array_equal(single.alpha_, double.alpha_)
 
 
-def test_single_precision_falls_back_to_double_where_k_is_singular_in_float32():
+def test_single_precision_falls_back_to_double_where_k_is_singular_in_float32(monkeypatch):
+    from posecom.gpis import likelihood
+
     X, y = sphere_set(n=10, n_shell=5)
     X, y = np.vstack([X, X]), np.concatenate([y, y])  # repeated rows, tiny noise
+    infos = []
+    spotrf = likelihood.lapack.spotrf
+
+    def spy(*args, **kwargs):
+        out = spotrf(*args, **kwargs)
+        infos.append(out[1])
+        return out
+
+    monkeypatch.setattr(likelihood.lapack, "spotrf", spy)
     single = GPIS(sigma_n=1e-5, optimize=False, precision="single").fit(X, y)
+    assert len(infos) == 1 and infos[0] > 0  # float32 found K not positive definite
     double = GPIS(sigma_n=1e-5, optimize=False).fit(X, y)
     assert single.L_.dtype == np.float64
     np.testing.assert_array_equal(single.alpha_, double.alpha_)

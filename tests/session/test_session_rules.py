@@ -48,6 +48,7 @@ def test_a_tall_object_is_not_certain_after_its_initial_wraps(default_spec):
     assert session.continue_reason_  # the rule said why it went on after wrap 4
 
 
+@pytest.mark.slow  # two sessions on the paper's box: ~6 s
 def test_a_stop_waits_for_an_estimate_its_contacts_support(scene_objects, default_spec,
                                                            monkeypatch):
     """The sphere stops on "threshold" on the paper's box; were its estimate's surface far from

@@ -61,6 +61,12 @@ def test_coverage_rule_refuses_an_estimate_far_from_its_contacts():
     # an earlier unmet condition is the reason given; the paper's rule does not look
     assert "sigma_f" in check_stop(u, 0.5, closed, 0.15, unsupported=0.5)[1]
     assert check_stop(u, 1.0, closed, 0.15, "paper", unsupported=0.5) == (True, "")
+    # given as a function, it is called only when the rule reaches that condition
+    calls = []
+    share = lambda: calls.append(1) or 0.2  # noqa: E731
+    assert not check_stop(u, 0.5, closed, 0.15, unsupported=share)[0] and not calls
+    assert "low confidence" in check_stop(u, 1.0, closed, 0.15, unsupported=share)[1]
+    assert calls == [1]
     assert "low confidence" in why_not_known(u, [True, True], 1.0, closed, 0.15,
                                              unsupported=0.2)
 

@@ -20,7 +20,7 @@ from posecom.errors import PosecomError
 
 _LOG_2PI = np.log(2.0 * np.pi)
 _JITTER = (1e-10, 1e-8, 1e-6)  # relative to sigma_f^2, tried when K is not positive definite
-#: Largest residual |y - K alpha| (units of y, sampled rows) of a single-precision solve
+#: Largest residual |y - K alpha| (units of y, any row) of a single-precision solve
 #: (:func:`_single_state`): the posterior mean at the data within about 1e-4 of double's,
 #: where y steps by 1 over the offset d (5 mm): 0.5 um of surface. Above it, double.
 SINGLE_RESIDUAL = 1e-4
@@ -255,10 +255,11 @@ def _single_state(X, y, theta):
     and half the memory. The factor is that of K rounded to float32, a relative perturbation of
     6e-8 per entry, so alpha, the mean and the std are within about cond(K) 6e-8 sigma_f of
     double's (on a session's T at m = 3,985: the mean within 1.2e-5 and the std within 2.6e-6
-    of sigma_f 0.61; docs/estimation.md, "Speed"). cond(K) is not known beforehand, so the
-    solve is checked: the residual r = y - K alpha on every (m // 256)-th row, with K's rows in
-    double. The error of the mean at the data is -(I - sigma_n^2 K^-1) r, no larger than r in
-    norm (the eigenvalues of sigma_n^2 K^-1 lie in (0, 1]).
+    of sigma_f 0.61; docs/estimation.md, "Single-precision steering factors"). cond(K) is not
+    known beforehand, so the solve is checked: the residual r = y - K alpha with K in double
+    (:func:`_largest_residual`). The error of the mean at the data is -(I - sigma_n^2 K^-1) r,
+    no larger than r in norm (the eigenvalues of sigma_n^2 K^-1 lie in (0, 1]). The std is not
+    checked itself; its error is of the same order (docs/estimation.md).
     """
     sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
     m = len(y)
@@ -273,14 +274,26 @@ def _single_state(X, y, theta):
     L = K.T
     alpha, _ = lapack.spotrs(L, y.astype(np.float32), lower=1)
     alpha = alpha.astype(np.float64)
-    rows = np.arange(0, m, max(1, m // 256))
-    K_rows = sf2 * np.exp(cdist(X[rows], X, "sqeuclidean") * (-0.5 / l2))
-    K_rows[np.arange(len(rows)), rows] += sn2
-    if not np.abs(y[rows] - K_rows @ alpha).max() <= SINGLE_RESIDUAL:
+    if not _largest_residual(X, y, alpha, sf2, l2, sn2) <= SINGLE_RESIDUAL:
         return None
     lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L), dtype=np.float64).sum()
                 - 0.5 * m * _LOG_2PI)
     return L, alpha, lml
+
+
+def _largest_residual(X, y, alpha, sf2, l2, sn2):
+    """max |y - K alpha| with K's rows rebuilt in double, a block at a time (about a sixth of
+    a single-precision factorisation's time at m = 4,000)."""
+    worst = 0.0
+    for i in range(0, len(y), _KERNEL_ROWS):
+        block = cdist(X[i:i + _KERNEL_ROWS], X, "sqeuclidean")
+        block *= -0.5 / l2
+        np.exp(block, out=block)
+        block *= sf2
+        rows = np.arange(i, i + len(block))
+        block[rows - i, rows] += sn2
+        worst = max(worst, float(np.abs(y[rows] - block @ alpha).max()))
+    return worst
 
 
 #: Rows of K per block in :func:`_upper_kernel`.

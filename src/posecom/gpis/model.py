@@ -31,7 +31,8 @@ DEFAULT_BOUNDS = ((0.05, 10.0), (0.003, 0.2), (1e-3, 1.0))
 #: The hyperparameter optimizers of :class:`GPIS`, by name.
 OPTIMIZERS = {"newton": maximize_newton, "L-BFGS-B": maximize_lbfgsb}
 
-_CHUNK = 4096  # query rows per block in predict, bounds memory to ~ _CHUNK * m floats
+_CHUNK = 4096  # query rows per block in predict, bounds memory to ~ _CHUNK * m floats (1.5x
+# that with a float32 factor: a float32 copy of each block)
 #: The precisions of :class:`GPIS`'s factorisation of all rows.
 PRECISIONS = ("double", "single")
 
@@ -149,7 +150,9 @@ class GPIS(Params):
         optimisation on ``fit_subsample`` rows, or with ``optimize=False``): ``"single"``
         factorises K in float32, twice as fast, with the mean and std within about
         cond(K) 6e-8 of double's (:func:`posecom.gpis.likelihood.cholesky_state`); double if
-        K is not positive definite in float32. The optimisation itself is always double.
+        K is not positive definite in float32 or the solve's residual is above
+        ``SINGLE_RESIDUAL``. The optimisation itself, on all rows or a subsample, is always
+        double.
 
     Attributes
     ----------

@@ -167,14 +167,15 @@ class Assessment:
                 [(p.point, p.normal) for p, w in zip(candidates, wrapped, strict=True) if w],
                 spacing=s.steering_step)
         return why_not_known(u, wrapped, self.model.sigma_f_, self.isosurface.grid_mean,
-                             s.threshold, s.stop, s.sigma_f_max, self.unsupported_share(s))
+                             s.threshold, s.stop, s.sigma_f_max,
+                             lambda: self.unsupported_share(s))
 
     def check_stop(self, settings):
         """(stop, why not) on the settings' threshold and rule
         (:func:`posecom.session.stopping.check_stop`)."""
         return check_stop(self.uncertainties, self.model.sigma_f_, self.isosurface.grid_mean,
                           settings.threshold, settings.stop, settings.sigma_f_max,
-                          self.unsupported_share(settings))
+                          lambda: self.unsupported_share(settings))
 
 
 def assess(observations, available, settings, previous=None, vertex_std=True, step=None,
@@ -211,11 +212,10 @@ def assess(observations, available, settings, previous=None, vertex_std=True, st
     model_class = s.gpis_model(len(T))
     if rows is None and model_class is not GPIS:
         rows = FIT_ROWS
-    exact = {"precision": precision} if model_class is GPIS else {}
     model = model_class(
         bounds=s.bounds, random_state=0, n_restarts=COLD_RESTARTS,
         prior=session_prior(observations, s), restart_subsample=COLD_SUBSAMPLE,
-        fit_subsample=rows, optimize=optimize, **exact,
+        fit_subsample=rows, optimize=optimize, **_precision(model_class, precision),
     ).fit(T.X, T.y, warm_start=previous)
     return measure(T, model, available, s, time.perf_counter() - start, vertex_std, step)
 
@@ -277,12 +277,18 @@ def refit(observations, settings, hyperparameters, steering=False):
     s = settings
     T = session_training_set(observations, s)
     model_class = s.gpis_model(len(T))
-    exact = ({"precision": s.steering_precision(len(T)) if steering else "double"}
-             if model_class is GPIS else {})
+    precision = s.steering_precision(len(T)) if steering else "double"
     model = model_class(
-        bounds=s.bounds, optimize=False, prior=session_prior(observations, s), **exact,
+        bounds=s.bounds, optimize=False, prior=session_prior(observations, s),
+        **_precision(model_class, precision),
     ).fit(T.X, T.y, warm_start=tuple(hyperparameters))
     return T, model
+
+
+def _precision(model_class, precision):
+    """The keyword of a factor's precision for ``model_class``: the exact GPIS's
+    (``GPIS.precision``); none for the scalable models, whose factors are their own."""
+    return {"precision": precision} if model_class is GPIS else {}
 
 
 def session_prior(observations, settings):

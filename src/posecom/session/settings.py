@@ -186,8 +186,10 @@ class SessionSettings:
     single_steering : bool
         The steering fits between wraps factorise all of T in single precision when they
         optimised on a subsample and the final fit is cold (:meth:`steering_precision`):
-        twice as fast, u and the mean within about 1e-5 sigma_f of double; the final
-        estimate is always double (docs/estimation.md, "Speed"). False: double throughout.
+        twice as fast; the mean at the data within ``SINGLE_RESIDUAL`` (1e-4) of double, or
+        the fit is double (on the duck's T the mean within 1.1e-5, the std within 2.8e-6).
+        The final estimate is always double (docs/estimation.md, "Single-precision steering
+        factors"). False: double throughout.
     table : bool
         The object rests on the table, the region's floor (a tabletop setup): the hull prior
         is that of the contacts and their projections on the table, and the estimate is

@@ -77,9 +77,10 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
     rule : {"coverage", "paper"}
     sigma_f_max : float, optional
         Upper bound of sigma_f in the fit; None skips that condition.
-    unsupported : float, optional
-        The estimate's unsupported share (:func:`posecom.session.support.unsupported_share`);
-        None or NaN skips that condition.
+    unsupported : float or callable, optional
+        The estimate's unsupported share (:func:`posecom.session.support.unsupported_share`),
+        or a function of no argument that gives it, called only if the rule reaches that
+        condition; None or NaN skips it.
 
     Returns
     -------
@@ -101,6 +102,8 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
         return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
     if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
         return False, "u / sigma_f above the threshold"
+    if callable(unsupported):
+        unsupported = unsupported()
     if low_confidence_reason(unsupported):
         return False, (f"{100 * unsupported:.1f} % of the estimate's surface is far from every "
                        f"contact (low confidence)")
