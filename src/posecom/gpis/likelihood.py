@@ -254,8 +254,8 @@ def _single_state(X, y, theta):
     Twice the speed of double (LAPACK's single-precision kernels do twice the flops per cycle)
     and half the memory. The factor is that of K rounded to float32, a relative perturbation of
     6e-8 per entry, so alpha, the mean and the std are within about cond(K) 6e-8 sigma_f of
-    double's (on a session's T at m = 3,985: the mean within 1.2e-5 and the std within 2.6e-6
-    of sigma_f 0.61; docs/estimation.md, "Single-precision steering factors"). cond(K) is not
+    double's (on a session's T at m = 3,985: the mean within 1.1e-5 and the std within 2.8e-6
+    of sigma_f 0.61, ``benchmarks/bench_precision.py``; docs/estimation.md, "Single-precision steering factors"). cond(K) is not
     known beforehand, so the solve is checked: the residual r = y - K alpha with K in double
     (:func:`_largest_residual`). The error of the mean at the data is -(I - sigma_n^2 K^-1) r,
     no larger than r in norm (the eigenvalues of sigma_n^2 K^-1 lie in (0, 1]). The std is not
