@@ -73,7 +73,7 @@ def main():
           f"{settings.bounds[1][0]} m, offset {args.offset} m, region {args.region}, prior "
           f"{args.prior}, stop {args.stop}, final fit {args.final_fit}, region points "
           f"{'on' if settings.region_points else 'off'}, threshold {args.threshold}, "
-          f"steering factors {settings.steering_precision(10 ** 9)} above FIT_ROWS, "
+          f"single-precision steering {'on' if settings.single_steering else 'off'}, "
           f"{args.repeats} runs")
     header = (f"{'object':<9} {'wraps':>5} {'stop':<17} {'points':>6} {'l (m)':>7} "
               f"{'sigma_f':>7} {'sigma_n':>7} {'err50 mm':>8} {'err90 mm':>8} "

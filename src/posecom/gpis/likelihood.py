@@ -21,7 +21,7 @@ from posecom.errors import PosecomError
 _LOG_2PI = np.log(2.0 * np.pi)
 _JITTER = (1e-10, 1e-8, 1e-6)  # relative to sigma_f^2, tried when K is not positive definite
 #: Largest residual |y - K alpha| (units of y, any row) of a single-precision solve
-#: (:func:`_single_state`): the posterior mean at the data within about 1e-4 of double's,
+#: (:func:`cholesky_state`): the posterior mean at the data within about 1e-4 of double's,
 #: where y steps by 1 over the offset d (5 mm): 0.5 um of surface. Above it, double.
 SINGLE_RESIDUAL = 1e-4
 
@@ -213,7 +213,8 @@ def cholesky_state(X, y, theta, single=False):
     theta : ndarray of shape (3,)
         log(sigma_f, length_scale, sigma_n).
     single : bool
-        Factorise in single precision (:func:`_single_state`), in double if that fails.
+        Factorise in single precision, in double if float32 finds K not positive definite or
+        the solve's residual is above :data:`SINGLE_RESIDUAL`.
 
     Returns
     -------
@@ -224,58 +225,47 @@ def cholesky_state(X, y, theta, single=False):
         K^-1 y.
     lml : float
     """
-    if single and (state := _single_state(X, y, theta)) is not None:
-        return state
     sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
+    if single:
+        # Single precision (twice LAPACK's flops per cycle, half the memory), kept only if its
+        # solve is within SINGLE_RESIDUAL: the factor is that of K rounded to float32 (6e-8
+        # per entry), so alpha, the mean and the std are within about cond(K) 6e-8 sigma_f of
+        # double's (on a session's T at m = 3,985: the mean within 1.1e-5 and the std within
+        # 2.8e-6 of sigma_f 0.61, benchmarks/bench_precision.py), and cond(K) is not known
+        # beforehand. The mean's error at the data is -(I - sigma_n^2 K^-1) r for the residual
+        # r, no larger than r in norm; the std is not checked itself (docs/estimation.md,
+        # "Single-precision steering factors").
+        state = _factor_state(X, y, sf2, l2, sn2, np.float32, (0.0,))
+        if state is not None and _largest_residual(X, y, state[1], sf2, l2,
+                                                   sn2) <= SINGLE_RESIDUAL:
+            return state
+    state = _factor_state(X, y, sf2, l2, sn2, np.float64, (0.0, *_JITTER))
+    if state is None:
+        raise PosecomError("Expected a positive definite kernel matrix; widen the sigma_n "
+                           "bounds or remove duplicate training points")
+    return state
+
+
+def _factor_state(X, y, sf2, l2, sn2, dtype, jitters):
+    """(L, alpha, lml) of K in ``dtype`` (``?potrf`` on one (m, m) buffer), the first of
+    ``jitters`` (relative to sf2) that makes K positive definite; None if none does."""
     m = len(y)
-    K = np.empty((m, m))
-    for jitter in (0.0, *_JITTER):
+    K = np.empty((m, m), dtype=dtype)
+    prefix = "d" if dtype == np.float64 else "s"
+    for jitter in jitters:
         _upper_kernel(X, sf2, l2, K)
         np.einsum("ii->i", K)[...] += sn2 + jitter * sf2
-        # K.T is Fortran-ordered; its lower triangle (K's upper one) is all dpotrf reads
-        c, info = lapack.dpotrf(K.T, lower=1, overwrite_a=1, clean=0)
+        # K.T is Fortran-ordered; its lower triangle (K's upper one) is all potrf reads
+        _, info = getattr(lapack, prefix + "potrf")(K.T, lower=1, overwrite_a=1, clean=0)
         if info == 0:
             break
     else:
-        raise PosecomError("Expected a positive definite kernel matrix; widen the sigma_n "
-                           "bounds or remove duplicate training points")
+        return None
     for i in range(1, m):  # clear the strict upper triangle of L (rows of K.T's transpose)
         K[i, :i] = 0.0
     L = K.T
-    alpha, _ = lapack.dpotrs(L, y, lower=1)
-    lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L)).sum() - 0.5 * m * _LOG_2PI)
-    return L, alpha, lml
-
-
-def _single_state(X, y, theta):
-    """:func:`cholesky_state` in single precision (float32 K, ``spotrf``), or None if K is not
-    positive definite there or the solve is not within :data:`SINGLE_RESIDUAL`.
-
-    Twice the speed of double (LAPACK's single-precision kernels do twice the flops per cycle)
-    and half the memory. The factor is that of K rounded to float32, a relative perturbation of
-    6e-8 per entry, so alpha, the mean and the std are within about cond(K) 6e-8 sigma_f of
-    double's (on a session's T at m = 3,985: the mean within 1.1e-5 and the std within 2.8e-6
-    of sigma_f 0.61, ``benchmarks/bench_precision.py``; docs/estimation.md, "Single-precision steering factors"). cond(K) is not
-    known beforehand, so the solve is checked: the residual r = y - K alpha with K in double
-    (:func:`_largest_residual`). The error of the mean at the data is -(I - sigma_n^2 K^-1) r,
-    no larger than r in norm (the eigenvalues of sigma_n^2 K^-1 lie in (0, 1]). The std is not
-    checked itself; its error is of the same order (docs/estimation.md).
-    """
-    sf2, l2, sn2 = np.exp(2.0 * np.asarray(theta, dtype=np.float64))
-    m = len(y)
-    K = np.empty((m, m), dtype=np.float32)
-    _upper_kernel(X, sf2, l2, K)
-    np.einsum("ii->i", K)[...] += np.float32(sn2)
-    _, info = lapack.spotrf(K.T, lower=1, overwrite_a=1, clean=0)
-    if info != 0:
-        return None
-    for i in range(1, m):
-        K[i, :i] = 0.0
-    L = K.T
-    alpha, _ = lapack.spotrs(L, y.astype(np.float32), lower=1)
-    alpha = alpha.astype(np.float64)
-    if not _largest_residual(X, y, alpha, sf2, l2, sn2) <= SINGLE_RESIDUAL:
-        return None
+    alpha, _ = getattr(lapack, prefix + "potrs")(L, y.astype(dtype, copy=False), lower=1)
+    alpha = alpha.astype(np.float64, copy=False)
     lml = float(-0.5 * y @ alpha - np.log(np.diagonal(L), dtype=np.float64).sum()
                 - 0.5 * m * _LOG_2PI)
     return L, alpha, lml
@@ -286,10 +276,7 @@ def _largest_residual(X, y, alpha, sf2, l2, sn2):
     a single-precision factorisation's time at m = 4,000)."""
     worst = 0.0
     for i in range(0, len(y), _KERNEL_ROWS):
-        block = cdist(X[i:i + _KERNEL_ROWS], X, "sqeuclidean")
-        block *= -0.5 / l2
-        np.exp(block, out=block)
-        block *= sf2
+        block = _kernel_block(X[i:i + _KERNEL_ROWS], X, sf2, l2)
         rows = np.arange(i, i + len(block))
         block[rows - i, rows] += sn2
         worst = max(worst, float(np.abs(y[rows] - block @ alpha).max()))
@@ -309,8 +296,14 @@ def _upper_kernel(X, sf2, l2, K):
     """
     m = len(X)
     for i in range(0, m, _KERNEL_ROWS):
-        block = cdist(X[i:i + _KERNEL_ROWS], X[i:], "sqeuclidean")
-        block *= -0.5 / l2
-        np.exp(block, out=block)
-        block *= sf2
-        K[i:i + _KERNEL_ROWS, i:] = block
+        K[i:i + _KERNEL_ROWS, i:] = _kernel_block(X[i:i + _KERNEL_ROWS], X[i:], sf2, l2)
+
+
+def _kernel_block(A, B, sf2, l2):
+    """sf2 exp(-|a - b|^2 / 2 l2) of every pair of rows, in double (the operations of the full
+    matrix, element by element)."""
+    block = cdist(A, B, "sqeuclidean")
+    block *= -0.5 / l2
+    np.exp(block, out=block)
+    block *= sf2
+    return block
