@@ -22,7 +22,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from bench_gpis import blas_threads, make_training_set  # noqa: E402
-
 from posecom.gpis.model import GPIS  # noqa: E402
 
 

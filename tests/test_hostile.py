@@ -273,8 +273,22 @@ def test_sigint_before_the_first_wrap(run, tmp_path, monkeypatch):
     assert json.loads((out / "session.json").read_text())["stop_reason"] == "interrupted"
 
 
+def _renderers():
+    """Pids of the figure renderer processes alive on this machine."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                if b"posecom.report.figure_queue" in f.read():
+                    pids.append(int(entry))
+        except (OSError, ValueError):
+            continue
+    return pids
+
+
 @pytest.mark.slow
-def test_a_real_sigint_ends_the_process_cleanly(tmp_path):
+@pytest.mark.parametrize("figures", [False, True])
+def test_a_real_sigint_ends_the_process_cleanly(tmp_path, figures):
     import signal
 
     out = tmp_path / "r"
@@ -283,14 +297,14 @@ def test_a_real_sigint_ends_the_process_cleanly(tmp_path):
     # child gets SIGINT's default action back: a suite started in the background (`cmd &` in
     # a script) ignores SIGINT, and its children would inherit that.
     proc = subprocess.Popen([sys.executable, "-c", "from posecom.cli import main; main()",
-                             "run", "--object", "sphere", "--max-wraps", "32", "--no-figures",
-                             "--out", str(out)], stdout=subprocess.PIPE,
+                             "run", "--object", "sphere", "--max-wraps", "32", "--out", str(out),
+                             *([] if figures else ["--no-figures"])], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines = []
     for line in proc.stdout:
         lines.append(line)
-        if line.lstrip().startswith("1/"):
+        if line.lstrip().startswith("5/" if figures else "1/"):  # figures from the 4th
             proc.send_signal(signal.SIGINT)
             break
     rest = proc.communicate(timeout=120)[0]
@@ -299,6 +313,11 @@ def test_a_real_sigint_ends_the_process_cleanly(tmp_path):
     session = json.loads((out / "session.json").read_text())
     assert session["stop_reason"] == "interrupted"
     assert (out / "estimate.ply").exists()
+    if figures:  # the renderer drew the finished iterations and is gone
+        numbers = [it["iteration"] for it in session["iterations"]]
+        drawn = sorted(int(p.stem[9:]) for p in (out / "figures").glob("estimate_[0-9]*"))
+        assert drawn == [n for n in numbers if n >= 4] and drawn
+        assert not _renderers()
 
 
 # --------------------------------------------------------------------------- posecom wrap

@@ -491,7 +491,8 @@ def test_steering_fits_above_fit_rows_are_single_and_the_final_fit_double(sphere
     float32; the final estimate is double; the session wraps the same planes, stops the same
     way and ends on the same estimate as with every fit double. (FIT_ROWS 1,200 patched to
     600: the sphere's T on the paper's box grows from 548 to 774 rows.)"""
-    from posecom.session import explore, settings as settings_module
+    from posecom.session import explore
+    from posecom.session import settings as settings_module
 
     FIT_ROWS = 600
     monkeypatch.setattr(settings_module, "FIT_ROWS", FIT_ROWS)

@@ -1,7 +1,7 @@
 """Command-line interface: ``posecom`` and its commands (``bench`` in :mod:`posecom.cli.bench`)."""
 
+import contextlib
 import math
-import shlex
 import sys
 import warnings
 from pathlib import Path
@@ -20,6 +20,7 @@ from .options import (
     session_setup,
     turntable_options,
 )
+from .sessions import drive_session, report_estimate, run_session, write_report
 
 _TABLE = "{:>5} {:>6} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
@@ -175,6 +176,8 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
     from ..io.files import write_json
     from ..io.wraps import wraps_document
+    from ..report.figure_queue import FigureQueue
+    from ..report.figures import wrap_drawing
     from ..wrapping.planner import plan_wrap
 
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
@@ -182,18 +185,20 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     click.echo(_TABLE.format("plane", "dir", "tilt(deg)", "status", "contacts", "arm", "steps",
                              "time(ms)"))
     results = []
-    for plane in planes:
-        result = plan_wrap(obj.distance, spec, plane)
-        results.append(result)
-        click.echo(_TABLE.format(plane.index, plane.direction, f"{math.degrees(plane.tilt):.1f}",
-                                 result.status, len(result.contacts), len(result.arm_points),
-                                 result.enclosing_steps + result.advancing_steps,
-                                 f"{result.time_ms:.1f}"))
-        write_json(out / "wraps.json", wraps_document(spec, obj, results, wrap_set=wrap_set))
-        if not no_figures:
-            from ..report.figures import plot_wrap
-
-            plot_wrap(result, obj.mesh, spec, out / f"wrap_{plane.index}_{plane.direction}.png")
+    with FigureQueue() if not no_figures else contextlib.nullcontext() as drawings:
+        for plane in planes:
+            result = plan_wrap(obj.distance, spec, plane)
+            results.append(result)
+            click.echo(_TABLE.format(plane.index, plane.direction,
+                                     f"{math.degrees(plane.tilt):.1f}", result.status,
+                                     len(result.contacts), len(result.arm_points),
+                                     result.enclosing_steps + result.advancing_steps,
+                                     f"{result.time_ms:.1f}"))
+            write_json(out / "wraps.json", wraps_document(spec, obj, results, wrap_set=wrap_set),
+                       indent=None)
+            if drawings is not None:
+                drawings.draw("wrap", out / f"wrap_{plane.index}_{plane.direction}.png",
+                              drawing=wrap_drawing(result, obj.mesh, spec))
     done = sum(r.complete for r in results)
     times = [r.time_ms for r in results]
     click.echo(f"{done}/{len(results)} complete; median T_wrap {np.median(times):.1f} ms; "
@@ -260,7 +265,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
                    f"{obj.bounds[0, 0]:.3f}..{obj.bounds[1, 0]:.3f}, "
                    f"{obj.bounds[0, 1]:.3f}..{obj.bounds[1, 1]:.3f} m")
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
-        _run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
+        run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
                      save_iterations, plane_count, turntable)
 
 
@@ -284,82 +289,8 @@ def _resume(out, overwrite, figures, save_iterations):
         again = (f" (wrap {done + 1}, made but not yet estimated when the run stopped, is made "
                  f"again: the same wrap)" if r.made_again else "")
         click.echo(f"resuming the run in {out}/ after {done} wraps{again}")
-        _drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
+        drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
                        r.plane_count, r.explorer)
-
-
-def _run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
-                 plane_count, turntable=None):
-    """``posecom run`` in its locked folder: a new session's writer and recorder."""
-    from ..io.session import SessionWriter
-    from ..simulator.runs import WrapRecorder, run_header
-
-    writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise, planes),
-                           figures=figures, save_iterations=save_iterations)
-    recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
-                            turntable=turntable, wrap_set=planes)
-    _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
-
-
-def _session_header(obj, spec, settings, n_candidates, out):
-    """The lines above a session's rows: what runs, the columns and their legend."""
-    click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
-               f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
-               f"{n_candidates} candidate wraps -> {out}/")
-    click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
-               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
-    click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
-               "walls, f free space")
-    click.echo("  why: initial, the strategy's name, or search while nothing is touched; max u: "
-               "of the planes left (- none measured)")
-
-
-def _drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
-                   explorer=None):
-    """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
-    import time
-
-    from ..io.session import summary_line
-    from ..progress import Progress
-    from ..simulator.runs import INTERRUPTED_EXIT, finish, finish_interrupted, save_state
-    from ..simulator.session import run_candidates, simulated_session
-
-    n_candidates = len(run_candidates(planes, recorder.turntable))
-    bar = Progress("wraps", total=n_candidates, echo=click.echo)
-
-    def progress(record, session):
-        bar.step(summary_line(record, len(session.candidates)))
-        writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
-                         settings.n_initial, model=session.model_)
-        save_state(out, session.explorer_, recorder, plane_count, writer.save_iterations)
-
-    _session_header(obj, spec, settings, n_candidates, out)
-    start = time.perf_counter()
-    try:
-        with bar:
-            session, _ = simulated_session(obj, spec, settings, planes=planes,
-                                           on_iteration=progress, on_wrap=recorder.on_wrap,
-                                           observe=recorder.observe, explorer=explorer,
-                                           turntable=recorder.turntable)
-    except KeyboardInterrupt:
-        click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
-        sys.exit(INTERRUPTED_EXIT)
-    except BrokenPipeError:  # `posecom run | head`: the reader left; keep the run, as Ctrl-C
-        finish_interrupted(writer, recorder, planes, settings)
-        raise
-    except PosecomError as err:
-        writer.fail(str(err))
-        raise
-    low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
-    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
-               f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
-    if session.stop_reason_ != "threshold" and session.continue_reason_:
-        click.echo(f"warning: the estimate is not known to be complete: "
-                   f"{session.continue_reason_}", err=True)
-    if low:
-        click.echo(f"warning: low confidence: {low}", err=True)
-    _write_report(out)
-    click.echo(f"score it against the true object: posecom evaluate {shlex.quote(str(out))}")
 
 
 @main.command()
@@ -381,6 +312,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     from ..io.rundir import RunFolder, check_data_outside
     from ..io.session import SessionWriter
     from ..io.wraps import read_wraps
+    from ..report.figure_queue import FigureQueue
     from ..robot.spec import get_preset, spec_from_dict
     from ..session.explore import estimate_recorded
     from ..simulator.session import uses_recorded_wrap_set, wrap_set_candidates
@@ -396,11 +328,11 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
                  recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)
-    with RunFolder(out, overwrite, "estimate") as out:
-        header = {"object": document.get("object", {"name": "recorded", "source": str(data)}),
-                  "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)}
-        writer = SessionWriter(out, header, figures=not no_figures,
-                               save_iterations=save_iterations)
+    with RunFolder(out, overwrite, "estimate") as out, SessionWriter(
+            out, {"object": document.get("object", {"name": "recorded", "source": str(data)}),
+                  "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)},
+            figures=FigureQueue() if not no_figures else None,
+            save_iterations=save_iterations) as writer:
         click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
                    f"(about {human_seconds(fit_seconds(m, settings.gpis))})...")
         try:
@@ -408,40 +340,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
         except PosecomError as err:
             writer.fail(str(err))
             raise
-        _report_estimate(r, writer, observations, settings, out)
-
-
-def _report_estimate(r, writer, observations, settings, out):
-    """Write and print the estimate of recorded wraps and its recommendation."""
-    from ..io.session import points_by_kind
-    from ..simulator.runs import finish
-
-    if r.outside:
-        click.echo(f"warning: {r.outside} recorded contacts lie outside the query region "
-                   f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
-                   err=True)
-    writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
-    low = finish(writer, r.assessment, r.stop, out, settings)
-    _write_report(out)
-    a = r.assessment
-    click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
-               f"{points_by_kind(a.training_set.counts())}; {a.model.summary()}; fit "
-               f"{a.fit_time_s:.2f} s; wrote {out}/")
-    if r.next_plane is None:
-        click.echo(f"no recommendation: {r.stop}")
-        if r.stop != "threshold" and r.why_not_done:  # as `posecom run` at such a stop
-            click.echo(f"warning: the estimate is not known to be complete: {r.why_not_done}",
-                       err=True)
-    else:
-        p = r.next_plane
-        u = r.record.chosen["u"]
-        click.echo(f"next plane: {p.key} (plane {p.index}, tilt {math.degrees(p.tilt):.1f} "
-                   f"deg, {p.direction}), u = {'-' if u is None else f'{u:.3f}'}; not known "
-                   f"yet: {r.why_not_done}")
-    if r.stop == "threshold":
-        click.echo("the estimate is known: every plane is below the threshold")
-    if low:
-        click.echo(f"warning: low confidence: {low}", err=True)
+        report_estimate(r, writer, observations, settings, out)
 
 
 @main.command()
@@ -470,7 +369,7 @@ def evaluate(run_dir):
                f"{r['reach_f2']:.3f} / {r['reach_f5']:.3f} / {r['reach_f10']:.3f}")
     click.echo(f"  wrap-configuration distance (Table 2) {r['wrap_distance']:.3f}")
     click.echo(f"wrote {Path(run_dir) / 'metrics.json'}")
-    _write_report(run_dir)
+    write_report(run_dir)
 
 
 @main.command()
@@ -479,17 +378,7 @@ def evaluate(run_dir):
               help="The page to write; default RUN_DIR/report.html.")
 def report(run_dir, path):
     """Re-make RUN_DIR/report.html: the session in 3-D, one self-contained offline page."""
-    _write_report(run_dir, path)
-
-
-def _write_report(run_dir, path=None):
-    """Write the run folder's report.html and say where (posecom.report.run_page)."""
-    from ..progress import Progress
-    from ..report.run_page import write_run_report
-
-    with Progress("report", echo=click.echo) as bar:
-        path, size = write_run_report(run_dir, path, step=bar.status)
-    click.echo(f"wrote {path} ({size / 2**20:.1f} MB)")
+    write_report(run_dir, path)
 
 
 main.add_command(bench)

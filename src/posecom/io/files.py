@@ -6,8 +6,13 @@ import uuid
 from pathlib import Path
 
 
-def write_json(path, document):
-    """Write JSON atomically (temporary file, then rename): a crash never leaves half a file."""
+def write_json(path, document, indent=1):
+    """Write JSON atomically (temporary file, then rename): a crash never leaves half a file.
+
+    ``indent=None`` writes one line with json's C encoder, 3x faster than an indented file
+    (which json encodes in Python): for the files rewritten after every wrap whose arrays
+    would take a line per number (``wraps.json``, ``state.json``).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     # Opened with mode "x", not tempfile.mkstemp: the file's mode follows the umask (mkstemp
@@ -15,7 +20,7 @@ def write_json(path, document):
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         with open(tmp, "x") as f:
-            json.dump(document, f, indent=1)
+            f.write(json.dumps(document, indent=indent))
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -4,6 +4,7 @@ Everything is written as soon as it exists (``session.json`` and ``points.npz`` 
 iteration, atomically), so an error or an interrupt keeps what was already computed.
 """
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +27,10 @@ class SessionWriter:
         Output folder.
     header : dict
         The settings block of ``session.json`` (object, robot, seed, region, ...).
-    figures : bool
-        Write ``figures/``.
+    figures : bool or FigureQueue
+        Write ``figures/``: True draws each figure when it is made, a
+        :class:`~posecom.report.figure_queue.FigureQueue` hands it to its renderer process
+        (:meth:`close` waits for it; the writer is a context manager that closes it).
     save_iterations : bool
         Write ``iterations/estimate_NN.ply`` after every iteration.
     report : bool
@@ -39,7 +42,11 @@ class SessionWriter:
     def __init__(self, out, header, figures=True, save_iterations=False, report=True):
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.header, self.figures, self.save_iterations = header, figures, save_iterations
+        from ..report.figure_queue import as_queue
+
+        self.drawings = as_queue(figures)
+        self.header, self.save_iterations = header, save_iterations
+        self.figures = self.drawings is not None
         self.report = report
         self.iterations, self.stop_reason, self.error = [], None, None
         self.confidence = {}
@@ -79,13 +86,14 @@ class SessionWriter:
             write_estimate_ply(isosurface, self.out / "iterations" /
                                f"estimate_{record.number:02d}.ply", vmax=self.vmax)
         if figure:
-            from ..report.estimate import plot_estimate
-
             self.vmax = STD_SCALE
             (self.out / "figures").mkdir(exist_ok=True)
-            plot_estimate(isosurface, self.out / "figures" / f"estimate_{record.number:02d}.png",
-                          title=f"after {record.number} wraps", points=training_set.X,
-                          point_kinds=training_set.kind, vmax=self.vmax)
+            # The grid's mean is not drawn: a renderer process is sent the surface alone.
+            surface = dataclasses.replace(isosurface, grid_mean=np.zeros((2, 2, 2)))
+            self.drawings.draw("estimate", self.out / "figures" /
+                               f"estimate_{record.number:02d}.png", isosurface=surface,
+                               title=f"after {record.number} wraps", points=training_set.X,
+                               point_kinds=training_set.kind, vmax=self.vmax)
 
     def finish(self, isosurface, stop_reason, unsupported_share=None, low_confidence=""):
         """Write the final estimate and close the session record (with its support: the share
@@ -100,13 +108,22 @@ class SessionWriter:
         write_estimate_ply(isosurface, self.out / "estimate.ply", vmax=self.vmax)
         self.write()
         if self.figures and self.report and len(self.iterations) > 1:
-            from ..report.paper_figure import plot_run_series
-
-            plot_run_series(self.out, self.n_initial, vmax=self.vmax)
+            self.drawings.draw("series", self.out, n_initial=self.n_initial, vmax=self.vmax)
 
     def fail(self, message):
         self.error = message
         self.write()
+
+    def close(self):
+        """Wait for the figures still being drawn (:meth:`FigureQueue.close`)."""
+        if self.drawings is not None:
+            self.drawings.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def points_by_kind(points):

@@ -90,8 +90,8 @@ class WrapRecorder:
     out : Path
     spec : RobotSpec
     obj : SceneObject
-    figures : bool
-        Draw ``figures/wrap_NN_<plane>.png``.
+    figures : bool or FigureQueue
+        Draw ``figures/wrap_NN_<plane>.png`` (now, or by the queue's renderer process).
     skin_noise : tuple of float
         (position std m, normal std rad); (0, 0) for a noise-free skin.
     seed : int
@@ -109,7 +109,11 @@ class WrapRecorder:
 
     def __init__(self, out, spec, obj, figures, skin_noise=(0.0, 0.0), seed=0, records=(),
                  seen=(), noise_state=None, turntable=None, wrap_set=None):
-        self.out, self.spec, self.obj, self.figures = out, spec, obj, figures
+        from ..report.figure_queue import as_queue
+
+        self.out, self.spec, self.obj = out, spec, obj
+        self.drawings = as_queue(figures)
+        self.figures = self.drawings is not None
         self.turntable = turntable
         self.wrap_set = None if turntable is not None else wrap_set
         self.records, self.seen = list(records), list(seen)
@@ -125,14 +129,14 @@ class WrapRecorder:
     def on_wrap(self, result, index):
         self.records.append(result.to_dict())
         document = wraps_document(self.spec, self.obj, [], self.turntable, self.wrap_set)
-        write_json(self.out / "wraps.json", {**document, "wraps": self.records})
-        if self.figures:
-            from ..report.figures import plot_wrap
+        write_json(self.out / "wraps.json", {**document, "wraps": self.records}, indent=None)
+        if self.drawings is not None:
+            from ..report.figures import wrap_drawing
 
             (self.out / "figures").mkdir(exist_ok=True)
             key = f"{result.plane.index}{result.plane.direction}"
-            plot_wrap(result, self.obj.mesh, self.spec,
-                      self.out / "figures" / f"wrap_{index:02d}_{key}.png")
+            self.drawings.draw("wrap", self.out / "figures" / f"wrap_{index:02d}_{key}.png",
+                               drawing=wrap_drawing(result, self.obj.mesh, self.spec))
 
     def observe(self, observation):
         if self._noise is not None:
@@ -172,7 +176,7 @@ def save_state(out, explorer, recorder, plane_count, save_iterations=False):
                                   "skin_noise_rng": recorder.noise_state(),
                                   "outputs": {"figures": bool(recorder.figures),
                                               "save_iterations": bool(save_iterations)},
-                                  "explorer": explorer.state_dict()})
+                                  "explorer": explorer.state_dict()}, indent=None)
 
 
 def finish(writer, assessment, stop_reason, out, settings):
@@ -296,12 +300,14 @@ _NOT_HEADER = ("format", "iterations", "stop_reason", "error", "unsupported_shar
                "low_confidence")
 
 
-def resume_run(out, figures=True, save_iterations=False):
+def resume_run(out, figures=True, save_iterations=False, background=True):
     """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
 
     The object, robot, settings and skin noise are the run's own (``session.json``,
     ``state.json``); the engine is :meth:`posecom.session.engine.Explorer.from_state`;
-    ``session.json`` and ``wraps.json`` go on from the iterations the state holds.
+    ``session.json`` and ``wraps.json`` go on from the iterations the state holds. With
+    ``figures`` (and the run's own), the writer and the recorder share one
+    :class:`~posecom.report.figure_queue.FigureQueue`, in a renderer process if ``background``.
 
     Returns
     -------
@@ -319,6 +325,7 @@ def resume_run(out, figures=True, save_iterations=False):
     import json
 
     from ..io.session import SessionWriter
+    from ..report.figure_queue import FigureQueue
     from ..robot.spec import spec_from_dict
     from ..scene.record import object_from_record
     from ..session.engine import Explorer
@@ -353,6 +360,7 @@ def resume_run(out, figures=True, save_iterations=False):
     if len(wraps) < done:
         raise FolderError(f"{out}/wraps.json holds {len(wraps)} wraps, the state {done}; run "
                           f"it again with --overwrite")
+    figures = FigureQueue(background) if figures else None  # one renderer for both
     writer = SessionWriter(out, header, figures=figures, save_iterations=save_iterations)
     writer.iterations, writer.n_initial = state["explorer"]["iterations"], settings.n_initial
     noise = header.get("skin_noise") or {}
