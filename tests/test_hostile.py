@@ -62,6 +62,8 @@ HUGE = "-0.5,0.5,-0.5,0.5,0,0.5"
     (("--region", "paper", "--offset", 0.03), ("smallest side (0.08 m)",)),
     (("--threshold", "nan"), ("threshold",)),
     (("--threshold", -1), ("threshold",)),
+    (("--threshold", 5), ("threshold must be below 1, got 5", "at most 1", "every plane")),
+    (("--threshold", 1), ("threshold must be below 1, got 1",)),
     (("--planes", 0), ("plane count",)),
     (("--planes", 100000), ("training points forecast", "--max-wraps")),
     (("--scale", 0, "--mesh", "x.stl"), ("either --object or --mesh",)),
@@ -270,7 +272,36 @@ def test_sigint_before_the_first_wrap(run, tmp_path, monkeypatch):
     out = tmp_path / "r"
     result = run(*SMALL_RUN, "--out", out)
     assert result.exit_code == 130 and "nothing to estimate" in result.output
+    assert f"posecom run --resume --out {out}" in result.output
     assert json.loads((out / "session.json").read_text())["stop_reason"] == "interrupted"
+    monkeypatch.undo()  # the state was written before the first wrap: it resumes
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "resuming the run" in result.output and "after 0 wraps" in result.output
+
+
+def test_sigint_during_a_fit_says_which_wrap_a_resume_makes_again(run, tmp_path, monkeypatch):
+    from posecom.session.engine import Explorer
+
+    tell, calls = Explorer.tell, []
+
+    def interrupted_tell(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:  # the third wrap is made and recorded, its fit interrupted
+            raise KeyboardInterrupt
+        return tell(self, *args, **kwargs)
+
+    monkeypatch.setattr(Explorer, "tell", interrupted_tell)
+    out = tmp_path / "r"
+    result = run(*SMALL_RUN, "--out", out)
+    assert result.exit_code == 130
+    last = result.output.strip().splitlines()[-1]
+    assert last.startswith("interrupted after 3 wraps (the last one made after the table's "
+                           "last row: estimated here, made again by a resume)"), last
+    monkeypatch.undo()
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "after 2 wraps (wrap 3, made but not yet estimated" in result.output
 
 
 def _renderers():

@@ -268,3 +268,27 @@ def test_a_run_whose_reader_leaves_keeps_its_work():
     doc = json.loads((out / "session.json").read_text())
     assert doc["stop_reason"] == "interrupted" and doc["error"] is None
     assert (out / "state.json").is_file() and (out / "estimate.ply").is_file()
+
+
+def test_a_run_on_a_relative_mesh_path_finds_its_truth_from_another_folder(run, tmp_path,
+                                                                          monkeypatch):
+    import trimesh
+
+    (tmp_path / "work").mkdir()
+    trimesh.creation.box(extents=(0.05, 0.04, 0.06)).export(tmp_path / "work" / "box.stl")
+    monkeypatch.chdir(tmp_path / "work")
+    assert run("run", "--mesh", "box.stl", "--max-wraps", 4, "--no-figures", "--out",
+               "r").exit_code == 0
+    session = json.loads((tmp_path / "work" / "r" / "session.json").read_text())
+    assert session["object"]["source"] == str(tmp_path / "work" / "box.stl")
+    monkeypatch.chdir(tmp_path)
+    result = run("evaluate", "work/r")
+    assert result.exit_code == 0 and "F-score" in result.output, result.output
+    # The mesh gone: one line that says what is missing; the report says what it leaves out.
+    (tmp_path / "work" / "box.stl").unlink()
+    result = run("evaluate", "work/r")
+    assert result.exit_code == 2
+    assert f"the mesh file {tmp_path / 'work' / 'box.stl'}, is not found" in result.output
+    assert run("report", "work/r").exit_code == 0
+    page = (tmp_path / "work" / "r" / "report.html").read_text()
+    assert "the true object is not shown: its mesh file" in page

@@ -175,7 +175,7 @@ def test_transform_round_trip(tmp_path, options):
     source = trimesh.load(path)
     expected = trimesh.transform_points(source.vertices, obj.transform)
     np.testing.assert_allclose(obj.vertices, expected, rtol=0, atol=1e-12)
-    assert obj.source == str(path) and obj.name == "box"
+    assert obj.source == str(path.resolve()) and obj.name == "box"
     if options.get("fit_region") and options.get("recentre"):
         assert_within_limits(obj)
         check_placement(obj)
@@ -287,8 +287,12 @@ def test_check_placement(tmp_path, builtins):
     for obj in builtins.values():
         assert check_placement(obj) > 0.02
     far = placed_box(tmp_path, (0.04, 0.04, 0.04), (10.05, 0.05, 0.02))
-    with pytest.raises(MeshError, match="out of reach.*units must be metres"):
-        check_placement(far)
+    with pytest.raises(MeshError, match="out of reach.*4 cm across and stands too far: "
+                                        "--recentre"):
+        check_placement(far)  # a tabletop size, not a matter of units
+    huge = placed_box(tmp_path, (0.5, 0.5, 0.8), (10.05, 0.05, 0.4), name="huge.stl")
+    with pytest.raises(MeshError, match="out of reach.*a file in inches needs --scale"):
+        check_placement(huge)
     straddling = placed_box(tmp_path, (0.04, 0.04, 0.04), (0.0, 0.0, 0.02))
     with pytest.raises(MeshError, match="intersects"):
         check_placement(straddling)

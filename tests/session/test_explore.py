@@ -69,8 +69,8 @@ def test_threshold_stops_the_session(sphere_wraps):
     # cut by every plane and supported by the contacts: after 4 wraps the steering fit is
     # closed, the cold fit is not (it runs into the paper box's walls); after 5 it is closed
     # but far from the contacts; the session stops after the 6th.
-    session = Session(candidates, replay(records, []),
-                      SessionSettings(threshold=10.0, region="paper")).run()
+    session = Session(candidates, replay(records, []),  # just below 1: u decides nothing
+                      SessionSettings(threshold=0.999, region="paper")).run()
     assert session.stop_reason_ == "threshold" and len(session.iterations) == 6
     assert session.iterations[3].continue_reason == "the estimate runs into the region's walls"
     assert session.iterations[4].continue_reason.endswith(

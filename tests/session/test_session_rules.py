@@ -90,6 +90,40 @@ def test_an_object_the_region_does_not_hold_is_refused(run, tmp_path):
     assert result.exit_code == 2 and "does not fit the query region" in result.output
 
 
+def test_an_object_that_stands_outside_the_region_is_told_a_region_that_holds_it(run, tmp_path):
+    result = run("run", "--object", "sphere", "--region", "0.3,0.5,0.3,0.5,0,0.2", "--out",
+                 tmp_path / "r")
+    assert result.exit_code == 2
+    line = result.output.strip()
+    assert "stands outside the query region" in line and "larger" not in line
+    assert "--region workspace (the default)" in line  # where the sphere is placed
+    import trimesh
+
+    # Kept where the file has it, 30 cm off, in reach: a region around it.
+    far = trimesh.creation.icosphere(radius=0.03)
+    far.apply_translation([0.3, 0.3, 0.03])
+    far.export(tmp_path / "far.stl")
+    result = run("run", "--mesh", tmp_path / "far.stl", "--keep-position", "--out",
+                 tmp_path / "t")
+    line = result.output.strip().splitlines()[-1]
+    assert "stands outside" in line and "--region=0.24,0.36,0.24,0.36,0.00,0.09" in line, line
+    # 1 m off, out of reach: not a matter of units.
+    far.apply_translation([0.7, 0.0, 0.0])
+    far.export(tmp_path / "far.stl")
+    result = run("run", "--mesh", tmp_path / "far.stl", "--keep-position", "--out",
+                 tmp_path / "t")
+    line = result.output.strip().splitlines()[-1]
+    assert "out of reach" in line and "units" not in line and "--recentre" in line, line
+
+
+def test_a_region_floor_below_the_table_is_refused(run, tmp_path):
+    result = run("run", "--object", "sphere", "--region=-0.1,0.2,0,0.2,-0.1,0.3", "--out",
+                 tmp_path / "r")
+    assert result.exit_code == 2
+    assert "floor z = -0.1 m is below the table" in result.output
+    assert "--region=-0.1,0.2,0,0.2,0,0.3" in result.output
+
+
 def test_the_vase_on_twelve_planes_does_not_end_on_an_overfit(scene_objects, default_spec):
     """With sigma_f capped at 2 this session's cold final fit ran to the cap (a second optimum
     of the likelihood: sheets in the region's walls, F5 0.48); at the cap of 1 it is sound."""

@@ -26,10 +26,11 @@ def test_coverage_rule():
     closed = _grid()
     u = np.array([0.05, 0.1])
     assert check_stop(u, 1.0, closed, 0.15) == (True, "")
-    stop, why = check_stop(u, 0.5, closed, 0.15)  # relative 0.2: not yet
-    assert not stop and "sigma_f" in why
+    stop, why = check_stop(u, 0.5, closed, 0.15)  # relative 0.1 and 0.2: not yet
+    assert not stop and why == ("u / sigma_f of 1 candidate wraps at or above the threshold "
+                                "0.15 (the largest 0.200)")
     stop, why = check_stop(np.array([0.05, np.nan]), 1.0, closed, 0.15)
-    assert not stop and "1 planes do not cut the estimate" in why
+    assert not stop and why == "the planes of 1 candidate wraps do not cut the estimate"
     stop, why = check_stop(u, 1.0, _grid(inside_box=False), 0.15)
     assert not stop and "walls" in why
 
@@ -87,9 +88,9 @@ def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
     u = np.array([0.01, np.nan, 0.02])
     assert why_not_known(u, [True, True, True], 1.0, closed, 0.15) == ""
     assert why_not_known(u, [True, False, True], 1.0, closed, 0.15) == \
-        "1 planes do not cut the estimate"
+        "the planes of 1 candidate wraps do not cut the estimate"
     assert why_not_known(np.array([0.01, 0.2]), [True, True], 1.0, closed, 0.15) == \
-        "u / sigma_f above the threshold"
+        "u / sigma_f of 1 candidate wraps at or above the threshold 0.15 (the largest 0.200)"
     open_ = closed.copy()
     open_[0, 0, 0] = -1.0
     assert "walls" in why_not_known(u, [True, True, True], 1.0, open_, 0.15)

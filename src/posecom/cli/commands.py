@@ -147,7 +147,9 @@ def wrap(object_name, mesh, scale, fit_region, recentre, y_up, config, all_wraps
     """Wrap the arm around an object by touch on one or every wrapping plane.
 
     Prints one row per wrap and writes OUT/wraps.json (rewritten after every wrap, so an
-    interrupted run keeps what it did) and OUT/wrap_<plane>_<direction>.png.
+    interrupted run keeps what it did) and OUT/wrap_<plane>_<direction>.png. The planes are
+    the paper's set (--planes 6 tilts over 10-50 deg), not `posecom run`'s default (16 tilts
+    from its region): plane 3 here is another plane than plane 3 of a run.
     """
     from ..budget import check_taxels
     from ..io.rundir import RunFolder
@@ -360,8 +362,10 @@ def evaluate(run_dir):
     against the same wrap on the true object, normalised; 0 is identical).
     """
     from ..evaluation.evaluate import evaluate_directory
+    from ..progress import Progress
 
-    r = evaluate_directory(run_dir)
+    with Progress("evaluate", echo=click.echo) as bar:
+        r = evaluate_directory(run_dir, step=bar.status)
     click.echo(f"{r['object']}: {r['wraps']} wraps")
     click.echo(f"  Chamfer {r['chamfer_mm']:.2f} mm, F-score @2/5/10 mm {r['f2']:.3f} / "
                f"{r['f5']:.3f} / {r['f10']:.3f}, IoU {r['iou']:.3f}")

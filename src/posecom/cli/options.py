@@ -107,8 +107,9 @@ def session_options(f):
     f = click.option("--grid-step", type=float, default=None,
                      help="Grid step of the isosurface (m); default 0.004.")(f)
     f = click.option("--threshold", type=float, default=0.15, show_default=True,
-                     help="Uncertainty threshold (u / sigma_f): `run` stops when every plane "
-                          "is below it; `estimate` says whether the estimate is known.")(f)
+                     help="Uncertainty threshold (u / sigma_f, below 1): `run` stops when "
+                          "every plane is below it; `estimate` says whether the estimate is "
+                          "known.")(f)
     f = click.option("--seed", type=int, default=0, show_default=True,
                      help="Seeds the random choices (0..2^32-1): the initial planes, the "
                           "random strategy and the skin noise of `run`; the random strategy's "
@@ -122,7 +123,9 @@ def _output_options(f):
                      help="Replace the run the --out folder holds (only the files posecom "
                           "wrote: session.json, wraps.json, points.npz, estimate.ply, "
                           "figures/, iterations/...).")(f)
-    f = click.option("--no-figures", is_flag=True, help="Skip the pictures (faster).")(f)
+    f = click.option("--no-figures", is_flag=True,
+                     help="Skip the PNGs of figures/ (drawn beside the session by a second "
+                          "process); report.html is written either way.")(f)
     f = click.option("--save-iterations", is_flag=True,
                      help="Also write iterations/estimate_NN.ply after every fit (every wrap "
                           "of `run`, the one fit of `estimate`).")(f)

@@ -13,17 +13,24 @@ from ..errors import PosecomError
 
 def run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                  plane_count, turntable=None):
-    """``posecom run`` in its locked folder: a new session's writer and recorder."""
+    """``posecom run`` in its locked folder: a new session's writer, recorder and engine, and
+    its ``session.json`` and ``state.json`` before the first wrap, so that a run stopped at
+    any time can be resumed."""
     from ..io.session import SessionWriter
     from ..report.figure_queue import FigureQueue
-    from ..simulator.runs import WrapRecorder, run_header
+    from ..session.engine import Explorer
+    from ..simulator.runs import WrapRecorder, run_header, save_state
+    from ..simulator.session import run_candidates
 
     figures = FigureQueue() if figures else None  # drawn beside the session, one renderer
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise, planes),
                            figures=figures, save_iterations=save_iterations)
     recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
                             turntable=turntable, wrap_set=planes)
-    drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count)
+    explorer = Explorer(run_candidates(planes, turntable), settings)
+    writer.write()
+    save_state(out, explorer, recorder, plane_count, save_iterations)
+    drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count, explorer)
 
 
 def _say_figures_left(writer):

@@ -207,8 +207,13 @@ def evaluate_run(truth, method="active", seed=0, arm_points=True, noise=(0.0, 0.
                     time.perf_counter() - start, session.unsupported_share_)
 
 
-def evaluate_directory(run_dir, spec=None, samples=20000):
-    """Metrics of a finished ``posecom run`` against its ground truth; writes metrics.json."""
+def evaluate_directory(run_dir, spec=None, samples=20000, step=None):
+    """Metrics of a finished ``posecom run`` against its ground truth; writes metrics.json.
+
+    ``step(text)`` is called before each slow part (a progress display): the wraps of every
+    candidate on the true object (its reachable part), the surface scores, and the run's
+    wraps made again on the estimate (Table 2's distance).
+    """
     import json
     from pathlib import Path
 
@@ -230,13 +235,18 @@ def evaluate_directory(run_dir, spec=None, samples=20000):
     region = np.asarray(session["settings"]["region"], float)
     from ..scene.record import object_from_record
 
+    step = step or (lambda text: None)
     obj = object_from_record(session.get("object", {}), session.get("data"))
+    step("the reachable part: every candidate wrapped on the true object")
     truth = GroundTruth.of(obj, spec, samples, region=region)
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
     iterations = session.get("iterations") or [{"iteration": 0}]
+    step("Chamfer, F-scores, IoU")
+    scores = {**surface_scores(iso, truth), "iou": iou(iso, truth)}
+    step("Table 2: the wraps made again on the estimate")
     result = {"run": str(run_dir), "object": truth.obj.name,
-              "wraps": int(iterations[-1]["iteration"]), **surface_scores(iso, truth),
-              "iou": iou(iso, truth), "wrap_distance": wrap_distance(iso, truth)}
+              "wraps": int(iterations[-1]["iteration"]), **scores,
+              "wrap_distance": wrap_distance(iso, truth)}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=1))
     return result
 

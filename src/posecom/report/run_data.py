@@ -191,6 +191,14 @@ def _truth(session):
         return None
 
 
+def _missing_truth(session):
+    """The mesh file a simulated run names as its object and that is not there, or ""."""
+    source = str((session.get("object") or {}).get("source", ""))
+    named = source and not source.startswith(("builtin:", "testset:"))
+    mesh_file = named and Path(source).suffix.lower() != ".json"  # not recorded data
+    return source if mesh_file and not Path(source).is_file() else ""
+
+
 def quick_metrics(run_dir, mesh, count=METRIC_SAMPLES):
     """Chamfer (mm) and F-scores of the final estimate (``estimate.ply``) against the true
     mesh, from ``count`` samples per surface; None without an estimate."""
@@ -281,6 +289,8 @@ def load_run(run_dir, step=None):
         step("metrics")
         scored = quick_metrics(run_dir, mesh)
     notes = _notes(meshes, decimated, arms, truth)
+    if mesh is None and (gone := _missing_truth(session)):
+        notes.append(f"the true object is not shown: its mesh file {gone} is not found")
     return RunData(run_dir, session, _points(run_dir), meshes, arms, planes,
                    None if truth is None else truth[:2], scored, notes)
 

@@ -424,7 +424,8 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
         T[2, 3] -= zmin
     mesh = trimesh.Trimesh(world, f, process=False)
     stem = name or path.stem
-    return SceneObject(stem, str(path), mesh, T,
+    # The absolute path: the run's record must find its truth from any working folder.
+    return SceneObject(stem, str(path.resolve()), mesh, T,
                        f"{stem}: {len(f)} faces from {path.name}"
                        + ("" if mesh.is_watertight else " (an open surface: touched as it "
                                                          "is; its inside, for the IoU, by "

@@ -68,9 +68,12 @@ def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
                         + (hint or "use --recentre to stand it on the table"))
     d = float(obj.distance.distance(base)[0])
     if d > reach:
+        size = float(np.max(np.ptp(obj.bounds, axis=0)))
+        fix = (hint if hint else "units must be metres - use --fit-region or --scale"
+               if size > reach else f"it is {100 * size:.3g} cm across and stands too far: "
+               f"--recentre (the default) places it beside the arm")
         raise MeshError(f"object {obj.name!r} is out of reach: {d:.3g} m from the robot base, "
-                        f"reach {reach:.3g} m; units must be metres - "
-                        + (hint or "use --fit-region/--recentre or --scale"))
+                        f"reach {reach:.3g} m; {fix}")
     if d < clearance or obj.distance.contains(base)[0]:
         raise MeshError(f"object {obj.name!r} intersects or comes within {clearance:.3g} m of "
                         f"the robot base (distance {d:.3g} m); "

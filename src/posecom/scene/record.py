@@ -28,8 +28,12 @@ def object_from_record(record, data=None):
                         f"simulated one; `posecom evaluate` scores a `posecom run` folder or "
                         f"a `posecom estimate` of simulated wraps (`posecom wrap`)")
     if not Path(source).is_file():
-        raise DataError(f"no ground truth: the object's mesh file {source} is not there any "
-                        f"more; put it back to evaluate the run")
+        where = ("" if Path(source).is_absolute() else
+                 f" from {Path.cwd()} (a path relative to the folder the run was started in: "
+                 f"run this from there)")
+        raise DataError(f"the run's object, the mesh file {source}, is not found{where}; it "
+                        f"is the run's ground truth (and, for --resume, the simulated object): "
+                        f"put it back")
     loaded = load_mesh(source)
     transform = np.asarray(record.get("transform", np.eye(4)), float)
     mesh = loaded.mesh.copy()

@@ -141,7 +141,9 @@ class SessionSettings:
     n_initial : int
         Random initial planes (paper: 4).
     threshold : float
-        Stop when the largest uncertainty measure of the available planes is below it.
+        Stop when the largest uncertainty measure (u / sigma_f) of the available planes is
+        below it; in (0, 1) with the ``coverage`` rule, since u is at most sigma_f (the
+        ``paper`` rule compares u itself).
     seed : int
         Seeds the initial planes, the ``random`` strategy and the GPIS restarts.
     region : str or array-like, shape (3, 2), optional
@@ -259,6 +261,10 @@ class SessionSettings:
             raise ConfigError(f"the number of initial planes must be >= 1, got {self.n_initial}")
         if not (np.isfinite(self.threshold) and self.threshold > 0):
             raise ConfigError(f"threshold must be a positive number, got {self.threshold}")
+        if self.stop == "coverage" and self.threshold >= 1:  # u is at most sigma_f
+            raise ConfigError(f"threshold must be below 1, got {self.threshold:g}: it bounds u / "
+                              f"sigma_f, which is at most 1, so every plane would pass it (the "
+                              f"default is {DEFAULT_THRESHOLD:g})")
         if not (np.isfinite(self.grid_step) and self.grid_step > 0):
             raise ConfigError(f"grid step must be a positive length (m), got {self.grid_step}")
         if self.grid_step > MAX_GRID_STEP:

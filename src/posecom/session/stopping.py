@@ -99,9 +99,13 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
     if reason := _fit_reason(sigma_f, grid_mean, sigma_f_max):
         return False, reason
     if not np.all(np.isfinite(u)):
-        return False, f"{int(np.count_nonzero(~np.isfinite(u)))} planes do not cut the estimate"
-    if u.size and relative_uncertainties(u, sigma_f).max() >= threshold:
-        return False, "u / sigma_f above the threshold"
+        n = int(np.count_nonzero(~np.isfinite(u)))
+        return False, f"the planes of {n} candidate wraps do not cut the estimate"
+    relative = relative_uncertainties(u, sigma_f)
+    if u.size and relative.max() >= threshold:
+        n = int(np.count_nonzero(relative >= threshold))
+        return False, (f"u / sigma_f of {n} candidate wraps at or above the threshold "
+                       f"{threshold:g} (the largest {relative.max():.3f})")
     if callable(unsupported):
         unsupported = unsupported()
     if low_confidence_reason(unsupported):

@@ -16,6 +16,8 @@ not yet estimated when the run was killed is made again (the simulated robot is
 deterministic: it is the same wrap); the skin noise's generator continues from its saved state.
 """
 
+import shlex
+
 from ..errors import FolderError, PosecomError
 from ..io.files import write_json
 from ..io.wraps import observation_from_record, wraps_document
@@ -49,6 +51,18 @@ def turntable_placement(obj, recentre, turntable_angles, turntable_axis):
     return place_for_turntable(obj)
 
 
+def check_table_floor(settings):
+    """Refuse a region whose floor is below the simulated table (z = 0, docs/conventions.md)
+    when the estimator takes the floor for the table the object rests on (``table``)."""
+    from ..errors import ConfigError
+
+    (x0, x1), (y0, y1), (z0, z1) = settings.region
+    if settings.table and z0 < 0.0:
+        raise ConfigError(f"the query region's floor z = {z0:g} m is below the table (z = 0): "
+                          f"the estimator takes the floor for the table the object rests on; "
+                          f"give ZMIN 0, e.g. --region={x0:g},{x1:g},{y0:g},{y1:g},0,{z1:g}")
+
+
 def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angles=None,
               turntable_axis=None):
     """The checks before a run: the skin noise, the scene at every table angle, the initial
@@ -66,6 +80,7 @@ def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angl
     from .turntable import TurntableScene, footprint_centre, parse_turntable
 
     check_skin_noise(*skin_noise)
+    check_table_floor(settings)
     table = parse_turntable(turntable_angles, turntable_axis, footprint_centre(obj),
                             settings.region)
     wraps = len(planes) * (1 if table is None else len(table.angles))
@@ -222,20 +237,24 @@ def finish_interrupted(writer, recorder, planes, settings):
 
     writer.stop_reason = "interrupted"
     observations = recorder.observations()
+    resume = f"; `posecom run --resume --out {shlex.quote(str(writer.out))}` goes on"
     if not observations:
         writer.write()
-        return "interrupted before the first wrap ended: nothing to estimate (wrote " \
-               "session.json, stop_reason interrupted)"
+        return ("interrupted before the first wrap ended: nothing to estimate (wrote "
+                "session.json, stop_reason interrupted)" + resume)
     if not any(len(o.contact_points) for o in observations):
         writer.write()
         return (f"interrupted after {len(observations)} wraps, none of which has touched the "
                 f"object yet (the session was still looking for it): kept wraps.json, no "
-                f"estimate; `posecom run --resume` goes on looking")
+                f"estimate" + resume + " looking")
+    late = len(observations) > len(writer.iterations)  # a wrap made after the last row
+    after = (f"{len(observations)} wraps" + (" (the last one made after the table's last row: "
+             "estimated here, made again by a resume)" if late else ""))
     try:
         r = estimate_recorded(observations, run_candidates(planes, recorder.turntable),
                               settings)
         a = r.assessment
-        if len(observations) > len(writer.iterations):
+        if late:
             r.record.why = "interrupted"
             writer.iteration(r.record, a.training_set, a.isosurface, settings.n_initial)
         write_points_npz(writer.out / "points.npz", a.training_set)
@@ -245,13 +264,13 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.write()
         return (f"interrupted again: kept wraps.json ({len(observations)} wraps) and "
                 f"session.json, no estimate; `posecom estimate --data "
-                f"{writer.out / 'wraps.json'}` makes it")
+                f"{writer.out / 'wraps.json'}` makes it" + resume.replace(";", "; or", 1))
     except PosecomError as err:
         writer.fail(str(err))
-        return f"interrupted after {len(observations)} wraps; kept wraps.json, no estimate: {err}"
-    return (f"interrupted after {len(observations)} wraps: kept wraps.json, wrote their "
-            f"estimate (estimate.ply, session.json with stop_reason interrupted)"
-            + (f"; low confidence: {low}" if low else ""))
+        return f"interrupted after {after}; kept wraps.json, no estimate: {err}"
+    return (f"interrupted after {after}: kept wraps.json, wrote their estimate (estimate.ply, "
+            f"session.json with stop_reason interrupted)"
+            + (f"; low confidence: {low}" if low else "") + resume)
 
 
 class ResumedRun:

@@ -11,7 +11,7 @@ import numpy as np
 from ..budget import check_training_points, settings_region_points, training_points
 from ..errors import MeshError
 from ..io.wraps import observation_from_record
-from ..region import region_name
+from ..region import WORKSPACE_REGION, region_name
 from ..scene.placement import scale_hint
 from ..session.explore import CandidatePlane, Session
 from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, planes_for_region, wrapping_planes
@@ -52,7 +52,9 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
     """Refuse a simulated object that the stated query region does not hold.
 
     The region is the user's statement of where the object is; the simulator checks that the
-    scene agrees with it (the estimator never sees the object's bounds).
+    scene agrees with it (the estimator never sees the object's bounds). The message tells an
+    object too large for the region (a larger region, or the mesh's units) from one that
+    would fit but stands elsewhere (where it stands, and a region that holds it).
     """
     region = np.asarray(region, float)
     lo, hi = obj.bounds
@@ -60,12 +62,27 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
     if np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance):
         return
     size = np.round(1e3 * (hi - lo)).astype(int).tolist()
+    where = (f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
+             f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m)")
+    room = (region[:, 1] - region[:, 0]) - [2 * clearance, 2 * clearance, clearance]
+    if np.all(hi - lo <= room):  # it would fit: it stands elsewhere
+        workspace = WORKSPACE_REGION + np.array([[clearance, -clearance]] * 2 + [[0.0, 0.0]])
+        if np.all(lo >= workspace[:, 0] - [0, 0, 1e-9]) and np.all(hi <= workspace[:, 1]):
+            region_hint = "--region workspace (the default)"
+        else:
+            pad = np.array([0.03, 0.03, 0.0])
+            box = np.stack([np.maximum(lo - pad, [-np.inf, -np.inf, 0.0]),
+                            hi + pad + [0, 0, 0.03]])
+            region_hint = "--region=" + ",".join(f"{v:.2f}" for v in box.T.reshape(-1))
+        raise MeshError(f"{where} stands outside the query region {region.tolist()}: the region "
+                        f"says where the object is; give one that holds it, e.g. "
+                        f"{region_hint}, or place the mesh in the region (--keep-position "
+                        f"with the file's coordinates)")
     hint = scale_hint(float(np.max(hi - lo)))
     units = f" (meshes are read in metres; {hint})" if hint else ""
-    raise MeshError(f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
-                    f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m) does not fit "
-                    f"the query region {region.tolist()} with {clearance * 1e3:g} mm to spare"
-                    f"{units}; give a larger --region, or --scale the mesh down")
+    raise MeshError(f"{where} does not fit the query region {region.tolist()} with "
+                    f"{clearance * 1e3:g} mm to spare{units}; give a larger --region, or --scale "
+                    f"the mesh down")
 
 
 def candidate_planes(planes):
