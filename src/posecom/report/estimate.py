@@ -262,13 +262,17 @@ def _estimate_axes(ax, isosurface, norm, view, region, title="", points=None, ki
     if points is not None and len(points):
         center = None if isosurface.empty else np.mean(isosurface.vertices, axis=0)
         _points(ax, points, kinds, view, center)
-        ax.legend(loc="upper left", fontsize=7, markerscale=1.5, frameon=False)
+        # Above the axes' box, not over its corner.
+        ax.legend(loc="lower left", bbox_to_anchor=(-0.08, 0.93), fontsize=7, markerscale=1.5,
+                  frameon=False, ncol=3, columnspacing=0.8, handletextpad=0.2)
 
 
-def _save(fig, axes, norm, cmap, label, path):
+def _save(fig, axes, norm, cmap, label, path, cax=None):
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    # pad: the colour bar clear of the z axis label of the 3-D axes
-    fig.colorbar(sm, ax=axes, label=label, shrink=0.7, pad=0.16)
+    if cax is None:  # pad: the colour bar clear of the z axis label of the 3-D axes
+        fig.colorbar(sm, ax=axes, label=label, shrink=0.7, pad=0.16)
+    else:
+        fig.colorbar(sm, cax=cax, label=label)
     fig.savefig(Path(path), dpi=130)
 
 
@@ -345,7 +349,10 @@ def plot_estimate_series(isosurfaces, labels, path, *, vmin=0.0, vmax=None, view
     for ax, surface, label in zip(axes, isosurfaces, labels, strict=True):
         _estimate_axes(ax, surface, norm, view, region, title=label)
     fig.subplots_adjust(left=0.0, right=0.92, wspace=0.25)  # each z label clear of the next
-    _save(fig, axes, norm, STD_CMAP, "posterior std", path)
+    # The colour bar in its own strip beside the last panel: `ax=axes` would take its pad
+    # from the whole row's width and leave a gap as wide as a panel.
+    cax = fig.add_axes([0.945, 0.22, 0.01, 0.56])
+    _save(fig, axes, norm, STD_CMAP, "posterior std", path, cax=cax)
 
 
 def plot_elevation(vertices, faces, path, title="", *, view=(25, -60)):
