@@ -102,6 +102,18 @@ def test_a_mesh_in_other_units_is_refused_with_its_scale(run, tmp_path, factor, 
     assert scaled.exit_code == 0, scaled.output
 
 
+def test_a_scale_that_makes_a_metre_file_too_large_is_told_to_go(run, tmp_path):
+    import trimesh
+
+    path = tmp_path / "box.stl"
+    trimesh.creation.box([0.117, 0.08, 0.09]).export(path)
+    result = run("run", "--mesh", path, "--scale", 10, "--out", tmp_path / "a")
+    assert result.exit_code == 2
+    assert ("with --scale 10; the file itself is 11.7 cm across: drop --scale"
+            in result.output), result.output
+    assert "needs --scale" not in result.output and "larger --region" not in result.output
+
+
 def test_export(run, tmp_path):
     import trimesh
 

@@ -21,11 +21,12 @@ from .objects import (
     load_mesh,
     place_on_table,
 )
-from .placement import FILE_UNITS, check_placement, scale_hint
+from .placement import FILE_UNITS, applied_scale, check_placement, scale_hint
 from .testset import check_members, generality_set, held_out_set, testset_object
 
 __all__ = ["BUILTIN_OBJECTS", "DEFAULT_OBJECT", "FILE_UNITS", "ObjectInfo", "SceneObject",
-           "SurfaceDistance", "builtin_object", "check_members", "check_placement", "export_object",
+           "SurfaceDistance", "applied_scale", "builtin_object", "check_members",
+           "check_placement", "export_object",
            "fit_limits", "generality_set", "held_out_set", "list_objects", "load_mesh",
            "place_on_table", "profile_arc", "profile_line", "revolve", "scale_hint",
            "testset_object"]

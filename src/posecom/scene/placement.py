@@ -9,7 +9,8 @@ import numpy as np
 
 from posecom.errors import MeshError
 
-__all__ = ["DEFAULT_CLEARANCE", "DEFAULT_REACH", "FILE_UNITS", "check_placement", "scale_hint"]
+__all__ = ["DEFAULT_CLEARANCE", "DEFAULT_REACH", "FILE_UNITS", "applied_scale", "check_placement",
+           "scale_hint"]
 
 #: Default reach (m) for :func:`check_placement`: 3 sections of at most 0.15 m (paper, section 4).
 DEFAULT_REACH = 0.45
@@ -20,19 +21,30 @@ DEFAULT_CLEARANCE = 0.02
 FILE_UNITS = ((1e-3, "millimetres"), (1e-2, "centimetres"), (0.0254, "inches"))
 
 
-def scale_hint(size):
+def scale_hint(size, applied=1.0):
     """The ``--scale`` that makes an object ``size`` (m) across a tabletop one, as a phrase.
 
     For an object over 60 cm: the factor of each of :data:`FILE_UNITS` that makes it 2-60 cm
     (``"it is 80 m across: a file in millimetres needs --scale 0.001"``; two when both fit,
-    e.g. centimetres and inches); else "".
+    e.g. centimetres and inches); else "". ``applied`` is the scale already applied to the
+    file (``--scale``): the factors are the file's, and a file of tabletop size as it is
+    is told to drop ``--scale``.
     """
+    file_size = size / applied
+    if size > 0.6 and applied != 1.0 and 0.02 <= file_size <= 0.6:
+        return (f"it is {size:.3g} m across with --scale {applied:g}; the file itself is "
+                f"{100 * file_size:.3g} cm across: drop --scale")
     fits = [(factor, unit) for factor, unit in FILE_UNITS
-            if size > 0.6 and 0.02 <= size * factor <= 0.6]
+            if size > 0.6 and 0.02 <= file_size * factor <= 0.6]
     if not fits:
         return ""
     return f"it is {size:.3g} m across: a file in " + ", in ".join(
         f"{unit} needs --scale {factor:g}" for factor, unit in fits)
+
+
+def applied_scale(obj):
+    """The uniform scale an object's placement applied to its file (its transform's)."""
+    return float(abs(np.linalg.det(np.asarray(obj.transform, float)[:3, :3])) ** (1 / 3))
 
 
 def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
@@ -60,7 +72,8 @@ def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
         encloses the base point or comes within ``clearance`` of it; the message names the fix.
     """
     base = np.asarray(base_point, dtype=np.float64).reshape(1, 3)
-    hint = scale_hint(float(np.max(np.ptp(obj.bounds, axis=0))))  # a file in mm, cm, inches
+    hint = scale_hint(float(np.max(np.ptp(obj.bounds, axis=0))),  # a file in mm, cm, inches
+                      applied_scale(obj))
     zmin, zmax = obj.bounds[:, 2]
     if zmin < -1e-4 or zmax <= 0.0:
         raise MeshError(f"object {obj.name!r} lies below the table (z from {zmin:.4g} to "

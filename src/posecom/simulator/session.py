@@ -12,7 +12,7 @@ from ..budget import check_training_points, settings_region_points, training_poi
 from ..errors import MeshError
 from ..io.wraps import observation_from_record
 from ..region import WORKSPACE_REGION, region_name
-from ..scene.placement import scale_hint
+from ..scene.placement import applied_scale, scale_hint
 from ..session.explore import CandidatePlane, Session
 from ..wrapping.planes import ALL_DIRECTIONS, DIRECTIONS, planes_for_region, wrapping_planes
 from ..wrapping.planner import plan_wrap
@@ -78,11 +78,11 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
                         f"says where the object is; give one that holds it, e.g. "
                         f"{region_hint}, or place the mesh in the region (--keep-position "
                         f"with the file's coordinates)")
-    hint = scale_hint(float(np.max(hi - lo)))
-    units = f" (meshes are read in metres; {hint})" if hint else ""
+    hint = scale_hint(float(np.max(hi - lo)), applied_scale(obj))
+    fix = (f"meshes are read in metres; {hint}" if hint else
+           "give a larger --region, or --scale the mesh down")
     raise MeshError(f"{where} does not fit the query region {region.tolist()} with "
-                    f"{clearance * 1e3:g} mm to spare{units}; give a larger --region, or --scale "
-                    f"the mesh down")
+                    f"{clearance * 1e3:g} mm to spare: {fix}")
 
 
 def candidate_planes(planes):
