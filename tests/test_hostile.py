@@ -272,36 +272,8 @@ def test_sigint_before_the_first_wrap(run, tmp_path, monkeypatch):
     out = tmp_path / "r"
     result = run(*SMALL_RUN, "--out", out)
     assert result.exit_code == 130 and "nothing to estimate" in result.output
-    assert f"posecom run --resume --out {out}" in result.output
+    assert f"posecom run --resume --out {out}" in result.output  # tests/simulator/test_resume
     assert json.loads((out / "session.json").read_text())["stop_reason"] == "interrupted"
-    monkeypatch.undo()  # the state was written before the first wrap: it resumes
-    result = run("run", "--resume", "--out", out)
-    assert result.exit_code == 0, result.output
-    assert "resuming the run" in result.output and "after 0 wraps" in result.output
-
-
-def test_sigint_during_a_fit_says_which_wrap_a_resume_makes_again(run, tmp_path, monkeypatch):
-    from posecom.session.engine import Explorer
-
-    tell, calls = Explorer.tell, []
-
-    def interrupted_tell(self, *args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:  # the third wrap is made and recorded, its fit interrupted
-            raise KeyboardInterrupt
-        return tell(self, *args, **kwargs)
-
-    monkeypatch.setattr(Explorer, "tell", interrupted_tell)
-    out = tmp_path / "r"
-    result = run(*SMALL_RUN, "--out", out)
-    assert result.exit_code == 130
-    last = result.output.strip().splitlines()[-1]
-    assert last.startswith("interrupted after 3 wraps (the last one made after the table's "
-                           "last row: estimated here, made again by a resume)"), last
-    monkeypatch.undo()
-    result = run("run", "--resume", "--out", out)
-    assert result.exit_code == 0, result.output
-    assert "after 2 wraps (wrap 3, made but not yet estimated" in result.output
 
 
 def _renderers():
@@ -322,6 +294,7 @@ def _renderers():
 def test_a_real_sigint_ends_the_process_cleanly(tmp_path, figures):
     import signal
 
+    before = set(_renderers())  # another posecom on the machine may have its own
     out = tmp_path / "r"
     # The workspace's candidates, the signal after the first wrap: some 30 wraps, seconds of
     # margin on a loaded machine (12 wraps on the paper's box could end before it came). The
@@ -348,7 +321,7 @@ def test_a_real_sigint_ends_the_process_cleanly(tmp_path, figures):
         numbers = [it["iteration"] for it in session["iterations"]]
         drawn = sorted(int(p.stem[9:]) for p in (out / "figures").glob("estimate_[0-9]*"))
         assert drawn == [n for n in numbers if n >= 4] and drawn
-        assert not _renderers()
+        assert not set(_renderers()) - before
 
 
 # --------------------------------------------------------------------------- posecom wrap

@@ -61,6 +61,31 @@ def check_settings(settings):
     check_seed(settings.seed)
     check_max_wraps(settings.max_wraps, settings.n_initial)
     check_offset(settings.offset, settings.region)
+    check_table_floor(settings.region, settings.table)
+
+
+def check_table_floor(region, table=True):
+    """Refuse a region whose floor is below the table (z = 0, docs/conventions.md) when the
+    estimator takes the floor for the table the object rests on (``table``).
+
+    Parameters
+    ----------
+    region : array-like, shape (3, 2)
+        The query region (m), rows (min, max).
+    table : bool
+        Whether the object rests on the table (:class:`SessionSettings` ``table``).
+
+    Raises
+    ------
+    ConfigError
+        If ``table`` and the region's floor is below z = 0; the message gives the region with
+        its floor at 0.
+    """
+    (x0, x1), (y0, y1), (z0, z1) = region
+    if table and z0 < 0.0:
+        raise ConfigError(f"the query region's floor z = {z0:g} m is below the table (z = 0): "
+                          f"the estimator takes the floor for the table the object rests on; "
+                          f"give ZMIN 0, e.g. --region={x0:g},{x1:g},{y0:g},{y1:g},0,{z1:g}")
 
 
 def check_skin_noise(position_std, normal_std):

@@ -292,7 +292,7 @@ def test_a_run_on_a_relative_mesh_path_finds_its_truth_from_another_folder(run, 
     assert run("run", "--mesh", "box.stl", "--max-wraps", 4, "--no-figures", "--out",
                "r").exit_code == 0
     session = json.loads((tmp_path / "work" / "r" / "session.json").read_text())
-    assert session["object"]["source"] == str(tmp_path / "work" / "box.stl")
+    assert session["object"]["source"] == str((tmp_path / "work" / "box.stl").resolve())
     monkeypatch.chdir(tmp_path)
     result = run("evaluate", "work/r")
     assert result.exit_code == 0 and "F-score" in result.output, result.output
@@ -300,7 +300,8 @@ def test_a_run_on_a_relative_mesh_path_finds_its_truth_from_another_folder(run, 
     (tmp_path / "work" / "box.stl").unlink()
     result = run("evaluate", "work/r")
     assert result.exit_code == 2
-    assert f"the mesh file {tmp_path / 'work' / 'box.stl'}, is not found" in result.output
+    gone = (tmp_path / "work" / "box.stl").resolve()
+    assert f"the mesh file {gone}, is not found" in result.output
     assert run("report", "work/r").exit_code == 0
     page = (tmp_path / "work" / "r" / "report.html").read_text()
     assert "the true object is not shown: its mesh file" in page

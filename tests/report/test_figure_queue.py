@@ -73,17 +73,35 @@ def test_a_figure_that_cannot_be_drawn_is_one_warning_and_the_others_are_drawn(t
     assert not (tmp_path / "bad1.png").exists()
 
 
-def test_after_the_renderer_dies_the_figures_are_drawn_here_and_it_is_said(tmp_path):
+def test_after_the_renderer_dies_its_figures_and_the_next_are_drawn_here(tmp_path):
     surface = make_isosurface(subdivisions=1)
     queue = FigureQueue()
-    queue.draw("estimate", tmp_path / "first.png", isosurface=surface)
+    for name in ("first.png", "second.png"):  # killed before or while drawing them
+        queue.draw("estimate", tmp_path / name, isosurface=surface)
     queue._process.kill()
     queue._process.wait()
-    queue.draw("estimate", tmp_path / "second.png", isosurface=surface)
+    queue.draw("estimate", tmp_path / "third.png", isosurface=surface)
     assert not queue.background  # drawn here from now on
-    assert (tmp_path / "second.png").is_file()
-    with pytest.warns(PosecomWarning, match=r"the renderer process ended with status -9"):
+    assert (tmp_path / "third.png").is_file()
+    with pytest.warns(PosecomWarning, match=r"renderer ended with status -9; its [12] figures "
+                                            r"left are drawn here"):
         queue.close()
+    assert (tmp_path / "first.png").is_file() and (tmp_path / "second.png").is_file()
+    assert queue.failures == []
+
+
+def test_a_renderer_that_cannot_start_leaves_every_figure_to_be_drawn_here(tmp_path,
+                                                                          monkeypatch):
+    import posecom.report.figure_queue as fq
+
+    def no_process(*args, **kwargs):
+        raise OSError("no such file")
+
+    monkeypatch.setattr(fq.subprocess, "Popen", no_process)
+    queue = FigureQueue()
+    queue.draw("estimate", tmp_path / "a.png", isosurface=make_isosurface(subdivisions=1))
+    assert (tmp_path / "a.png").is_file() and not queue.background
+    assert queue._folder is not None and not os.path.exists(queue._folder)  # not left behind
 
 
 def test_an_argument_that_cannot_be_sent_is_drawn_here(tmp_path):
@@ -121,16 +139,18 @@ def test_a_ctrl_c_while_waiting_stops_the_renderer_and_is_raised(tmp_path, monke
     assert not os.path.exists(queue._folder)
 
 
-def test_when_the_session_dies_the_renderer_draws_what_it_was_sent_and_exits(tmp_path):
-    """A killed ``posecom run`` leaves no renderer behind, nor its folder."""
+def test_when_the_session_dies_the_renderer_stops_and_clears_its_folder(tmp_path):
+    """A killed ``posecom run`` leaves no renderer behind, nor its folder; the renderer stops
+    before its next figure (the run folder may already be another run's)."""
     script = textwrap.dedent(f"""
         import os, sys
         sys.path.insert(0, {os.path.dirname(__file__)!r})
         from test_figure_queue import make_isosurface
         from posecom.report.figure_queue import FigureQueue
         queue = FigureQueue()
-        for name in ("a.png", "b.png"):
-            queue.draw("estimate", {str(tmp_path)!r} + "/" + name, isosurface=make_isosurface())
+        for i in range(20):
+            queue.draw("estimate", {str(tmp_path)!r} + f"/{{i:02d}}.png",
+                       isosurface=make_isosurface())
         print(queue._process.pid, queue._folder, flush=True)
         os._exit(0)  # as a SIGKILL: no close, no clean-up
     """)
@@ -141,8 +161,8 @@ def test_when_the_session_dies_the_renderer_draws_what_it_was_sent_and_exits(tmp
     while _alive(int(pid)) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not _alive(int(pid))
-    assert (tmp_path / "a.png").is_file() and (tmp_path / "b.png").is_file()
     assert not os.path.exists(folder)
+    assert len(list(tmp_path.glob("*.png"))) < 20  # it did not draw on to the end
 
 
 def _alive(pid):

@@ -27,10 +27,10 @@ def test_coverage_rule():
     u = np.array([0.05, 0.1])
     assert check_stop(u, 1.0, closed, 0.15) == (True, "")
     stop, why = check_stop(u, 0.5, closed, 0.15)  # relative 0.1 and 0.2: not yet
-    assert not stop and why == ("u / sigma_f of 1 candidate wraps at or above the threshold "
+    assert not stop and why == ("u / sigma_f of 1 candidate wrap at or above the threshold "
                                 "0.15 (the largest 0.200)")
     stop, why = check_stop(np.array([0.05, np.nan]), 1.0, closed, 0.15)
-    assert not stop and why == "the planes of 1 candidate wraps do not cut the estimate"
+    assert not stop and why == "the planes of 1 candidate wrap do not cut the estimate"
     stop, why = check_stop(u, 1.0, _grid(inside_box=False), 0.15)
     assert not stop and "walls" in why
 
@@ -88,9 +88,9 @@ def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
     u = np.array([0.01, np.nan, 0.02])
     assert why_not_known(u, [True, True, True], 1.0, closed, 0.15) == ""
     assert why_not_known(u, [True, False, True], 1.0, closed, 0.15) == \
-        "the planes of 1 candidate wraps do not cut the estimate"
+        "the planes of 1 candidate wrap do not cut the estimate"
     assert why_not_known(np.array([0.01, 0.2]), [True, True], 1.0, closed, 0.15) == \
-        "u / sigma_f of 1 candidate wraps at or above the threshold 0.15 (the largest 0.200)"
+        "u / sigma_f of 1 candidate wrap at or above the threshold 0.15 (the largest 0.200)"
     open_ = closed.copy()
     open_[0, 0, 0] = -1.0
     assert "walls" in why_not_known(u, [True, True, True], 1.0, open_, 0.15)

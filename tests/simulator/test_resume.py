@@ -172,3 +172,47 @@ def test_an_interrupted_turntable_run_recommends_among_its_own_candidates(run, t
     # candidates of the table at 180 deg are numbered from 16 on (angle x 16 planes + plane)
     indices = {int(key.rstrip("abcdeflosw-")) for key in last["uncertainties"]}
     assert max(indices) >= 16 and len(last["uncertainties"]) > 48
+
+
+@pytest.mark.parametrize("table", [(), ("--turntable", "0,180")])
+def test_a_run_stopped_before_its_first_wrap_resumes(run, tmp_path, monkeypatch, table):
+    """session.json, wraps.json's header (with the turntable) and state.json are written
+    before the first wrap: a Ctrl-C (or a kill) then leaves a run that resumes."""
+    import posecom.simulator.session as simulate
+    import posecom.wrapping.planner as planner
+
+    monkeypatch.setattr(simulate, "plan_wrap", interrupting(planner.plan_wrap, 1))
+    monkeypatch.setattr(planner, "plan_wrap", interrupting(planner.plan_wrap, 1))
+    out = tmp_path / "r"
+    result = run(*RUN, *table, "--out", out)
+    assert result.exit_code == 130 and "nothing to estimate" in result.output
+    assert f"posecom run --resume --out {out}" in result.output
+    monkeypatch.undo()
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert f"resuming the run in {out}/ after 0 wraps" in result.output
+    assert json.loads((out / "session.json").read_text())["stop_reason"] != "interrupted"
+
+
+def test_sigint_during_a_fit_says_which_wrap_a_resume_makes_again(run, tmp_path, monkeypatch):
+    from posecom.session.engine import Explorer
+
+    tell, calls = Explorer.tell, []
+
+    def interrupted_tell(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:  # the third wrap is made and recorded, its fit interrupted
+            raise KeyboardInterrupt
+        return tell(self, *args, **kwargs)
+
+    monkeypatch.setattr(Explorer, "tell", interrupted_tell)
+    out = tmp_path / "r"
+    result = run(*RUN, "--out", out)
+    assert result.exit_code == 130
+    last = result.output.strip().splitlines()[-1]
+    assert last.startswith("interrupted after 3 wraps (the last one made after the last "
+                           "printed row: estimated here, made again by a resume)"), last
+    monkeypatch.undo()
+    result = run("run", "--resume", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "after 2 wraps (wrap 3, made but not yet estimated" in result.output

@@ -314,7 +314,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     from ..io.rundir import RunFolder, check_data_outside
     from ..io.session import SessionWriter
     from ..io.wraps import read_wraps
-    from ..report.figure_queue import FigureQueue
+    from ..report.figure_queue import renderer_queue
     from ..robot.spec import get_preset, spec_from_dict
     from ..session.explore import estimate_recorded
     from ..simulator.session import uses_recorded_wrap_set, wrap_set_candidates
@@ -333,7 +333,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     with RunFolder(out, overwrite, "estimate") as out, SessionWriter(
             out, {"object": document.get("object", {"name": "recorded", "source": str(data)}),
                   "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)},
-            figures=FigureQueue() if not no_figures else None,
+            figures=renderer_queue(not no_figures),
             save_iterations=save_iterations) as writer:
         click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
                    f"(about {human_seconds(fit_seconds(m, settings.gpis))})...")

@@ -14,30 +14,37 @@ from ..errors import PosecomError
 def run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                  plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer, recorder and engine, and
-    its ``session.json`` and ``state.json`` before the first wrap, so that a run stopped at
-    any time can be resumed."""
+    its ``session.json``, ``wraps.json`` (the header) and ``state.json`` before the first
+    wrap, so that a run stopped at any time can be resumed."""
     from ..io.session import SessionWriter
-    from ..report.figure_queue import FigureQueue
+    from ..report.figure_queue import renderer_queue
     from ..session.engine import Explorer
     from ..simulator.runs import WrapRecorder, run_header, save_state
     from ..simulator.session import run_candidates
 
-    figures = FigureQueue() if figures else None  # drawn beside the session, one renderer
+    figures = renderer_queue(figures)  # drawn beside the session; one renderer for both
     writer = SessionWriter(out, run_header(obj, spec, settings, skin_noise, planes),
                            figures=figures, save_iterations=save_iterations)
     recorder = WrapRecorder(out, spec, obj, figures, skin_noise, settings.seed,
                             turntable=turntable, wrap_set=planes)
     explorer = Explorer(run_candidates(planes, turntable), settings)
     writer.write()
+    recorder.write()
     save_state(out, explorer, recorder, plane_count, save_iterations)
     drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count, explorer)
 
 
-def _say_figures_left(writer):
-    """One line before the wait for the figures the renderer has still to draw, if any."""
+def _wait_for_figures(writer, complete):
+    """Wait for the figures the renderer has still to draw, saying so if there are any; a
+    Ctrl-C leaves them undrawn, and a ``complete`` run is said to be complete."""
     left = writer.drawings.queued() if writer.drawings is not None else 0
     if left:
-        click.echo(f"drawing the last {left} figures...")
+        click.echo(f"drawing the last {left} figures (Ctrl-C leaves them undrawn)...")
+    try:
+        writer.close()
+    except KeyboardInterrupt:
+        click.echo("warning: the figures left were not drawn"
+                   + ("; the run itself is complete" if complete else ""), err=True)
 
 
 def _session_header(obj, spec, settings, n_candidates, out):
@@ -74,32 +81,37 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
 
     _session_header(obj, spec, settings, n_candidates, out)
     start = time.perf_counter()
-    with writer:  # at the end, or at an interrupt, wait for the figures still being drawn
-        try:
-            with bar:
-                session, _ = simulated_session(obj, spec, settings, planes=planes,
-                                               on_iteration=progress, on_wrap=recorder.on_wrap,
-                                               observe=recorder.observe, explorer=explorer,
-                                               turntable=recorder.turntable)
-        except KeyboardInterrupt:
-            click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
-            sys.exit(INTERRUPTED_EXIT)
-        except BrokenPipeError:  # `posecom run | head`: the reader left; keep the run, as ^C
-            finish_interrupted(writer, recorder, planes, settings)
-            raise
-        except PosecomError as err:
-            writer.fail(str(err))
-            raise
-        low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
-        click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
-                   f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
-        if session.stop_reason_ != "threshold" and session.continue_reason_:
-            click.echo(f"warning: the estimate is not known to be complete: "
-                       f"{session.continue_reason_}", err=True)
-        if low:
-            click.echo(f"warning: low confidence: {low}", err=True)
-        write_report(out)
-        _say_figures_left(writer)
+    try:
+        with bar:
+            session, _ = simulated_session(obj, spec, settings, planes=planes,
+                                           on_iteration=progress, on_wrap=recorder.on_wrap,
+                                           observe=recorder.observe, explorer=explorer,
+                                           turntable=recorder.turntable)
+    except KeyboardInterrupt:
+        click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
+        _wait_for_figures(writer, complete=False)
+        sys.exit(INTERRUPTED_EXIT)
+    except BrokenPipeError:  # `posecom run | head`: the reader left; keep the run, as Ctrl-C
+        finish_interrupted(writer, recorder, planes, settings)
+        writer.close()
+        raise
+    except PosecomError as err:
+        writer.fail(str(err))
+        writer.close()
+        raise
+    except BaseException:
+        writer.close()
+        raise
+    low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
+    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
+               f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
+    if session.stop_reason_ != "threshold" and session.continue_reason_:
+        click.echo(f"warning: the estimate is not known to be complete: "
+                   f"{session.continue_reason_}", err=True)
+    if low:
+        click.echo(f"warning: low confidence: {low}", err=True)
+    write_report(out)
+    _wait_for_figures(writer, complete=True)
     click.echo(f"score it against the true object: posecom evaluate {shlex.quote(str(out))}")
 
 

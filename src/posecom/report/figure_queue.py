@@ -6,10 +6,13 @@ figure to a renderer process (``python -m posecom.report.figure_queue``) and the
 not wait for it; :meth:`FigureQueue.close` waits for the figures still queued at the end.
 
 A figure is a picture of what the session already wrote, never part of its result: a figure
-that cannot be drawn is a warning, never an error, and a renderer that dies or cannot start
-leaves the figures to be drawn in this process. The renderer runs in its own process group
-(a Ctrl-C stops the session, not the pictures of the wraps it finished) and, when its input
-closes because this process died, draws what it was sent and exits.
+that cannot be drawn is a warning, never an error. A renderer that cannot start leaves every
+figure to be drawn in this process, as without one; one that dies leaves the rest of its
+queue, which :meth:`FigureQueue.close` draws here (with a warning), and the figures after it
+are drawn here too. The renderer runs in its own process group (a Ctrl-C at the terminal
+stops the session, not the pictures of the wraps it finished). When the session dies, the
+renderer stops before its next figure (the run folder is no longer the session's: a new run
+may take it) and removes its temporary folder.
 """
 
 import contextlib
@@ -62,7 +65,18 @@ class FigureQueue:
         self.failures = []
 
     def draw(self, name, path, **arguments):
-        """Draw ``DRAWERS[name]`` into ``path`` (a PNG), now or in the renderer."""
+        """Draw one figure, in the renderer (the call returns at once) or here.
+
+        Parameters
+        ----------
+        name : str
+            A key of :data:`DRAWERS`.
+        path : str or Path
+            The PNG to write (the run folder for ``"series"``).
+        **arguments
+            The drawing function's other arguments; sent to the renderer pickled (a figure
+            whose arguments cannot be pickled is drawn here).
+        """
         if self.background and self._start():
             try:
                 job = pickle.dumps((name, str(Path(path).resolve()), arguments),
@@ -104,20 +118,24 @@ class FigureQueue:
                     [sys.executable, "-m", "posecom.report.figure_queue", self._folder],
                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=said,
                     env=_renderer_environment(), start_new_session=True)
-        except OSError:
+        except OSError:  # no renderer: every figure is drawn here, as without one
+            shutil.rmtree(self._folder, ignore_errors=True)
+            self._process = None
             self.background = False
             return False
         return True
 
     def queued(self):
-        """Figures sent to the renderer and not yet begun (0 when drawing here)."""
+        """Figures sent to the renderer and not yet drawn, the one it draws now included (0
+        when drawing here)."""
         if self._process is None:
             return 0
         return len(list(Path(self._folder).glob("job_*.pkl")))
 
     def close(self):
-        """Wait for the queued figures; warn of any not drawn. A Ctrl-C while waiting stops
-        the renderer (its figures are left undrawn) and is raised again.
+        """Wait for the queued figures; draw here those a renderer that died left; warn of
+        any not drawn. A Ctrl-C while waiting stops the renderer, leaves its figures
+        undrawn and is raised again.
 
         Returns
         -------
@@ -141,18 +159,25 @@ class FigureQueue:
         return self.failures
 
     def _collect(self, status):
-        errors = Path(self._folder) / "errors.txt"
+        """The renderer's errors as one warning; the jobs it left (it died) drawn here."""
+        folder = Path(self._folder)
+        errors = folder / "errors.txt"
         lines = errors.read_text(errors="replace").splitlines() if errors.is_file() else []
         if lines:  # one warning: the first figure's error, and how many more
             more = f" (and {len(lines) - 1} more figures)" if len(lines) > 1 else ""
             self._failed(lines[0] + more)
             self.failures[-1:] = lines
-        left = sorted(Path(self._folder).glob("job_*.pkl"))
-        if status != 0 or left:
-            said = (Path(self._folder) / "stderr.txt").read_text(errors="replace").split("\n")
+        left = sorted(folder.glob("job_*.pkl"))
+        if status != 0:
+            said = (folder / "stderr.txt").read_text(errors="replace").split("\n")
             last = next((s.strip() for s in reversed(said) if s.strip()), "")
-            self._failed(f"the renderer process ended with status {status}"
-                         f"{f' ({last})' if last else ''}; {len(left)} figures were not drawn")
+            warnings.warn(f"the figure renderer ended with status {status}"
+                          f"{f' ({last})' if last else ''}; its {len(left)} figures left are "
+                          f"drawn here", PosecomWarning, stacklevel=3)
+        for job in left:
+            with open(job, "rb") as f:
+                name, path, arguments = pickle.load(f)
+            self._draw_here(name, path, arguments)
 
     def _cleanup(self):
         shutil.rmtree(self._folder, ignore_errors=True)
@@ -169,9 +194,24 @@ class FigureQueue:
         self.close()
 
 
+def renderer_queue(figures):
+    """A :class:`FigureQueue` with a renderer process if ``figures``, else None (the
+    command line's runs: one queue shared by the writer and the recorder)."""
+    return FigureQueue() if figures else None
+
+
 def as_queue(figures):
-    """``figures`` of a writer: False/None -> None, True -> a :class:`FigureQueue` drawing
-    here, a :class:`FigureQueue` as it is."""
+    """The queue of a writer's ``figures`` argument.
+
+    Parameters
+    ----------
+    figures : bool, None or FigureQueue
+
+    Returns
+    -------
+    FigureQueue or None
+        None for False or None, a queue that draws here for True, the queue itself.
+    """
     if isinstance(figures, FigureQueue):
         return figures
     return FigureQueue(background=False) if figures else None
@@ -194,10 +234,12 @@ def _serve(folder):
     """The renderer: one job file per input line, drawn, deleted; errors to errors.txt."""
     with contextlib.suppress(AttributeError, OSError):  # not on every platform
         os.nice(RENDERER_NICE)
-    errors, ended = Path(folder) / "errors.txt", False
+    errors, ended, parent = Path(folder) / "errors.txt", False, os.getppid()
     for line in sys.stdin.buffer:
         if line == END:
             ended = True
+            break
+        if os.getppid() != parent:  # the session died: its folder is no longer its own
             break
         job = Path(line.decode().strip())
         shown = job.name

@@ -100,18 +100,22 @@ def check_stop(uncertainties, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,
         return False, reason
     if not np.all(np.isfinite(u)):
         n = int(np.count_nonzero(~np.isfinite(u)))
-        return False, f"the planes of {n} candidate wraps do not cut the estimate"
+        return False, f"the planes of {_wraps(n)} do not cut the estimate"
     relative = relative_uncertainties(u, sigma_f)
     if u.size and relative.max() >= threshold:
         n = int(np.count_nonzero(relative >= threshold))
-        return False, (f"u / sigma_f of {n} candidate wraps at or above the threshold "
-                       f"{threshold:g} (the largest {relative.max():.3f})")
+        return False, (f"u / sigma_f of {_wraps(n)} at or above the threshold {threshold:g} "
+                       f"(the largest {relative.max():.3f})")
     if callable(unsupported):
         unsupported = unsupported()
     if low_confidence_reason(unsupported):
         return False, (f"{100 * unsupported:.1f} % of the estimate's surface is far from every "
                        f"contact (low confidence)")
     return True, ""
+
+
+def _wraps(n):
+    return f"{n} candidate wrap{'' if n == 1 else 's'}"
 
 
 def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_STOP,

@@ -51,18 +51,6 @@ def turntable_placement(obj, recentre, turntable_angles, turntable_axis):
     return place_for_turntable(obj)
 
 
-def check_table_floor(settings):
-    """Refuse a region whose floor is below the simulated table (z = 0, docs/conventions.md)
-    when the estimator takes the floor for the table the object rests on (``table``)."""
-    from ..errors import ConfigError
-
-    (x0, x1), (y0, y1), (z0, z1) = settings.region
-    if settings.table and z0 < 0.0:
-        raise ConfigError(f"the query region's floor z = {z0:g} m is below the table (z = 0): "
-                          f"the estimator takes the floor for the table the object rests on; "
-                          f"give ZMIN 0, e.g. --region={x0:g},{x1:g},{y0:g},{y1:g},0,{z1:g}")
-
-
 def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angles=None,
               turntable_axis=None):
     """The checks before a run: the skin noise, the scene at every table angle, the initial
@@ -80,7 +68,6 @@ def check_run(obj, spec, settings, planes, skin_noise=(0.0, 0.0), turntable_angl
     from .turntable import TurntableScene, footprint_centre, parse_turntable
 
     check_skin_noise(*skin_noise)
-    check_table_floor(settings)
     table = parse_turntable(turntable_angles, turntable_axis, footprint_centre(obj),
                             settings.region)
     wraps = len(planes) * (1 if table is None else len(table.angles))
@@ -141,10 +128,15 @@ class WrapRecorder:
                 rng.bit_generator.state = noise_state
             self._noise = lambda o: perturb_observation(o, skin_noise[0], skin_noise[1], rng)
 
-    def on_wrap(self, result, index):
-        self.records.append(result.to_dict())
+    def write(self):
+        """Write ``wraps.json`` with the wraps so far; before the first, its header alone
+        (robot, object, turntable, wrap set), which a resume reads."""
         document = wraps_document(self.spec, self.obj, [], self.turntable, self.wrap_set)
         write_json(self.out / "wraps.json", {**document, "wraps": self.records}, indent=None)
+
+    def on_wrap(self, result, index):
+        self.records.append(result.to_dict())
+        self.write()
         if self.drawings is not None:
             from ..report.figures import wrap_drawing
 
@@ -248,7 +240,7 @@ def finish_interrupted(writer, recorder, planes, settings):
                 f"object yet (the session was still looking for it): kept wraps.json, no "
                 f"estimate" + resume + " looking")
     late = len(observations) > len(writer.iterations)  # a wrap made after the last row
-    after = (f"{len(observations)} wraps" + (" (the last one made after the table's last row: "
+    after = (f"{len(observations)} wraps" + (" (the last one made after the last printed row: "
              "estimated here, made again by a resume)" if late else ""))
     try:
         r = estimate_recorded(observations, run_candidates(planes, recorder.turntable),
@@ -264,7 +256,8 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.write()
         return (f"interrupted again: kept wraps.json ({len(observations)} wraps) and "
                 f"session.json, no estimate; `posecom estimate --data "
-                f"{writer.out / 'wraps.json'}` makes it" + resume.replace(";", "; or", 1))
+                f"{shlex.quote(str(writer.out / 'wraps.json'))}` makes it"
+                + resume.replace(";", "; or", 1))
     except PosecomError as err:
         writer.fail(str(err))
         return f"interrupted after {after}; kept wraps.json, no estimate: {err}"

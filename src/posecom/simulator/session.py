@@ -66,8 +66,9 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
              f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m)")
     room = (region[:, 1] - region[:, 0]) - [2 * clearance, 2 * clearance, clearance]
     if np.all(hi - lo <= room):  # it would fit: it stands elsewhere
-        workspace = WORKSPACE_REGION + np.array([[clearance, -clearance]] * 2 + [[0.0, 0.0]])
-        if np.all(lo >= workspace[:, 0] - [0, 0, 1e-9]) and np.all(hi <= workspace[:, 1]):
+        workspace = WORKSPACE_REGION + np.array([[clearance, -clearance]] * 3)
+        if np.all(lo >= workspace[:, 0] - [0, 0, clearance + 1e-9]) and \
+                np.all(hi <= workspace[:, 1]):  # the test above, on the workspace
             region_hint = "--region workspace (the default)"
         else:
             pad = np.array([0.03, 0.03, 0.0])
