@@ -268,7 +268,7 @@ def run(object_name, mesh, scale, fit_region, recentre, y_up, config, strategy, 
                    f"{obj.bounds[0, 1]:.3f}..{obj.bounds[1, 1]:.3f} m")
     with RunFolder(out or Path("runs") / obj.name, overwrite, "run") as out:
         run_session(obj, spec, settings, planes, out, skin_noise, not no_figures,
-                     save_iterations, plane_count, turntable)
+                    save_iterations, plane_count, turntable)
 
 
 def _resume(out, overwrite, figures, save_iterations):
@@ -292,7 +292,7 @@ def _resume(out, overwrite, figures, save_iterations):
                  f"again: the same wrap)" if r.made_again else "")
         click.echo(f"resuming the run in {out}/ after {done} wraps{again}")
         drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
-                       r.plane_count, r.explorer)
+                      r.plane_count, r.explorer)
 
 
 @main.command()

@@ -12,7 +12,7 @@ from ..errors import PosecomError
 
 
 def run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
-                 plane_count, turntable=None):
+                plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer, recorder and engine, and
     its ``session.json``, ``wraps.json`` (the header) and ``state.json`` before the first
     wrap, so that a run stopped at any time can be resumed."""
@@ -61,7 +61,7 @@ def _session_header(obj, spec, settings, n_candidates, out):
 
 
 def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
-                   explorer=None):
+                  explorer=None):
     """The session in its folder: progress lines, outputs, state, the end or an interrupt."""
     import time
 

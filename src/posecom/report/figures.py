@@ -33,8 +33,25 @@ def plot_wrap(result, mesh, spec, path, snapshots=6):
 
 
 def wrap_drawing(result, mesh, spec, snapshots=6):
-    """What :func:`draw_wrap` draws, in the wrapping plane's (u, w) coordinates (m): a small
-    dict of arrays and text, cheap to send to a renderer process (no mesh, no robot)."""
+    """What :func:`draw_wrap` draws, in the wrapping plane's (u, w) coordinates (m).
+
+    Parameters
+    ----------
+    result : WrapResult
+    mesh : trimesh.Trimesh
+        The object in the world frame (its cross-section is drawn).
+    spec : RobotSpec
+    snapshots : int
+        Configurations drawn, evenly spaced along the trajectory (initial and final included).
+
+    Returns
+    -------
+    dict
+        ``sections`` (list of (k, 2) arrays), ``arms`` (list of (300, 2) backbones, initial
+        first), ``ends`` ((n, 2) section ends of the final configuration), ``contacts``
+        ((c, 2)) and ``title``: small, cheap to send to a renderer process (no mesh, no
+        robot).
+    """
     plane = result.plane
     traj = result.trajectory
     picks = np.unique(np.linspace(0, len(traj) - 1, min(snapshots, len(traj))).astype(int))
@@ -53,8 +70,18 @@ def wrap_drawing(result, mesh, spec, snapshots=6):
 
 
 def draw_wrap(drawing, path):
-    """Save a :func:`wrap_drawing` as a PNG: the section grey, the arm's configurations from
-    dark (initial) to light (final, thick), the section ends black, contacts red."""
+    """Save a :func:`wrap_drawing` as a PNG.
+
+    The object's section grey, the arm's configurations from dark (initial) to light (final,
+    thick), the final configuration's section ends black, the contacts red.
+
+    Parameters
+    ----------
+    drawing : dict
+        As :func:`wrap_drawing` returns.
+    path : str or Path
+        PNG file to write.
+    """
     fig = Figure(figsize=(4.6, 4.2))
     ax = fig.subplots()
     for line in drawing["sections"]:
