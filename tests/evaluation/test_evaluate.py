@@ -34,3 +34,31 @@ def test_surface_scores_of_a_concentric_sphere(sphere_truth):
     assert scores["chamfer_mm"] == pytest.approx(3.0, abs=0.1)
     assert scores["f2"] == 0 and scores["f5"] == 1 and scores["reach_f5"] == 1
     assert 0 < sphere_truth.samples_reachable.mean() < 1
+
+
+def test_the_truth_takes_the_wraps_a_run_made_instead_of_planning_them(scene_objects,
+                                                                       default_spec,
+                                                                       sphere_truth,
+                                                                       monkeypatch):
+    """The same truth, to the bit, from the wraps of a run's wraps.json; the planes no record
+    was made on (or on another plane) are planned."""
+    import json
+
+    import posecom.evaluation.evaluate as evaluate
+    from posecom.wrapping.planner import plan_wrap
+
+    made = [json.loads(json.dumps(w.to_dict())) for w in sphere_truth.wraps[::2]]
+    made[0]["plane"]["tilt"] += 1e-9  # not the plane of the set: planned again
+    planned = []
+
+    def counting(*args):
+        planned.append(args)
+        return plan_wrap(*args)
+
+    monkeypatch.setattr(evaluate, "plan_wrap", counting)
+    truth = GroundTruth.of(scene_objects("sphere"), default_spec, samples=4000, made=made)
+    assert len(planned) == len(sphere_truth.wraps) - len(made) + 1
+    np.testing.assert_array_equal(truth.contacts, sphere_truth.contacts)
+    np.testing.assert_array_equal(truth.samples_reachable, sphere_truth.samples_reachable)
+    for a, b in zip(truth.wraps, sphere_truth.wraps, strict=True):
+        np.testing.assert_array_equal(a.final_config, b.final_config)

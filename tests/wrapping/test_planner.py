@@ -144,3 +144,25 @@ def test_culling_does_not_change_the_wrap(scene_objects, default_spec, monkeypat
         assert b.queries > a.queries
         assert a.status == b.status
         np.testing.assert_array_equal(a.trajectory, b.trajectory)
+
+
+def test_a_wrap_record_reads_back_to_the_bit(all_wraps):
+    """``WrapResult.from_dict`` of ``to_dict`` through JSON gives every field back exactly."""
+    import dataclasses
+    import json
+
+    from posecom.wrapping.result import WrapResult
+
+    _, wraps = all_wraps("bunny")
+    for w in wraps:
+        back = WrapResult.from_dict(json.loads(json.dumps(w.to_dict())), w.plane)
+        for field in dataclasses.fields(WrapResult):
+            a, b = getattr(w, field.name), getattr(back, field.name)
+            if field.name == "contacts":
+                for f in dataclasses.fields(a):
+                    np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name))
+                    assert getattr(a, f.name).dtype.kind == getattr(b, f.name).dtype.kind
+            elif isinstance(a, np.ndarray):
+                assert a.shape == b.shape and np.array_equal(a, b), field.name
+            else:
+                assert a == b, field.name

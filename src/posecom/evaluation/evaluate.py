@@ -22,6 +22,7 @@ from ..scene.geometry import SurfaceDistance
 from ..session.explore import SessionSettings
 from ..simulator.session import planes_for, simulated_session
 from ..wrapping.planner import plan_wrap
+from ..wrapping.result import WrapResult
 from . import metrics
 
 #: The paper's checkpoints (Table 2): wraps used for intermediate models 1, 2 and the final one.
@@ -47,11 +48,16 @@ class GroundTruth:
     _voxels: dict = dataclasses.field(default_factory=dict)  # region key -> (centres, inside)
 
     @classmethod
-    def of(cls, obj, spec, samples=5000, seed=0, region="paper"):
+    def of(cls, obj, spec, samples=5000, seed=0, region="paper", made=()):
         """The truth of ``obj``; its wraps are those of the session's plane set on ``region``
-        (a name or a box, :func:`posecom.region.resolve_region`)."""
+        (a name or a box, :func:`posecom.region.resolve_region`).
+
+        ``made`` holds ``wraps.json`` records of wraps the simulated robot already made on
+        ``obj`` with ``spec`` (a run's): a plane of the set that one of them was made on, to
+        the bit, takes it instead of planning it again (the simulator is deterministic).
+        """
         planes = planes_for(spec, resolve_region(region))
-        wraps = [plan_wrap(obj.distance, spec, p) for p in planes]
+        wraps = [_made_on(p, made) or plan_wrap(obj.distance, spec, p) for p in planes]
         contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
         points = metrics.outer_surface_samples(obj.vertices, obj.faces, samples,
                                                np.random.default_rng(seed))
@@ -60,6 +66,19 @@ class GroundTruth:
 
     def reachable(self, points):
         return metrics.reachable_mask(points, self.contacts)
+
+
+def _made_on(plane, records):
+    """The WrapResult of the record made on ``plane`` (index, direction, tilt, normal and
+    point equal to the bit; not on a turntable), or None."""
+    for r in records:
+        p = r.get("plane", {})
+        if (p.get("index"), r.get("direction"), p.get("tilt")) == \
+                (plane.index, plane.direction, plane.tilt) and "turn" not in p and \
+                p.get("normal") == plane.normal.tolist() and \
+                p.get("point") == plane.origin.tolist():
+            return WrapResult.from_dict(r, plane)
+    return None
 
 
 def surface_scores(isosurface, truth, count=None, seed=0):
@@ -238,7 +257,8 @@ def evaluate_directory(run_dir, spec=None, samples=20000, step=None):
     step = step or (lambda text: None)
     obj = object_from_record(session.get("object", {}), session.get("data"))
     step("the reachable part: every candidate wrapped on the true object")
-    truth = GroundTruth.of(obj, spec, samples, region=region)
+    truth = GroundTruth.of(obj, spec, samples, region=region,
+                           made=_recorded_wraps(run_dir, session))
     iso = Isosurface(vertices, faces, std, np.zeros((2, 2, 2)), region, 0.0, np.zeros(3))
     iterations = session.get("iterations") or [{"iteration": 0}]
     step("Chamfer, F-scores, IoU")
@@ -249,6 +269,22 @@ def evaluate_directory(run_dir, spec=None, samples=20000, step=None):
               "wrap_distance": wrap_distance(iso, truth)}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+def _recorded_wraps(run_dir, session):
+    """The wraps the simulated robot made in a run (``wraps.json``'s, or the data an estimate
+    read), if they are of the session's robot; () if not, or unreadable."""
+    import json
+    from pathlib import Path
+
+    path = run_dir / "wraps.json" if (run_dir / "wraps.json").is_file() else \
+        Path(session.get("data") or run_dir / "wraps.json")
+    try:
+        document = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return ()
+    same = isinstance(document, dict) and document.get("robot") == session.get("robot")
+    return document.get("wraps", ()) if same and not document.get("turntable") else ()
 
 
 def evaluate_probe(truth, seed=0, grid_step=None, samples=None, quick=False, max_probes=None):

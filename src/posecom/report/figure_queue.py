@@ -115,7 +115,8 @@ class FigureQueue:
             self._folder = tempfile.mkdtemp(prefix="posecom-figures-")
             with open(Path(self._folder) / "stderr.txt", "wb") as said:
                 self._process = subprocess.Popen(
-                    [sys.executable, "-m", "posecom.report.figure_queue", self._folder],
+                    [sys.executable, "-m", "posecom.report.figure_queue", self._folder,
+                     str(os.getpid())],
                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=said,
                     env=_renderer_environment(), start_new_session=True)
         except OSError:  # no renderer: every figure is drawn here, as without one
@@ -230,11 +231,13 @@ def _renderer_environment():
     return env
 
 
-def _serve(folder):
+def _serve(folder, parent):
     """The renderer: one job file per input line, drawn, deleted; errors to errors.txt."""
     with contextlib.suppress(AttributeError, OSError):  # not on every platform
         os.nice(RENDERER_NICE)
-    errors, ended, parent = Path(folder) / "errors.txt", False, os.getppid()
+    # ``parent`` is the session's pid as it said it: if it has died before this process
+    # started, os.getppid() here is already another's.
+    errors, ended = Path(folder) / "errors.txt", False
     for line in sys.stdin.buffer:
         if line == END:
             ended = True
@@ -258,4 +261,4 @@ def _serve(folder):
 
 
 if __name__ == "__main__":
-    _serve(sys.argv[1])
+    _serve(sys.argv[1], int(sys.argv[2]))

@@ -67,6 +67,16 @@ class Contacts:
         return cls(*(np.concatenate([getattr(p, f.name) for p in parts])
                      for f in dataclasses.fields(cls)))
 
+    @classmethod
+    def from_list(cls, items):
+        """The contacts of a :meth:`to_list` (a ``wraps.json`` record's), exactly."""
+        if not items:
+            return cls.empty()
+        vectors = [np.array([c[k] for c in items], dtype=np.float64).reshape(-1, 3)
+                   for k in ("point", "normal", "tangent")]
+        return cls(*vectors, *(np.array([c.get(k, 0) for c in items], dtype=int)
+                               for k in ("section", "taxel", "step")))
+
     def to_list(self):
         """JSON-ready list of {point, normal, tangent, section, taxel, step}."""
         return [{"point": p.tolist(), "normal": n.tolist(), "tangent": t.tolist(),

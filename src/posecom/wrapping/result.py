@@ -59,6 +59,32 @@ class WrapResult:
     def complete(self):
         return self.status == "complete"
 
+    @classmethod
+    def from_dict(cls, record, plane):
+        """The wrap a :meth:`to_dict` record holds, on ``plane`` (the record's own: the
+        caller matches them), exactly: JSON keeps every float to the bit.
+
+        Parameters
+        ----------
+        record : dict
+            One of ``wraps.json``'s ``wraps`` (docs/wraps-json.md).
+        plane : WrapPlane
+
+        Returns
+        -------
+        WrapResult
+        """
+        arrays = {k: np.asarray(record[k], dtype=np.float64)
+                  for k in ("initial_config", "final_config", "trajectory", "arm_points")}
+        swept = record.get("swept_points")
+        return cls(plane, record["status"], record["reason"], arrays["initial_config"],
+                   arrays["final_config"], arrays["trajectory"],
+                   Contacts.from_list(record["contacts"]), arrays["arm_points"].reshape(-1, 3),
+                   int(record["enclosing_steps"]), int(record["advancing_steps"]),
+                   int(record["queries"]), float(record["time_ms"]),
+                   None if swept is None else np.asarray(swept, float).reshape(-1, 3),
+                   record["plane"].get("turn"))
+
     def to_dict(self):
         plane = {"index": self.plane.index, "tilt": self.plane.tilt,
                  "normal": self.plane.normal.tolist(), "point": self.plane.origin.tolist()}
