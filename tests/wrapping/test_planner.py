@@ -166,3 +166,72 @@ def test_a_wrap_record_reads_back_to_the_bit(all_wraps):
                 assert a.shape == b.shape and np.array_equal(a, b), field.name
             else:
                 assert a == b, field.name
+
+
+def test_a_plane_clear_of_the_object_gives_the_same_wraps(scene_objects, default_spec,
+                                                          monkeypatch):
+    """On the workspace's steepest planes above the apple (5.5-17 mm clear of it) the wraps
+    are made without a query of the mesh, and are the same wraps, to the bit."""
+    import dataclasses
+
+    from posecom.region import WORKSPACE_REGION
+    from posecom.simulator.session import planes_for
+    from posecom.wrapping import touch
+    from posecom.wrapping.result import WrapResult
+
+    obj = scene_objects("apple")
+    touch_at = default_spec.radius + default_spec.contact_tolerance
+    planes = [p for p in planes_for(default_spec, WORKSPACE_REGION) if p.index >= 10]
+    clear = [isinstance(touch.PlaneGap.around(obj.distance, p, touch_at), touch.PlaneGap)
+             for p in planes]
+    assert [p.index for p, c in zip(planes, clear, strict=True) if c] == \
+        [i for i in range(12, 16) for _ in range(3)]  # planes 10 and 11 come within touch
+    fast = [plan_wrap(obj.distance, default_spec, p) for p in planes]
+    monkeypatch.setattr(touch.PlaneGap, "around", classmethod(lambda cls, s, plane, t: s))
+    for plane, a, c in zip(planes, fast, clear, strict=True):
+        b = plan_wrap(obj.distance, default_spec, plane)
+        for field in dataclasses.fields(WrapResult):
+            x, y = getattr(a, field.name), getattr(b, field.name)
+            if field.name == "contacts":
+                assert len(x) == len(y) == (len(x) if not c else 0)
+                for f in dataclasses.fields(x):
+                    np.testing.assert_array_equal(getattr(x, f.name), getattr(y, f.name))
+            elif isinstance(x, np.ndarray):
+                assert x.shape == y.shape and np.array_equal(x, y), field.name
+            elif field.name not in ("queries", "time_ms"):
+                assert x == y, field.name
+
+
+def test_the_plane_gap_is_a_lower_bound_of_the_distance(default_spec):
+    import trimesh
+
+    from posecom.scene.geometry import SurfaceDistance
+    from posecom.wrapping.touch import PlaneGap
+
+    plane = wrapping_planes(default_spec)[2]
+    frame = np.eye(4)
+    frame[:3, :3] = np.column_stack([plane.u_axis, plane.w_axis, plane.normal])
+
+    def box_at(offset):  # a 4 cm cube 10 cm out along w, its centre ``offset`` off the plane
+        box = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
+        frame[:3, 3] = plane.origin + 0.1 * plane.w_axis + offset * plane.normal
+        box.apply_transform(frame)
+        return SurfaceDistance(box.vertices, box.faces)
+
+    clear = box_at(0.03)  # its near face 1 cm from the plane
+    gap = PlaneGap.around(clear, plane, 0.005)
+    assert isinstance(gap, PlaneGap) and gap.gap == pytest.approx(0.01, abs=1e-12)
+    rng = np.random.default_rng(0)
+    uw = rng.uniform(-0.1, 0.2, size=(2000, 2))
+    off = rng.uniform(-0.004, 0.004, size=(2000, 1))
+    points = plane.to_world(uw) + off * plane.normal
+    bound, _, _ = gap.query(points)
+    exact, _, _ = clear.query(points)
+    assert np.all(bound <= exact + 1e-15) and np.all(bound > 0.005)
+    assert np.min(exact - bound) < 1e-3  # and tight where the cube comes nearest
+    near = points.copy()
+    near[0] = plane.origin + 0.1 * plane.w_axis + 0.008 * plane.normal  # 2 mm from the cube
+    np.testing.assert_array_equal(gap.query(near)[0], clear.query(near)[0])  # answered exactly
+    assert PlaneGap.around(clear, plane, 0.0101) is clear  # not clear by more than touch
+    cut = box_at(0.0)  # straddles the plane
+    assert PlaneGap.around(cut, plane, 0.001) is cut

@@ -280,7 +280,7 @@ class _Wrap(TouchSensor):
         travel *= travel
         # (x^2 + y^2) + z^2 in that order: the bits of np.linalg.norm(axis=-1).
         near = sweep.distance - np.sqrt((travel[0] + travel[1]) + travel[2]) <= self.touch
-        if not near.any():
+        if self.untouchable or not near.any():  # a plane clear of the mesh: nothing to query
             return low if low < chunk.shape[1] else None
         # Column by column (rows ascending), so each column's last entry is its latest row.
         cols, rows = np.nonzero(near.T)

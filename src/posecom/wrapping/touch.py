@@ -9,6 +9,13 @@ has moved since is a lower bound on its distance now. A taxel is queried only wh
 comes within the threshold of the decision at hand (radius - tolerance for admissibility,
 radius + tolerance for touch). Culling never changes a decision, only the number of queries
 (``test_culling_does_not_change_the_wrap``).
+
+A plane that passes farther than radius + tolerance from every vertex of the mesh, all on one
+side, never touches it: every taxel's distance is at least that gap (:class:`PlaneGap`), and
+no decision asks for more than whether a distance is below radius + tolerance. Such a wrap
+(the arm curls through its whole range in free space, 0.6-0.9 s of queries on the workspace's
+steepest planes above a small object) is made without a query, and is the same wrap
+(``test_a_plane_clear_of_the_object_gives_the_same_wraps``).
 """
 
 import dataclasses
@@ -56,6 +63,50 @@ class SensedPose:
         return int(np.searchsorted(self.sigma, self.bounds[section]))
 
 
+class PlaneGap:
+    """A distance engine for taxels on a plane clear of the mesh: the gap as their distance.
+
+    Parameters
+    ----------
+    surface : object
+        The mesh's engine (``query``, ``vertices``).
+    plane : WrapPlane
+    gap : float
+        The smallest distance (m) of a mesh vertex to the plane, all on one side of it.
+
+    Notes
+    -----
+    A point at distance ``o`` from the plane is at least ``gap - o`` from the mesh (every
+    mesh point is a convex combination of vertices at least ``gap`` beyond the plane). That
+    bound is returned as the distance, and the point as its closest point, where it exceeds
+    ``touch``; a query with any point nearer is answered by ``surface`` itself, exactly.
+    """
+
+    def __init__(self, surface, plane, gap, touch):
+        self.surface, self.gap, self.touch = surface, gap, touch
+        self.origin, self.normal = plane.origin, plane.normal
+
+    @classmethod
+    def around(cls, surface, plane, touch):
+        """``surface`` as seen from ``plane``: a PlaneGap if the plane is clear of the mesh
+        by more than ``touch`` (m), else ``surface`` itself."""
+        vertices = getattr(surface, "vertices", None)
+        if vertices is None or not len(vertices):
+            return surface
+        side = (np.asarray(vertices, float) - plane.origin) @ plane.normal
+        low, high = float(side.min()), float(side.max())
+        gap = low if low > 0 else -high if high < 0 else 0.0  # 0: the plane cuts the mesh
+        return cls(surface, plane, gap, touch) if gap > touch else surface
+
+    def query(self, points):
+        """(distance, closest, face) of ``points`` (k, 3): the gap's bound, or the exact."""
+        p = np.asarray(points, dtype=np.float64)
+        bound = self.gap - np.abs((p - self.origin) @ self.normal)
+        if np.all(bound > self.touch):
+            return bound, p.copy(), np.full(len(p), -1)
+        return self.surface.query(p)
+
+
 class TouchSensor:
     """The tactile skin of an arm on one wrapping plane, with each taxel's distance bound.
 
@@ -77,9 +128,12 @@ class TouchSensor:
     """
 
     def __init__(self, surface, spec, plane):
-        self.surface, self.spec, self.plane = surface, spec, plane
+        self.spec, self.plane = spec, plane
         self.r, self.tol = spec.radius, spec.contact_tolerance
         self.clear, self.touch = self.r - self.tol, self.r + self.tol
+        self.surface = PlaneGap.around(surface, plane, self.touch)
+        #: No taxel on this plane can touch the mesh (:class:`PlaneGap`): a sweep needs no query.
+        self.untouchable = isinstance(self.surface, PlaneGap)
         self.origin, self.u, self.w = plane.origin, plane.u_axis, plane.w_axis
         self.queries = 0
         most = math.ceil(spec.n_sections * spec.s_max / spec.taxel_spacing) + 2
