@@ -176,8 +176,12 @@ class FigureQueue:
                           f"{f' ({last})' if last else ''}; its {len(left)} figures left are "
                           f"drawn here", PosecomWarning, stacklevel=3)
         for job in left:
-            with open(job, "rb") as f:
-                name, path, arguments = pickle.load(f)
+            try:
+                with open(job, "rb") as f:
+                    name, path, arguments = pickle.load(f)
+            except (OSError, pickle.UnpicklingError, EOFError) as err:
+                self._failed(f"{job.name}: {type(err).__name__}: {err}")
+                continue
             self._draw_here(name, path, arguments)
 
     def _cleanup(self):
