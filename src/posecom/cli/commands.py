@@ -178,7 +178,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     """``posecom wrap``'s loop: one row per wrap, wraps.json after every one."""
     from ..io.files import write_json
     from ..io.wraps import wraps_document
-    from ..report.figure_queue import FigureQueue
+    from ..report.figure_queue import renderer_queue
     from ..report.figures import wrap_drawing
     from ..wrapping.planner import plan_wrap
 
@@ -187,7 +187,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     click.echo(_TABLE.format("plane", "dir", "tilt(deg)", "status", "contacts", "arm", "steps",
                              "time(ms)"))
     results = []
-    with FigureQueue() if not no_figures else contextlib.nullcontext() as drawings:
+    with renderer_queue(not no_figures) or contextlib.nullcontext() as drawings:
         for plane in planes:
             result = plan_wrap(obj.distance, spec, plane)
             results.append(result)

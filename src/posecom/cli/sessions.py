@@ -91,15 +91,11 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
         click.echo(finish_interrupted(writer, recorder, planes, settings), err=True)
         _wait_for_figures(writer, complete=False)
         sys.exit(INTERRUPTED_EXIT)
-    except BrokenPipeError:  # `posecom run | head`: the reader left; keep the run, as Ctrl-C
-        finish_interrupted(writer, recorder, planes, settings)
-        writer.close()
-        raise
-    except PosecomError as err:
-        writer.fail(str(err))
-        writer.close()
-        raise
-    except BaseException:
+    except BaseException as err:
+        if isinstance(err, BrokenPipeError):  # `posecom run | head`: keep the run, as Ctrl-C
+            finish_interrupted(writer, recorder, planes, settings)
+        elif isinstance(err, PosecomError):
+            writer.fail(str(err))
         writer.close()
         raise
     low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)

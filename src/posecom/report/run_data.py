@@ -176,7 +176,10 @@ def _wraps_of(run_dir, session):
 
 
 def _truth(session):
-    """The true object's trimesh (simulation only), or None."""
+    """(the true object's trimesh or None, the mesh file the run names and that is gone or "").
+
+    Only a simulated run has a truth: a built-in object or a mesh file (recorded data, a
+    ``.json`` source, has none, and says nothing is missing)."""
     from ..scene.objects import BUILTIN_OBJECTS
     from ..scene.record import object_from_record
 
@@ -184,19 +187,13 @@ def _truth(session):
     source = str(record.get("source", ""))
     builtin = source.startswith("builtin:") and source.split(":", 1)[1] in BUILTIN_OBJECTS
     if not (builtin or (source and Path(source).is_file())):
-        return None
+        mesh_file = (source and not source.startswith(("builtin:", "testset:"))
+                     and Path(source).suffix.lower() != ".json")
+        return None, source if mesh_file else ""
     try:
-        return object_from_record(record).mesh
+        return object_from_record(record).mesh, ""
     except Exception:  # noqa: BLE001 - a missing optional mesh only drops the overlay
-        return None
-
-
-def _missing_truth(session):
-    """The mesh file a simulated run names as its object and that is not there, or ""."""
-    source = str((session.get("object") or {}).get("source", ""))
-    named = source and not source.startswith(("builtin:", "testset:"))
-    mesh_file = named and Path(source).suffix.lower() != ".json"  # not recorded data
-    return source if mesh_file and not Path(source).is_file() else ""
+        return None, ""
 
 
 def quick_metrics(run_dir, mesh, count=METRIC_SAMPLES):
@@ -279,7 +276,7 @@ def load_run(run_dir, step=None):
     planes = [(np.asarray(it["plane"].get("point", (0.0, 0.0, 0.0)), float),
                np.asarray(it["plane"]["normal"], float)) for it in iterations]
     step("true mesh")
-    mesh = _truth(session)
+    mesh, gone = _truth(session)
     truth = None
     if mesh is not None:
         truth = (*decimate_mesh(mesh.vertices, mesh.faces, None, TRUTH_FACES)[:2],
@@ -289,7 +286,7 @@ def load_run(run_dir, step=None):
         step("metrics")
         scored = quick_metrics(run_dir, mesh)
     notes = _notes(meshes, decimated, arms, truth)
-    if mesh is None and (gone := _missing_truth(session)):
+    if gone:
         notes.append(f"the true object is not shown: its mesh file {gone} is not found")
     return RunData(run_dir, session, _points(run_dir), meshes, arms, planes,
                    None if truth is None else truth[:2], scored, notes)

@@ -72,8 +72,8 @@ def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
         encloses the base point or comes within ``clearance`` of it; the message names the fix.
     """
     base = np.asarray(base_point, dtype=np.float64).reshape(1, 3)
-    hint = scale_hint(float(np.max(np.ptp(obj.bounds, axis=0))),  # a file in mm, cm, inches
-                      applied_scale(obj))
+    size = float(np.max(np.ptp(obj.bounds, axis=0)))
+    hint = scale_hint(size, applied_scale(obj))  # a file in mm, cm, inches
     zmin, zmax = obj.bounds[:, 2]
     if zmin < -1e-4 or zmax <= 0.0:
         raise MeshError(f"object {obj.name!r} lies below the table (z from {zmin:.4g} to "
@@ -81,7 +81,6 @@ def check_placement(obj, base_point=(0.0, 0.0, 0.0), *, reach=DEFAULT_REACH,
                         + (hint or "use --recentre to stand it on the table"))
     d = float(obj.distance.distance(base)[0])
     if d > reach:
-        size = float(np.max(np.ptp(obj.bounds, axis=0)))
         fix = (hint if hint else "units must be metres - use --fit-region or --scale"
                if size > reach else f"it is {100 * size:.3g} cm across and stands too far: "
                f"--recentre (the default) places it beside the arm")

@@ -229,7 +229,8 @@ def finish_interrupted(writer, recorder, planes, settings):
 
     writer.stop_reason = "interrupted"
     observations = recorder.observations()
-    resume = f"; `posecom run --resume --out {shlex.quote(str(writer.out))}` goes on"
+    resume_command = f"`posecom run --resume --out {shlex.quote(str(writer.out))}`"
+    resume = f"; {resume_command} goes on"
     if not observations:
         writer.write()
         return ("interrupted before the first wrap ended: nothing to estimate (wrote "
@@ -238,7 +239,7 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.write()
         return (f"interrupted after {len(observations)} wraps, none of which has touched the "
                 f"object yet (the session was still looking for it): kept wraps.json, no "
-                f"estimate" + resume + " looking")
+                f"estimate; {resume_command} goes on looking")
     late = len(observations) > len(writer.iterations)  # a wrap made after the last row
     after = (f"{len(observations)} wraps" + (" (the last one made after the last printed row: "
              "estimated here, made again by a resume)" if late else ""))
@@ -256,8 +257,8 @@ def finish_interrupted(writer, recorder, planes, settings):
         writer.write()
         return (f"interrupted again: kept wraps.json ({len(observations)} wraps) and "
                 f"session.json, no estimate; `posecom estimate --data "
-                f"{shlex.quote(str(writer.out / 'wraps.json'))}` makes it"
-                + resume.replace(";", "; or", 1))
+                f"{shlex.quote(str(writer.out / 'wraps.json'))}` makes it; or "
+                f"{resume_command} goes on")
     except PosecomError as err:
         writer.fail(str(err))
         return f"interrupted after {after}; kept wraps.json, no estimate: {err}"
@@ -312,14 +313,14 @@ _NOT_HEADER = ("format", "iterations", "stop_reason", "error", "unsupported_shar
                "low_confidence")
 
 
-def resume_run(out, figures=True, save_iterations=False, background=True):
+def resume_run(out, figures=True, save_iterations=False):
     """The run in ``out`` read back, to continue where it stopped (``posecom run --resume``).
 
     The object, robot, settings and skin noise are the run's own (``session.json``,
     ``state.json``); the engine is :meth:`posecom.session.engine.Explorer.from_state`;
     ``session.json`` and ``wraps.json`` go on from the iterations the state holds. With
     ``figures`` (and the run's own), the writer and the recorder share one
-    :class:`~posecom.report.figure_queue.FigureQueue`, in a renderer process if ``background``.
+    :class:`~posecom.report.figure_queue.FigureQueue` and its renderer process.
 
     Returns
     -------
@@ -337,7 +338,7 @@ def resume_run(out, figures=True, save_iterations=False, background=True):
     import json
 
     from ..io.session import SessionWriter
-    from ..report.figure_queue import FigureQueue
+    from ..report.figure_queue import renderer_queue
     from ..robot.spec import spec_from_dict
     from ..scene.record import object_from_record
     from ..session.engine import Explorer
@@ -372,7 +373,7 @@ def resume_run(out, figures=True, save_iterations=False, background=True):
     if len(wraps) < done:
         raise FolderError(f"{out}/wraps.json holds {len(wraps)} wraps, the state {done}; run "
                           f"it again with --overwrite")
-    figures = FigureQueue(background) if figures else None  # one renderer for both
+    figures = renderer_queue(figures)  # one renderer for both
     writer = SessionWriter(out, header, figures=figures, save_iterations=save_iterations)
     writer.iterations, writer.n_initial = state["explorer"]["iterations"], settings.n_initial
     noise = header.get("skin_noise") or {}

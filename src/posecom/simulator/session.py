@@ -58,17 +58,14 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
     """
     region = np.asarray(region, float)
     lo, hi = obj.bounds
-    low = region[:, 0] + [clearance, clearance, -1e-9]  # the floor is the table
-    if np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance):
+    if _holds(region, lo, hi, clearance):
         return
     size = np.round(1e3 * (hi - lo)).astype(int).tolist()
     where = (f"object {obj.name!r} ({size[0]} x {size[1]} x {size[2]} mm, from "
              f"{np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m)")
     room = (region[:, 1] - region[:, 0]) - [2 * clearance, 2 * clearance, clearance]
     if np.all(hi - lo <= room):  # it would fit: it stands elsewhere
-        workspace = WORKSPACE_REGION + np.array([[clearance, -clearance]] * 3)
-        if np.all(lo >= workspace[:, 0] - [0, 0, clearance + 1e-9]) and \
-                np.all(hi <= workspace[:, 1]):  # the test above, on the workspace
+        if _holds(WORKSPACE_REGION, lo, hi, clearance):
             region_hint = "--region workspace (the default)"
         else:
             pad = np.array([0.03, 0.03, 0.0])
@@ -84,6 +81,13 @@ def check_object_in_region(obj, region, clearance=REGION_CLEARANCE):
            "give a larger --region, or --scale the mesh down")
     raise MeshError(f"{where} does not fit the query region {region.tolist()} with "
                     f"{clearance * 1e3:g} mm to spare: {fix}")
+
+
+def _holds(region, lo, hi, clearance):
+    """Whether ``region`` holds the box (lo, hi) with ``clearance`` to spare (not at the floor:
+    it is the table the object stands on)."""
+    low = region[:, 0] + [clearance, clearance, -1e-9]
+    return bool(np.all(lo >= low) and np.all(hi <= region[:, 1] - clearance))
 
 
 def candidate_planes(planes):
