@@ -18,9 +18,24 @@ import sys
 import time
 from pathlib import Path
 
+from posecom.errors import PosecomError
 from posecom.evaluation.generality import format_table, run_set, write_table
 from posecom.region import resolve_region
 from posecom.scene.testset import generality_set, held_out_set
+from posecom.session.settings import SessionSettings
+
+
+def _setting_value(text):
+    """A --setting value: true / false / none, an int, a float, else the string itself."""
+    named = {"true": True, "false": False, "none": None}
+    if text.lower() in named:
+        return named[text.lower()]
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 def main(argv=None):
@@ -49,9 +64,13 @@ def main(argv=None):
     kwargs = {"region": tuple(map(tuple, resolve_region(args.region).tolist()))}
     for item in args.setting:
         key, _, value = item.partition("=")
-        kwargs[key] = {"true": True, "false": False}.get(value.lower(), value)
+        kwargs[key] = _setting_value(value)
     if args.max_wraps is not None:
         kwargs["max_wraps"] = args.max_wraps
+    try:  # a wrong key or value once, here, rather than in every row
+        SessionSettings(**kwargs)
+    except TypeError as err:
+        parser.error(f"--setting: {err} (the fields: posecom.session.settings.SessionSettings)")
     start = time.perf_counter()
     rows = run_set(names, jobs=args.jobs, echo=lambda line: print(line, file=sys.stderr),
                    seed=args.seed, strategies=args.strategies, **kwargs)
@@ -65,4 +84,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except PosecomError as err:  # a wrong member name or setting: one line, as the CLI's
+        sys.exit(f"error: {err}")
