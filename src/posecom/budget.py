@@ -20,7 +20,10 @@ time budget, with the estimated memory and time and a fix in a one-line
 - taxels per wrap (arm length / ``taxel_spacing``): a wrap touching with every taxel adds 3
   points per taxel, which must fit the training-point limit;
 - candidate wraps (planes x directions): a session may wrap them all, each adding about
-  :data:`POINTS_PER_WRAP` training points.
+  :data:`POINTS_PER_WRAP` training points;
+- faces of a mesh file (:func:`check_mesh_faces`): loading it, its distance tree and the inside
+  tests of the robot base grow with them; refused above :data:`MAX_MESH_FACES`
+  (``POSECOM_MAX_FACES``), counted from the file's header before it is parsed.
 
 The constants were measured on the development machine (2 cores; docs/reliability.md); the
 limits are the largest m whose fit stays within :func:`memory_limit` and :func:`time_budget`.
@@ -29,10 +32,11 @@ limits are the largest m whose fit stays within :func:`memory_limit` and :func:`
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 
-from .errors import ResourceError
+from .errors import ConfigError, ResourceError
 
 #: Seconds per m^3 of one cold fit of the exact GPIS (4 restarts on a subsample, the
 #: optimisation on 1200 rows, then one Cholesky of T): 2.9 s at m = 3879, 19-21 s at 10 985
@@ -371,3 +375,91 @@ def check_contact_count(n_contacts):
     raise ResourceError(f"{n_contacts:,} contacts: reading them needs about "
                         f"{human_bytes(need)} ({_limits_text('estimate')}); thin the recorded "
                         f"contacts (e.g. keep every 2nd) or estimate from fewer wraps")
+
+
+#: Most faces of a mesh file (``POSECOM_MAX_FACES`` changes it). Measured on the development
+#: machine, an icosphere in binary PLY, ``posecom wrap --plane 2 --direction ccw --no-figures``
+#: to its first wrap: 0.33 M faces 7 s and 0.38 GB, 1.3 M 28 s and 1.2 GB, 5.2 M 144 s and
+#: 4.1 GB (the mesh's cleaning, its distance tree and two winding numbers of the base; the wrap
+#: itself stays 0.1-0.2 s). The built-in objects and the test set have at most 10,112 faces.
+MAX_MESH_FACES = 1_000_000
+#: Seconds and bytes per face before the first wrap (the 5.2 M-face measurement above).
+MESH_SECONDS_PER_FACE = 27e-6
+MESH_BYTES_PER_FACE = 800
+#: What marks a face in the text formats counted by scanning (OBJ lines, ASCII STL facets).
+_FACE_MARKS = {".obj": b"\nf ", ".stl": b"endfacet"}
+
+
+def max_mesh_faces():
+    """Faces a mesh file may have: ``POSECOM_MAX_FACES`` or :data:`MAX_MESH_FACES`."""
+    value = os.environ.get("POSECOM_MAX_FACES", "").strip()
+    if not value:
+        return MAX_MESH_FACES
+    if not value.isdigit() or int(value) < 1:
+        raise ConfigError(f"POSECOM_MAX_FACES must be a whole number of faces >= 1, got "
+                          f"{value!r}; fix it or unset it (default {MAX_MESH_FACES:,})")
+    return int(value)
+
+
+def _count_marks(path, mark, chunk=1 << 24):
+    """Occurrences of ``mark`` in the file, a line start before the first byte (chunked)."""
+    count, tail = 0, b"\n"
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            block = tail + block  # a mark across the chunks' boundary is counted once
+            count += block.count(mark)
+            tail = block[-(len(mark) - 1):]
+    return count
+
+
+def _header_faces(head, suffix):
+    """The face count a PLY or OFF header declares, or None."""
+    text = head.decode("ascii", "replace").splitlines()
+    if suffix == ".ply":
+        for line in text:
+            words = line.split()
+            if words[:2] == ["element", "face"] and len(words) == 3 and words[2].isdigit():
+                return int(words[2])
+            if words[:1] == ["end_header"]:
+                return None
+        return None
+    words = " ".join(line.split("#")[0] for line in text).split()
+    if words and words[0].endswith("OFF") and len(words) >= 3 and words[2].isdigit():
+        return int(words[2])  # OFF, then the vertex, face and edge counts
+    return None
+
+
+def file_face_count(path):
+    """Faces a mesh file declares, known without parsing it; None for other formats.
+
+    PLY and OFF: the header's count; binary STL: the triangle count at byte 80 (when the
+    file's size agrees); OBJ and ASCII STL: their face lines, counted by a scan (0.4 s for a
+    225 MB OBJ, which trimesh takes 15 s to load). A polygon counts once, so the faces after
+    loading are checked as well.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".ply", ".off", ".stl", ".obj"):
+        return None
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    if suffix == ".stl" and len(head) >= 84:
+        n = int(np.frombuffer(head[80:84], "<u4")[0])
+        if path.stat().st_size == 84 + 50 * n:
+            return n
+    if suffix in _FACE_MARKS:
+        return _count_marks(path, _FACE_MARKS[suffix])
+    return _header_faces(head, suffix)
+
+
+def check_mesh_faces(n_faces, path):
+    """Refuse a mesh file of more than :func:`max_mesh_faces` faces, before the work on it."""
+    limit = max_mesh_faces()
+    if n_faces <= limit:
+        return
+    raise ResourceError(f"mesh file {path} has {n_faces:,} faces, above the limit of "
+                        f"{limit:,} (about {human_seconds(MESH_SECONDS_PER_FACE * n_faces)} and "
+                        f"{human_bytes(MESH_BYTES_PER_FACE * n_faces)} of work before the first "
+                        f"wrap); decimate it to {limit:,} faces or fewer (trimesh's "
+                        f"simplify_quadric_decimation, MeshLab or Blender), or raise the limit "
+                        f"with POSECOM_MAX_FACES={n_faces}")

@@ -253,8 +253,27 @@ def test_a_wrap_off_the_files_own_wrap_set_is_told_to_fix_the_file(run, tmp_path
     turn = np.radians(10.0)  # 10 deg about x
     rot = np.array([[1, 0, 0], [0, np.cos(turn), -np.sin(turn)], [0, np.sin(turn), np.cos(turn)]])
     document["wraps"][0]["plane"]["normal"] = (rot @ n).tolist()
+    document["wraps"][0]["plane"]["tilt"] = float(np.arccos(abs((rot @ n)[2])))  # consistent
     path.write_text(json.dumps(document))
     result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
     assert result.exit_code == 0, result.output
     assert "of the wrap set: the recommendation assumes the set's planes; fix the wrap's " \
            "plane or the file's wrap_set" in result.output
+
+
+def test_estimate_on_a_runs_wraps_says_when_its_settings_are_not_the_runs(run, tmp_path):
+    """`posecom estimate` on a run's wraps.json with other settings than the run's is not the
+    run's estimate, and says so; with the run's options it does not (and records the data's
+    absolute path, as a run does its mesh's)."""
+    assert run("run", "--object", "sphere", "--region", "paper", "--max-wraps", 5,
+               "--no-figures", "--out", tmp_path / "r").exit_code == 0
+    data = tmp_path / "r" / "wraps.json"
+    other = run("estimate", "--data", data, "--out", tmp_path / "e1", "--no-figures")
+    assert other.exit_code == 0, other.output
+    assert ("made with other region (its session.json): this estimate is not the run's"
+            in other.output)
+    same = run("estimate", "--data", data, "--out", tmp_path / "e2", "--no-figures",
+               "--region", "paper")
+    assert same.exit_code == 0 and "is a run's" not in same.output, same.output
+    doc = json.loads((tmp_path / "e2" / "session.json").read_text())
+    assert doc["data"] == str(data.resolve())

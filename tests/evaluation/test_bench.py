@@ -58,3 +58,13 @@ def test_evaluate_a_run(run, tmp_path):
     assert metrics["chamfer_mm"] < 2 and metrics["f5"] > 0.9 and 0.8 < metrics["iou"] <= 1
     assert 0 <= metrics["wrap_distance"] < 0.2
     assert run("evaluate", tmp_path / "nothing").exit_code == 2
+
+
+def test_table_cells_have_no_exponent():
+    """Point counts beside each other read alike: 1185 ± 5 and 787, not 1.18e+03 and 787."""
+    from posecom.evaluation.bench import _mean_sd
+
+    assert _mean_sd([1180, 1190]) == "1185 ± 5"
+    assert _mean_sd([787]) == "787"
+    assert _mean_sd([0.9123, 0.95]) == "0.931 ± 0.019"
+    assert _mean_sd([None, float("nan")]) == "—"

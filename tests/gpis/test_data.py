@@ -203,7 +203,7 @@ def test_outward_normals_are_judged_only_where_they_decide():
     flat face (normal across the offsets from their centre) or at one point decide nothing,
     whatever the rounding (a partial wrap across a box top at 110 heights)."""
     from posecom.errors import DataError
-    from posecom.gpis.data import check_outward_normals
+    from posecom.gpis.checks import check_outward_normals
 
     t = np.linspace(0.0, 2.0 * np.pi, 30, endpoint=False)
     ring = np.c_[0.05 + 0.03 * np.cos(t), 0.05 + 0.03 * np.sin(t), np.full(30, 0.03)]

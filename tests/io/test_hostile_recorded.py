@@ -54,6 +54,21 @@ def _flip_normals(doc):
             c["normal"] = [-v for v in c["normal"]]
 
 
+def _flip_first_wrap(doc):
+    for c in doc["wraps"][0]["contacts"]:  # 16 of 85 contacts: the whole rule passes
+        c["normal"] = [-v for v in c["normal"]]
+
+
+def _tilt_first_plane(deg):
+    """wraps[0]'s plane turned by ``deg`` about x, its tilt with it: the data consistent, off
+    the wrap set's plane (its contacts stay within the arm's reach of the plane)."""
+    def mutate(doc):
+        plane = doc["wraps"][0]["plane"]
+        tilt = plane["tilt"] + np.radians(deg)
+        plane["normal"], plane["tilt"] = [0.0, -np.sin(tilt), np.cos(tilt)], tilt
+    return mutate
+
+
 def _many_contacts(count, wraps=1):
     def mutate(doc):
         for w in doc["wraps"][:wraps]:
@@ -89,6 +104,8 @@ C3 = ("wraps", 0, "contacts", 3)
                                                           "wrong units")),
     (_scale_points(1000.0), ("millimetres?", "divide by 1000")),
     (_flip_normals, ("contact normals point into the object", "flip their sign")),
+    (_flip_first_wrap, ("wraps[0] (plane 2ccw)", "of its 16 contact normals point into the "
+                        "object", "flip their sign in that wrap")),
     (_set(("wrap_set",), [{"index": 0, "direction": "ccw", "normal": [0, 0, 2]}]),
      ("wrap_set[0].normal: not a unit vector",)),
     (_set(("wrap_set",), [{"index": 0, "direction": "ccw", "normal": [0, 0, 1]}] * 2),
@@ -162,7 +179,7 @@ def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
 @pytest.mark.parametrize(("mutate", "warning"), [
     (lambda d: d["wraps"].append(dict(d["wraps"][0], contacts=d["wraps"][0]["contacts"][:-1])),
      "wraps[3] wraps plane 2 ccw again (first in wraps[0])"),
-    (_set(("wraps", 0, "plane", "normal"), [0.0, 0.0, 1.0]), "wraps[0].plane.normal is"),
+    (_tilt_first_plane(2.0), "wraps[0].plane.normal is 2.0 deg from plane 2"),
     (_set((*C3, "point"), lambda p: [p[0], p[1], -0.01]), "lie outside the query region"),
 ])
 def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):
@@ -178,15 +195,28 @@ def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):
 
 
 def test_wraps_off_their_plane_give_one_warning(run, tmp_path, wraps_doc):
-    doc = copy.deepcopy(wraps_doc)
-    for w in doc["wraps"]:
-        w["plane"]["normal"] = [0.0, 0.0, 1.0]
+    # the data are right, the wrap set is not the robot's: 12 tilts where it had 16
     path = tmp_path / "data.json"
-    path.write_text(json.dumps(doc))
-    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
+    path.write_text(json.dumps(wraps_doc))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures",
+                 "--planes", 12)
     assert result.exit_code == 0, result.output
     lines = [line for line in result.output.splitlines() if "of the wrap set" in line]
     assert len(lines) == 1 and "(and 2 more wraps off their plane)" in lines[0], lines
+
+
+def test_contacts_off_their_recorded_plane_are_refused(run, tmp_path, wraps_doc):
+    # every plane recorded as the table's while the contacts lie on tilted planes: the data
+    # are wrong, not the set (before: one warning, and the estimate made)
+    doc = copy.deepcopy(wraps_doc)
+    for w in doc["wraps"]:
+        w["plane"]["normal"] = [0.0, 0.0, 1.0]
+        del w["plane"]["tilt"]  # (a tilt left as it was is refused first: see the next test)
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    refused(run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures"),
+            "wraps[2] (plane 8ccw): its contacts lie 3.5 cm from its plane",
+            "record the plane the wrap was made on")
 
 
 def test_high_rate_contacts_give_the_estimate_of_the_skin_they_repeat(tmp_path, wraps_doc):
@@ -224,3 +254,30 @@ def test_estimate_says_what_it_is_doing_before_the_fit(run, tmp_path, wraps_doc)
     refused(run("estimate", "--data", path, "--out", tmp_path / "e"), "already holds a run")
 
 
+
+
+def test_a_tilt_that_is_not_its_normals_is_refused(run, tmp_path, wraps_doc):
+    doc = copy.deepcopy(wraps_doc)
+    doc["wraps"][1]["plane"]["tilt"] = 1.2  # within 0 to pi/2, but not the normal's angle
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    refused(run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures"),
+            "wraps[1].plane.tilt: 1.2 rad, but its normal is", "one of the two is wrong")
+
+
+def test_estimate_with_every_plane_wrapped_says_whether_it_is_known(run, tmp_path, wraps_doc):
+    """The wrap set is the wraps' own planes: no recommendation, and a line on whether the
+    estimate is known (before: "planes exhausted" alone)."""
+    doc = copy.deepcopy(wraps_doc)
+    doc["wrap_set"] = [{"index": w["plane"]["index"], "direction": w["direction"],
+                        "normal": w["plane"]["normal"], "point": w["plane"]["point"]}
+                       for w in doc["wraps"]]
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
+    assert result.exit_code == 0, result.output
+    assert "no recommendation: planes exhausted" in result.output
+    said = [line for line in result.output.splitlines()
+            if line.startswith(("the estimate is known", "warning: the estimate is not known"))]
+    assert len(said) == 1, result.output
+    assert said[0].endswith("all of them wrapped already") or "known:" in said[0]

@@ -5,6 +5,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 
 from posecom.report.page import MAX_REPORT_BYTES
 from posecom.report.run_data import load_run, read_iteration_mesh
@@ -78,6 +79,32 @@ def test_report_command_refuses_a_folder_that_is_no_run(run, tmp_path):
     result = run("report", tmp_path)
     assert result.exit_code == 2
     assert "no readable session.json" in result.output
+
+
+@pytest.mark.parametrize("name, words", [
+    ("session.json", "the report is an HTML page"),
+    ("missing/page.html", "does not exist; create it"),
+    ("mine.html", "exists and is not a posecom report"),
+])
+def test_report_command_refuses_to_write_over_what_is_not_a_report(report_run, run, tmp_path,
+                                                                    name, words):
+    # a typo in --out must not turn the run's own data (or the user's file) into HTML
+    target = (report_run if name == "session.json" else tmp_path) / name
+    if name == "mine.html":
+        target.write_text("<!DOCTYPE html><title>my notes</title>")
+    before = target.read_bytes() if target.exists() else None
+    result = run("report", report_run, "--out", target)
+    assert result.exit_code == 2, result.output
+    assert words in result.output and "Traceback" not in result.output
+    assert (target.read_bytes() if target.exists() else None) == before
+
+
+def test_report_command_replaces_a_page_it_wrote(report_run, run, tmp_path):
+    page = tmp_path / "page.html"
+    assert run("report", report_run, "--out", page).exit_code == 0
+    page.write_text(page.read_text()[:5000])  # a cut page of its own: still posecom's
+    assert run("report", report_run, "--out", page).exit_code == 0
+    assert page.read_bytes() == (report_run / "report.html").read_bytes()
 
 
 def test_an_iteration_before_any_contact_has_no_fit_in_the_report():

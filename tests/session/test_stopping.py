@@ -89,8 +89,15 @@ def test_why_not_known_counts_wrapped_planes_without_a_cut_as_known():
     assert why_not_known(u, [True, True, True], 1.0, closed, 0.15) == ""
     assert why_not_known(u, [True, False, True], 1.0, closed, 0.15) == \
         "the planes of 1 candidate wrap do not cut the estimate"
-    assert why_not_known(np.array([0.01, 0.2]), [True, True], 1.0, closed, 0.15) == \
-        "u / sigma_f of 1 candidate wrap at or above the threshold 0.15 (the largest 0.200)"
+    assert why_not_known(np.array([0.01, 0.2]), [True, True], 1.0, closed, 0.15) == (
+        "u / sigma_f of 1 candidate wrap at or above the threshold 0.15 (the largest 0.200); "
+        "all of them wrapped already")
+    # which of them more wraps can still reach: the unwrapped ones
+    assert why_not_known(np.array([0.3, 0.2, 0.1]), [True, False, True], 1.0, closed, 0.15) \
+        == ("u / sigma_f of 2 candidate wraps at or above the threshold 0.15 (the largest "
+            "0.300); 1 of them wrapped already")
+    assert why_not_known(np.array([0.3, 0.2]), [False, False], 1.0, closed, 0.15).endswith(
+        "(the largest 0.300)")
     open_ = closed.copy()
     open_[0, 0, 0] = -1.0
     assert "walls" in why_not_known(u, [True, True, True], 1.0, open_, 0.15)

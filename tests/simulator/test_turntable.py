@@ -214,3 +214,25 @@ def test_placed_for_the_turntable_the_bar_is_clear_at_every_angle(default_spec, 
     TurntableScene(placed, default_spec, planes, table).check([[0, 0.2], [0, 0.2], [0, 0.1]])
     small = _box((0.05, 0.05), (0.02, 0.02, 0.03))
     assert place_for_turntable(small) is small  # already clear: as it is
+
+
+def test_a_files_turntable_in_degrees_or_millimetres_is_refused(default_spec):
+    """wraps.json's turntable is in radians and metres (the command line's angles are
+    degrees): 180 or an axis at (100, 100) is a wrong unit, said so, not 78 candidates."""
+    from posecom.errors import ConfigError, DataError
+    from posecom.region import WORKSPACE_REGION
+    from posecom.simulator.session import wrap_set_candidates
+    from posecom.simulator.turntable import Turntable
+    from posecom.wrapping.planes import planes_for_region
+
+    with pytest.raises(ConfigError, match=r"angle 180 is beyond 2 pi: the angles are in "
+                                          r"radians \(180 deg is 3.142 rad\)"):
+        Turntable.from_dict({"axis": [0.1, 0.1], "angles": [0, 180]})
+    assert Turntable.from_dict({"axis": [0.1, 0.1], "angles": [0, 3.14159]}).angles[1] > 3
+    planes = planes_for_region(default_spec, WORKSPACE_REGION)
+    doc = {"turntable": {"axis": [100.0, 100.0], "angles": [0.0, 3.14159]}}
+    with pytest.raises(DataError, match=r"wraps.json: turntable.axis: .* outside the query "
+                                        r"region's floor .* \(is it in metres\?\)"):
+        wrap_set_candidates(doc, planes, region=WORKSPACE_REGION)
+    assert len(wrap_set_candidates(dict(doc, turntable={"axis": [0.1, 0.1], "angles": [0, 3]}),
+                                   planes, region=WORKSPACE_REGION)) == 2 * len(planes)

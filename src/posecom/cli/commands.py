@@ -102,13 +102,18 @@ def main():
 
 @main.command()
 @click.option("--export", "export", nargs=2, metavar="NAME FILE",
-              help="Write the placed (world-frame) mesh of object NAME to FILE (.stl/.obj/.ply).")
+              help="Write the placed (world-frame) mesh of built-in object NAME to FILE "
+                   "(.stl, .obj, .ply, .off or .glb).")
 def objects(export):
     """List the built-in objects with their sizes, or export one."""
-    from ..scene.objects import builtin_object, export_object, list_objects
+    from ..errors import ConfigError
+    from ..scene.objects import BUILTIN_OBJECTS, builtin_object, export_object, list_objects
 
     if export:
         name, path = export
+        if name not in BUILTIN_OBJECTS:  # builtin_object's advice (a mesh file) is not for here
+            raise ConfigError(f"unknown object {name!r}; --export takes a built-in object: "
+                              f"{', '.join(BUILTIN_OBJECTS)}")
         export_object(builtin_object(name), path)
         click.echo(f"wrote {path}")
         return
@@ -183,7 +188,8 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     from ..wrapping.planner import plan_wrap
 
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
-               f" kappa <= {spec.kappa_max:g} 1/m; {len(planes)} wraps -> {out}/")
+               f" kappa <= {spec.kappa_max:g} 1/m; {len(planes)} "
+               f"{'wrap' if len(planes) == 1 else 'wraps'} -> {out}/")
     click.echo(_TABLE.format("plane", "dir", "tilt(deg)", "status", "contacts", "arm", "steps",
                              "time(ms)"))
     results = []
@@ -310,7 +316,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
     from ..budget import check_recorded, fit_seconds, human_seconds
-    from ..io.recorded import check_in_region, check_planes
+    from ..io.recorded import check_planes, check_recorded_wraps
     from ..io.rundir import RunFolder, check_data_outside
     from ..io.session import SessionWriter
     from ..io.wraps import read_wraps
@@ -324,15 +330,18 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
     chosen = options["plane_count"] is not None or options["directions"] is not None
     settings, planes = session_setup(spec, pop_session_options(options))
-    candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen)
-    check_in_region(observations, settings.region, str(data), reach=spec.reach)
+    candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen,
+                                     region=settings.region)
+    check_recorded_wraps(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data),
                  recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)
+    _warn_other_settings(data, settings)
+    source = str(Path(data).resolve())  # evaluate and report find it from any folder
     with RunFolder(out, overwrite, "estimate") as out, SessionWriter(
-            out, {"object": document.get("object", {"name": "recorded", "source": str(data)}),
-                  "robot": spec.to_dict(), "settings": settings.to_dict(), "data": str(data)},
+            out, {"object": document.get("object", {"name": "recorded", "source": source}),
+                  "robot": spec.to_dict(), "settings": settings.to_dict(), "data": source},
             figures=renderer_queue(not no_figures),
             save_iterations=save_iterations) as writer:
         click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
@@ -345,10 +354,25 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
         report_estimate(r, writer, observations, settings, out)
 
 
+def _warn_other_settings(data, settings):
+    """A warning when ``data`` is a run's wraps.json and this estimate's settings differ from
+    the run's in what shapes the estimate (then it is not the run's)."""
+    from ..io.session import run_settings_beside
+    from ..session.settings import differing_estimate_fields
+
+    recorded = run_settings_beside(data)
+    differ = differing_estimate_fields(settings, recorded) if recorded else []
+    if differ:
+        click.echo(f"warning: {data} is a run's, made with other {', '.join(differ)} (its "
+                   f"session.json): this estimate is not the run's; give the run's options "
+                   f"(e.g. --region, --method, --prior) to get it", err=True)
+
+
 @main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 def evaluate(run_dir):
-    """Metrics of a finished run against its ground truth (writes RUN_DIR/metrics.json).
+    """Metrics of a finished run against its ground truth (writes RUN_DIR/metrics.json and
+    remakes RUN_DIR/report.html with them).
 
     RUN_DIR is a `posecom run` folder, or a `posecom estimate` folder of simulated wraps (its
     object known); recorded data of a real robot have no ground truth. The metrics

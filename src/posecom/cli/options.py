@@ -111,9 +111,9 @@ def session_options(f):
                           "every plane is below it; `estimate` says whether the estimate is "
                           "known.")(f)
     f = click.option("--seed", type=int, default=0, show_default=True,
-                     help="Seeds the random choices (0..2^32-1): the initial planes, the "
-                          "random strategy and the skin noise of `run`; the random strategy's "
-                          "recommendation of `estimate`.")(f)
+                     help="Seeds the random choices of `run` (0..2^32-1): the initial "
+                          "planes, the random strategy and the skin noise (`estimate` makes "
+                          "none: it recommends the active strategy's plane).")(f)
     return _output_options(f)
 
 

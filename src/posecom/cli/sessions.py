@@ -52,12 +52,14 @@ def _session_header(obj, spec, settings, n_candidates, out):
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
                f"{n_candidates} candidate wraps -> {out}/")
+    u = "u/sf" if settings.stop == "coverage" else "u"
     click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
-               f"{'(by kind)':<31} {'max u':>6} {'fit s':>6}")
+               f"{'(by kind)':<31} {'max ' + u:>6} {'fit s':>6}")
     click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
                "walls, f free space")
-    click.echo("  why: initial, the strategy's name, or search while nothing is touched; max u: "
-               "of the planes left (- none measured)")
+    click.echo(f"  why: initial, the strategy's name, or search while nothing is touched; max "
+               f"{u}: the largest of the planes left, on the scale of --threshold "
+               f"{settings.threshold:g} (- none measured)")
 
 
 def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_count,
@@ -74,7 +76,7 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
     bar = Progress("wraps", total=n_candidates, echo=click.echo)
 
     def progress(record, session):
-        bar.step(summary_line(record, len(session.candidates)))
+        bar.step(summary_line(record, len(session.candidates), settings.stop == "coverage"))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
         save_state(out, session.explorer_, recorder, plane_count, writer.save_iterations)
@@ -101,14 +103,22 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
     low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
     click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
                f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
-    if session.stop_reason_ != "threshold" and session.continue_reason_:
-        click.echo(f"warning: the estimate is not known to be complete: "
-                   f"{session.continue_reason_}", err=True)
+    if session.stop_reason_ != "threshold":
+        _say_known(session.continue_reason_)
     if low:
         click.echo(f"warning: low confidence: {low}", err=True)
     write_report(out)
     _wait_for_figures(writer, complete=True)
     click.echo(f"score it against the true object: posecom evaluate {shlex.quote(str(out))}")
+
+
+def _say_known(why_not):
+    """At a stop other than the threshold: whether the final estimate meets the stop rule on
+    every candidate plane (``why_not`` empty), or why not."""
+    if why_not:
+        click.echo(f"warning: the estimate is not known to be complete: {why_not}", err=True)
+    else:
+        click.echo("the estimate is known: the stop rule holds on every candidate plane")
 
 
 def report_estimate(r, writer, observations, settings, out):
@@ -129,9 +139,8 @@ def report_estimate(r, writer, observations, settings, out):
                f"{a.fit_time_s:.2f} s; wrote {out}/")
     if r.next_plane is None:
         click.echo(f"no recommendation: {r.stop}")
-        if r.stop != "threshold" and r.why_not_done:  # as `posecom run` at such a stop
-            click.echo(f"warning: the estimate is not known to be complete: {r.why_not_done}",
-                       err=True)
+        if r.stop != "threshold":  # as `posecom run` at such a stop
+            _say_known(r.why_not_done)
     else:
         p = r.next_plane
         u = r.record.chosen["u"]

@@ -43,11 +43,18 @@ NOISE_LEVELS = ((0.0, 0.0), (0.0005, 0.05), (0.001, 0.1), (0.002, 0.2))
 PAPER_TABLE_SETTINGS = {k: v for k, v in PAPER_METHOD.items() if k != "region"}
 
 
+def _digits(x, digits):
+    """``x`` to ``digits`` significant digits, without an exponent (1180, not 1.18e+03)."""
+    return f"{x:.{digits}g}" if abs(x) < 10 ** digits else f"{x:.0f}"
+
+
 def _mean_sd(values):
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
     if not len(v):
         return "—"
-    return f"{v.mean():.3g} ± {v.std():.2g}" if len(v) > 1 else f"{v.mean():.3g}"
+    if len(v) == 1:
+        return _digits(v.mean(), 3)
+    return f"{_digits(v.mean(), 3)} ± {_digits(v.std(), 2)}"
 
 
 def write_table(path, header, rows):

@@ -10,13 +10,13 @@ in ``_``; :class:`LocalGPIS`, local experts, above a few thousand rows, and
 uncertainty measure u of each candidate plane. Metres in the world frame.
 """
 
+from .checks import check_observation, check_outward_normals
 from .data import (
     DEFAULT_OFFSET,
     KINDS,
     THIN_SPACING,
     TrainingSet,
     WrapObservation,
-    check_outward_normals,
     free_points,
     region_points,
     thin,
@@ -50,8 +50,8 @@ __all__ = ["DEFAULT_BOUNDS", "DEFAULT_GRID_STEP", "DEFAULT_OFFSET", "GPIS", "KIN
            "THIN_SPACING", "EllipsoidMean", "HullMean", "Isosurface", "LocalGPIS",
            "LogMarginalLikelihood", "NotFittedError", "SectionHullMean", "SparseGPIS",
            "SphereMean", "TrainingSet",
-           "WrapObservation", "ZeroMean", "check_outward_normals", "extract_isosurface",
-           "free_points", "grid_points",
+           "WrapObservation", "ZeroMean", "check_observation", "check_outward_normals",
+           "extract_isosurface", "free_points", "grid_points",
            "make_prior",
            "maximize_lbfgsb", "maximize_newton", "plane_cut", "plane_uncertainties",
            "plane_uncertainty", "region_points", "thin", "training_set"]

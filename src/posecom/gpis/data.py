@@ -46,18 +46,6 @@ FREE_POINT_REACH = 0.02
 #: the walls are covered without adding much to m (116 points on the paper's region).
 REGION_POINT_SPACING = 0.02
 
-#: Contact normals point out of the object: a contact's normal points away from the centre of
-#: its wrap's contacts for at least this share of all contacts, or the normals are refused as
-#: pointing inward (:func:`check_outward_normals`; on the simulated wraps of the 6 built-in and
-#: 24 generality objects the share was 0.87-1.00 a session; flipped, it is 0.00-0.13). Wraps of
-#: fewer than 3 contacts, and data of fewer than :data:`MIN_OUTWARD_CONTACTS` contacts, are
-#: not judged.
-OUTWARD_SHARE = 0.5
-MIN_OUTWARD_CONTACTS = 10
-#: A contact's normal decides its side where its component along the contact's offset from
-#: the wrap's centre exceeds this share of the wrap's RMS spread (m / m).
-OUTWARD_TOLERANCE = 1e-3
-
 #: Offset d (m) of the generated points along the contact normal: two arm radii, so the point
 #: above lies beyond the backbone that touched there. The choice matters (docs/estimation.md,
 #: ``benchmarks/bench_session.py --offset``): with d = 2.5 mm the likelihood picks l = 5-7 mm,
@@ -251,48 +239,6 @@ def thin(T, voxel):
     codes = np.searchsorted(np.array(sorted(KINDS)), T.kind)
     X, first, _ = voxel_groups(T.X, codes, voxel)
     return TrainingSet(X, T.y[first], T.kind[first], T.wrap[first])
-
-
-def check_outward_normals(wraps, source="the recorded wraps"):
-    """Refuse contact normals that point into the object (:data:`OUTWARD_SHARE`).
-
-    A whole-arm wrap surrounds the object's cross-section, so an outward normal points away
-    from the centre of its wrap's contacts except where the section is concave; flipped
-    normals put the points "above" the surface inside the object and the estimate inside out.
-
-    Parameters
-    ----------
-    wraps : iterable of (points, normals)
-        Each wrap's contact points and unit normals, array-likes of shape (k, 3) (m).
-    source : str
-        What the wraps are, for the message.
-
-    Raises
-    ------
-    DataError
-        When fewer than :data:`OUTWARD_SHARE` of the decided contacts point away from their
-        wrap's centre (with :data:`MIN_OUTWARD_CONTACTS` or more decided in all). A contact
-        is decided where its normal's component along the offset from the centre exceeds
-        :data:`OUTWARD_TOLERANCE` of the wrap's spread: contacts on one flat face (a partial
-        wrap across a box top) or at one point say nothing.
-    """
-    outward = total = 0
-    for points, normals in wraps:
-        p = np.asarray(points, float).reshape(-1, 3)
-        if len(p) < 3:
-            continue
-        offset = p - p.mean(axis=0)
-        spread = float(np.sqrt((offset ** 2).sum(axis=1).mean()))
-        if spread < 1e-6:  # every contact at one point (m): no side to take
-            continue
-        along = np.einsum("ij,ij->i", np.asarray(normals, float).reshape(-1, 3), offset)
-        decided = np.abs(along) > OUTWARD_TOLERANCE * spread
-        outward += int((along[decided] > 0).sum())
-        total += int(decided.sum())
-    if total >= MIN_OUTWARD_CONTACTS and outward < OUTWARD_SHARE * total:
-        raise DataError(f"{source}: {total - outward} of {total} contact normals point into "
-                        f"the object (toward the middle of their wrap's contacts): a normal "
-                        f"must point out of the object, toward the arm; flip their sign")
 
 
 def _off_surface(points, normals, offset):

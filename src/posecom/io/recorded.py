@@ -10,7 +10,7 @@ format version, a coordinate that is NaN or infinite, a normal that is zero or n
 length within :data:`UNIT_TOLERANCE`, a wrap that is an exact copy of an earlier one, a point
 farther outside the query region than the region's largest side (wrong units), a plane index
 the robot's wrap set does not have, contact normals that point into the object
-(:func:`posecom.gpis.data.check_outward_normals`). Warnings
+(:func:`posecom.gpis.checks.check_outward_normals`). Warnings
 (:class:`~posecom.errors.DataWarning`): a plane wrapped twice with different contacts (both
 are used), a recorded plane normal more than :data:`PLANE_ANGLE_TOLERANCE` from the wrap
 set's plane of the same index.
@@ -26,20 +26,25 @@ from importlib import resources
 import numpy as np
 
 from ..errors import DataError, DataWarning, ResourceError
-from ..gpis.data import check_outward_normals
+from ..gpis.checks import (
+    PLANE_ANGLE_TOLERANCE,
+    UNIT_TOLERANCE,
+    check_observation,
+    check_outward_normals,
+    first_bad_row,
+    plane_angle,
+)
 from .wraps import WRAPS_FORMAT
 
 SCHEMA_FILE = "wraps-1.schema.json"
 DOCS = "docs/wraps-json.md"
 
-#: Largest accepted deviation of a recorded normal's length from 1 (contact and plane normals).
-UNIT_TOLERANCE = 1e-3
 #: A recorded point farther outside the query region than this many times the region's largest
 #: side is an error (wrong units: millimetres read as metres put the data ~1000 x too far).
 FAR_OUTSIDE_SIDES = 1.0
-#: Angle (deg) between a recorded plane normal and the wrap set's plane of that index above
-#: which a warning says the wrap set may not be the robot's.
-PLANE_ANGLE_TOLERANCE = 1.0
+#: Largest difference (rad) between a recorded plane's tilt and its normal's angle from the
+#: vertical (the tilt's definition; 1e-3 rad is 0.06 deg, the normal's own tolerance).
+TILT_TOLERANCE = 1e-3
 #: Schema errors looked at to find the first one in document order.
 _MAX_ERRORS = 200
 
@@ -147,24 +152,6 @@ def check_schema(document, source="wraps.json"):
         raise DataError(f"{source}: {path}: {problem}; fix the data to the schema ({DOCS})")
 
 
-def _first_bad(rows, unit):
-    """(index, problem) of the first row (k, 3) not finite (or, if ``unit``, not unit)."""
-    try:
-        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
-    except OverflowError:  # an integer beyond float64 (JSON allows any)
-        rows = np.array([[float(v) if abs(v) < 1e308 else np.inf for v in r] for r in rows])
-    finite = np.isfinite(rows).all(axis=1)
-    norm = np.linalg.norm(np.where(finite[:, None], rows, 0.0), axis=1)
-    bad = ~finite | (unit & (np.abs(norm - 1.0) > UNIT_TOLERANCE))
-    if not bad.any():
-        return None, None
-    i = int(np.argmax(bad))
-    if not finite[i]:
-        v = rows[i][~np.isfinite(rows[i])][0]
-        return i, "NaN" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return i, "zero vector" if norm[i] < 1e-12 else f"not a unit vector (norm {norm[i]:.4g})"
-
-
 _FIX = {"point": "every coordinate must be a finite number (m); fix or drop that contact",
         "normal": f"a normal must be a finite outward unit vector (length 1 within "
                   f"{UNIT_TOLERANCE:g}); fix or normalise it",
@@ -176,7 +163,7 @@ def _check_plane(where, plane, source):
     """A plane's unit normal, point and tilt, if given, finite (``where`` names it)."""
     for key, unit in (("normal", True), ("point", False)):
         if key in plane:
-            _, problem = _first_bad([plane[key]], unit)
+            _, problem = first_bad_row([plane[key]], unit)
             if problem:
                 fix = ("a plane's normal must be a finite unit vector" if unit
                        else "it must be a finite point of the plane (m)")
@@ -190,6 +177,12 @@ def _check_plane(where, plane, source):
                 if 0 < tilt <= 90 else "")
         raise DataError(f"{source}: {where}.tilt: {tilt:g} is not a tilt from the table in "
                         f"radians, 0 to pi/2{hint}; fix it or leave the key out")
+    if "tilt" in plane and "normal" in plane:  # the tilt is the normal's angle from vertical
+        of_normal = math.acos(min(1.0, abs(float(plane["normal"][2]))))
+        if abs(tilt - of_normal) > TILT_TOLERANCE:
+            raise DataError(f"{source}: {where}.tilt: {tilt:g} rad, but its normal is "
+                            f"{of_normal:.4g} rad ({math.degrees(of_normal):.1f} deg) from the "
+                            f"table's: one of the two is wrong; fix it or leave the tilt out")
 
 
 def _check_wrap_set(entries, source):
@@ -209,11 +202,11 @@ def _check_wrap(i, wrap, source):
     contacts = wrap["contacts"]
     for key, unit in (("point", False), ("normal", True), ("tangent", False)):
         rows = [c.get(key, [0.0, 0.0, 0.0]) for c in contacts]
-        j, problem = _first_bad(rows, unit)
+        j, problem = first_bad_row(rows, unit)
         if problem:
             raise DataError(f"{source}: wraps[{i}].contacts[{j}].{key}: {problem}; {_FIX[key]}")
     for key in ("arm_points", "swept_points"):
-        j, problem = _first_bad(wrap.get(key, []), False)
+        j, problem = first_bad_row(wrap.get(key, []), False)
         if problem:
             raise DataError(f"{source}: wraps[{i}].{key}[{j}]: {problem}; {_FIX['arm']}")
 
@@ -308,6 +301,15 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
                             f"in metres, or the --region that holds the object")
 
 
+def check_recorded_wraps(observations, region, source="wraps.json", reach=None):
+    """:func:`check_in_region` (wrong units first), then each wrap's physical checks
+    (:func:`posecom.gpis.checks.check_observation`: contacts on the wrap's plane, one wrap's
+    normals out of the object), the wrap named as in the file."""
+    check_in_region(observations, region, source, reach)
+    for i, obs in enumerate(observations):
+        check_observation(obs, f"{source}: wraps[{i}]")
+
+
 def check_planes(observations, candidates, source="wraps.json", recorded_set=False):
     """Refuse plane indices the wrap set does not have; warn on a plane that is not the set's.
 
@@ -334,8 +336,7 @@ def check_planes(observations, candidates, source="wraps.json", recorded_set=Fal
                             f" for this region); record the index of the robot's plane (and "
                             f"list it in wrap_set), or give --planes/--region of the robot's "
                             f"wrap set")
-        cos = abs(float(np.dot(plane.normal, obs.plane_normal)))
-        angle = math.degrees(math.acos(min(1.0, cos)))
+        angle = plane_angle(plane.normal, obs.plane_normal)
         if angle > PLANE_ANGLE_TOLERANCE:
             off.append((i, angle, obs.plane_index))
     if off:  # one warning for all of them: a wrong --planes puts most wraps off their plane

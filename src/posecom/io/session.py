@@ -5,6 +5,7 @@ iteration, atomically), so an error or an interrupt keeps what was already compu
 """
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -133,13 +134,31 @@ def points_by_kind(points):
                       ("region", "r"), ("free", "f"))).join("()")
 
 
-def summary_line(record, total_wraps):
-    """The progress line printed per wrap."""
+def run_settings_beside(data):
+    """The settings dict of the run whose ``wraps.json`` ``data`` is (its ``session.json``
+    beside it), or None if it is no run's."""
+    path = Path(data).parent / "session.json"
+    if Path(data).name != "wraps.json" or not path.is_file():
+        return None
+    try:
+        settings = json.loads(path.read_text()).get("settings")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return settings if isinstance(settings, dict) else None
+
+
+def summary_line(record, total_wraps, relative=True):
+    """The progress line printed per wrap; its u column is the largest u of the planes left,
+    divided by the fit's sigma_f if ``relative`` (the coverage rule's scale, on which its
+    threshold is; the paper's rule compares u itself)."""
     p = record.points
     u = record.chosen["max_u"] if record.chosen else None
     if u is None and record.uncertainties:
         finite = [v for v in record.uncertainties.values() if np.isfinite(v)]
         u = max(finite) if finite else None
+    sigma_f = record.hyperparameters.get("sigma_f")
+    if u is not None and relative:
+        u = u / sigma_f if sigma_f else None
     u_text = "   -  " if u is None else f"{u:6.3f}"
     return (f"{record.number:>3}/{total_wraps:<3} {record.plane.key:>8} {record.why:<10} "
             f"{record.status:<8} {sum(p.values()):>5} {points_by_kind(p)}  {u_text}  "

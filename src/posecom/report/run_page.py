@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.wraps import WRAP_DIRECTIONS
-from .page import MAX_REPORT_BYTES, asset, render, table, write_page
+from .page import MAX_REPORT_BYTES, asset, check_page_path, render, table, write_page
 from .run_data import POINT_KINDS, load_run, plane_polygon
 
 #: Lengths in the page are integers of this many metres (0.1 mm), std of ``STD_UNIT``.
@@ -233,8 +233,8 @@ def write_run_report(run_dir, path=None, step=None):
     size : int
         Bytes written; a page over :data:`MAX_REPORT_BYTES` says so in its notes.
     """
-    run = load_run(run_dir, step)
-    path = Path(path) if path is not None else Path(run_dir) / "report.html"
+    path = check_page_path(Path(run_dir) / "report.html" if path is None else path)
+    run = load_run(run_dir, step)  # the path checked first: a refusal before the slow part
     name = run.session.get("object", {}).get("name", "run")
     title = f"posecom: {name}, {_wraps(run.session)} wraps"
     if step:

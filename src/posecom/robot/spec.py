@@ -48,6 +48,44 @@ def base_pose(tangent=(1.0, 0.0, 0.0), origin=(0.0, 0.0, 0.0)):
     return base
 
 
+#: Plausible sizes of a tabletop continuum arm: field -> (low, high, unit, the range in words).
+#: Generous (the presets use radius 2.5 mm, sections 2-15 cm, kappa_max 10-100 1/m, arm points
+#: every 2 cm): they are there to refuse a robot file written in other units, not to judge a
+#: design.
+PLAUSIBLE = {
+    "radius": (5e-4, 0.05, "m", "0.5 mm to 5 cm"),
+    "s_min": (1e-3, 1.0, "m", "1 mm to 1 m"),
+    "s_max": (0.01, 1.0, "m", "1 cm to 1 m"),
+    "kappa_max": (0.1, 2000.0, "1/m", "tightest bend radii 10 m to 0.5 mm"),
+    "arm_point_spacing": (1e-3, 0.2, "m", "1 mm to 20 cm"),
+}
+
+
+def _unit_hint(key, value):
+    """The likely cause of an implausible ``value`` of the field ``key``."""
+    if key == "kappa_max":
+        bend = 1.0 / value
+        bend = f"{bend:.3g} m" if bend >= 1.0 else f"{1e3 * bend:.3g} mm"
+        return (f"it allows bends of {bend} radius; kappa is 1 / bend radius in 1/m "
+                f"(1 cm^-1 = 100 1/m)")
+    low, high = PLAUSIBLE[key][:2]
+    guesses = [f"{unit} ({value * factor:g} m)" for unit, factor in
+               (("millimetres", 1e-3), ("centimetres", 1e-2)) if low <= value * factor <= high]
+    return "the robot file's lengths are in metres" + (
+        f": was it in {' or '.join(guesses)}?" if guesses else "")
+
+
+def _implausible(spec):
+    """One message for each size of ``spec`` outside :data:`PLAUSIBLE`."""
+    problems = []
+    for key, (low, high, unit, words) in PLAUSIBLE.items():
+        value = getattr(spec, key)
+        if not low <= value <= high:
+            problems.append(f"{key} {value:g} {unit} is not a continuum arm's (plausible "
+                            f"{low:g} to {high:g} {unit}, {words}); {_unit_hint(key, value)}")
+    return problems
+
+
 @dataclasses.dataclass(frozen=True)
 class RobotSpec:
     """A continuum arm of ``n_sections`` constant-curvature sections covered by a tactile skin.
@@ -75,6 +113,17 @@ class RobotSpec:
         Horizontal direction of the arm at its base (the base point is the world origin).
     name : str
         Preset name or ``"custom"``.
+
+    Raises
+    ------
+    ConfigError
+        On a value out of range. Besides the hard limits (positive, ``s_min < s_max``,
+        ``contact_tolerance < radius``), the sizes must be plausible for a tabletop continuum
+        arm (:data:`PLAUSIBLE`), so that a file in millimetres or centimetres is refused:
+        radius 0.5 mm to 5 cm, s_min 1 mm to 1 m, s_max 1 cm to 1 m, kappa_max 0.1 to
+        2000 1/m (tightest bend radii 10 m to 0.5 mm), arm_point_spacing 1 mm to 20 cm.
+        taxel_spacing is bounded above by ``2 * radius + 0.01`` and below by the training-point
+        budget (:func:`posecom.budget.check_taxels`).
     """
 
     n_sections: int = 4
@@ -106,6 +155,7 @@ class RobotSpec:
             problems.append(f"name must be a string, got {self.name!r}")
         if problems:
             raise ConfigError("; ".join(problems))
+        problems = _implausible(self)
         if self.s_min >= self.s_max:
             problems.append(f"s_min ({self.s_min}) must be below s_max ({self.s_max})")
         if self.contact_tolerance >= self.radius:

@@ -11,6 +11,8 @@ robot can work on an object, and ``export_object`` writes the placed mesh.
 
 import dataclasses
 import math
+import os
+import uuid
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,6 +22,7 @@ import numpy as np
 import trimesh
 from scipy.interpolate import PchipInterpolator
 
+from posecom.budget import check_mesh_faces, file_face_count
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
 from posecom.region import DEFAULT_REGION, check_region
 from posecom.scene.geometry import SurfaceDistance, profile_arc, profile_line, revolve
@@ -280,6 +283,9 @@ def _read(path):
         raise MeshError(f"mesh file not found: {path}; check the path")
     if path.stat().st_size == 0:
         raise MeshError(f"mesh file {path} is empty (0 bytes); export the mesh again")
+    declared = file_face_count(path)  # from the header or a scan: before trimesh parses it
+    if declared is not None:
+        check_mesh_faces(declared, path)
     try:
         loaded = trimesh.load(path, process=False)
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
@@ -294,6 +300,7 @@ def _read(path):
                             f"export a triangle mesh")
         raise MeshError(f"mesh file {path} has no vertices (empty or not a mesh); export the "
                         f"mesh again")
+    check_mesh_faces(sum(len(m.faces) for m in meshes), path)  # other formats, split polygons
     v = np.concatenate([np.asarray(m.vertices, dtype=np.float64) for m in meshes])
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
     f = np.concatenate([np.asarray(m.faces, dtype=np.int64) + o
@@ -391,6 +398,10 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
         File missing or unreadable, empty, without faces, with NaN/inf vertices or degenerate.
     ConfigError
         If ``scale`` is not a positive finite number.
+    ResourceError
+        More faces than :func:`posecom.budget.max_mesh_faces` (1,000,000 unless
+        ``POSECOM_MAX_FACES``): for PLY, OFF, STL and OBJ known from the file before it is parsed,
+        for other formats right after reading, before any work on the mesh.
     """
     path = Path(path)
     try:
@@ -432,23 +443,42 @@ def load_mesh(path, *, scale=1.0, fit_region=False, recentre=True, y_up=False,
                                                          "winding number)"))
 
 
+#: Extensions :func:`export_object` writes (trimesh's exporters that need no extra package and
+#: write one file; .xyz, .dae, .3mf and .gltf do not).
+EXPORT_FORMATS = (".stl", ".obj", ".ply", ".off", ".glb")
+
+
 def export_object(obj, path):
-    """Write the placed (world-frame) mesh; the format follows the extension (.stl, .obj, .ply...).
+    """Write the placed (world-frame) mesh in the format of its extension (:data:`EXPORT_FORMATS`).
 
     OBJ is written with 15 decimals (float64 survives); trimesh's binary PLY and STL store
-    float32 (about 1e-8 m at these sizes).
+    float32 (about 1e-8 m at these sizes). The extension is checked and the mesh encoded before
+    anything is written, then the file is written beside ``path`` and renamed into place: a
+    failure leaves no file, and an existing ``path`` as it was.
 
     Raises
     ------
     MeshError
-        If the extension is not a format trimesh writes or the file cannot be written.
+        If the extension is not one of :data:`EXPORT_FORMATS` or the file cannot be written.
     """
     path = Path(path)
-    file_type = path.suffix.lstrip(".").lower() or None
+    formats = ", ".join(EXPORT_FORMATS)
+    if path.suffix.lower() not in EXPORT_FORMATS:
+        what = (f"{path.suffix} is not a mesh format posecom writes" if path.suffix
+                else "no extension")
+        raise MeshError(f"cannot write {path} ({what}); name the file with one of {formats}")
+    file_type = path.suffix.lstrip(".").lower()
     options = {"digits": 15} if file_type == "obj" else {}  # OBJ is text: keep float64 digits
+    data = obj.mesh.export(file_type=file_type, **options)
+    data = data.encode() if isinstance(data, str) else data
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        obj.mesh.export(path, file_type=file_type, **options)
-    except Exception as exc:  # unknown format, unwritable path
-        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise MeshError(f"cannot write {path} ({reason}); use .stl, .obj or .ply in a writable "
-                        f"folder") from exc
+        with open(tmp, "xb") as f:  # mode x, not mkstemp: the file's mode follows the umask
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException as exc:  # an interrupt too: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise MeshError(f"cannot write {path} ({exc.strerror or exc}); choose a writable "
+                            f"folder that exists") from exc
+        raise

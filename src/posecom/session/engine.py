@@ -37,7 +37,8 @@ import dataclasses
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from ..gpis.data import SWEEPING_DIRECTIONS, check_outward_normals
+from ..gpis.checks import check_observation, check_outward_normals, warn_other_plane
+from ..gpis.data import SWEEPING_DIRECTIONS
 from ..gpis.local import REOPTIMISE_GROWTH
 from .explore import (
     Assessment,
@@ -49,7 +50,6 @@ from .explore import (
     same_training_set,
     session_training_set,
 )
-from .explore import refit as refit_model
 from .settings import CandidatePlane, SessionSettings
 from .strategies import make_strategy
 
@@ -205,7 +205,25 @@ class Explorer:
         if self.stop_reason_ is not None:
             raise ConfigError(f"the session has stopped ({self.stop_reason_}); start a new "
                               f"Explorer to wrap more")
+        check_observation(observation)
+        if not (isinstance(wrap_time_ms, int | float) and np.isfinite(wrap_time_ms)
+                and wrap_time_ms >= 0):
+            raise DataError(f"wrap_time_ms must be a finite time >= 0 (ms), got "
+                            f"{wrap_time_ms!r}")
+        kept = (list(self.available_), list(self.observations_), list(self.initial_),
+                self.continue_reason_)
+        try:
+            return self._tell(observation, wrap_time_ms, plane)
+        except BaseException as err:  # a failed tell (or a Ctrl-C in its fit) leaves no trace
+            if not getattr(err, "wrap_kept", False):
+                (self.available_, self.observations_, self.initial_,
+                 self.continue_reason_) = kept
+            raise
+
+    def _tell(self, observation, wrap_time_ms, plane):
+        """:meth:`tell` after its checks (the state restored by the caller if this raises)."""
         plane = self._take(observation.key if plane is None else plane.key)
+        warn_other_plane(plane, observation)
         self._drop_if_swept(observation, plane)
         nxt = self._next
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
@@ -314,6 +332,8 @@ class Explorer:
         if not observations:
             raise DataError("the recorded data hold no wraps")
         check_outward_normals((o.contact_points, o.contact_normals) for o in observations)
+        for i, o in enumerate(observations):  # then each wrap: all flipped is said as such
+            check_observation(o, f"the recorded wraps[{i}]")
         keys = {c.key for c in self.available_}
         for o in observations:
             if o.key in keys:
@@ -366,8 +386,10 @@ class Explorer:
             return pending
         done, limit = len(self.observations_), self.settings.max_wraps
         if not self.available_ or (limit is not None and done >= limit):
-            raise DataError(f"no contact in any of the {done} wraps: the robot never touched "
+            err = DataError(f"no contact in any of the {done} wraps: the robot never touched "
                             f"the object (is it within reach of the wrapping planes?)")
+            err.wrap_kept = True  # the end of the session, not a bad wrap: tell keeps it
+            raise err
         tilt = np.array([c.tilt for c in self.available_], dtype=float)
         return Step(self.available_[int(np.argmin(np.nan_to_num(tilt, nan=np.inf)))], "search")
 
@@ -468,27 +490,8 @@ class Explorer:
         DataError
             If ``state`` is not an engine state.
         """
-        from .state import restore
+        from .state import rebuild, restore
 
         explorer = restore(cls, state, strategy, candidates)
-        explorer._rebuild(explorer.optimised_at_)
+        rebuild(explorer, explorer.optimised_at_)
         return explorer
-
-    def _rebuild(self, optimised_at=None):
-        """T and the model of the saved state, refitted at its hyperparameters (a scalable
-        model with the size of T its hyperparameters were last optimised on, so its schedule
-        goes on as before)."""
-        self.isosurfaces_ = [None] * len(self.iterations_)
-        if self.warm_start_ is None:
-            return
-        T, model = refit_model(self.observations_, self.settings, self.warm_start_,
-                               steering=self.stop_reason_ is None)
-        if optimised_at is not None and hasattr(model, "optimised_at_"):
-            model.optimised_at_ = int(optimised_at)
-        self.training_set_, self.model_ = T, model
-        if self.stop_reason_ is not None:  # the final estimate, for the Stop
-            self.assessment_ = measure(T, model, self.available_, self.settings)
-            self.isosurfaces_[-1] = self.assessment_.isosurface
-        else:  # the steering estimate, which a wrap that touches nothing keeps
-            self.assessment_ = measure(T, model, self.available_, self.settings,
-                                       vertex_std=False, step=self.settings.steering_step)

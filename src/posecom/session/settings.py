@@ -130,6 +130,22 @@ class CandidatePlane:
                 "normal": np.asarray(self.normal).tolist()}
 
 
+#: The settings that only steer a session (which planes, how many, the steering fits); the
+#: others shape the estimate of given wraps and whether it is known.
+STEERING_FIELDS = ("strategy", "n_initial", "seed", "max_wraps", "steering_grid_factor",
+                   "subsample_fits", "single_steering")
+
+
+def differing_estimate_fields(settings, recorded):
+    """The fields that shape the estimate on which ``settings`` and a run's recorded
+    settings (``session.json``'s dict) differ: its estimate is not this one."""
+    import json
+
+    mine = settings.to_dict()
+    return [k for k, v in mine.items() if k not in STEERING_FIELDS and k in recorded
+            and json.dumps(recorded[k]) != json.dumps(v)]
+
+
 @dataclasses.dataclass(frozen=True)
 class SessionSettings:
     """Settings of a session (all SI units).

@@ -48,7 +48,11 @@ def restore(cls, state, strategy=None, candidates=None):
     from ..io.wraps import observation_from_record
 
     if not isinstance(state, dict) or state.get("format") != ENGINE_FORMAT:
-        raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})")
+        inner = isinstance(state, dict) and isinstance(state.get("explorer"), dict)
+        raise DataError(f"not a posecom engine state (format {ENGINE_FORMAT!r})" + (
+            f"; this is a run's state.json ({state.get('format')!r}): its engine state is "
+            f"state['explorer'] (or resume the run: posecom run --resume --out RUN)"
+            if inner else ""))
     name = state.get("strategy")
     if strategy is None and name not in BUILTIN_STRATEGIES:
         raise ConfigError(f"the state's strategy {name!r} is not built in: pass it again, "
@@ -96,3 +100,26 @@ def _plane_of(record, by_key):
         return by_key[key]
     return CandidatePlane(int(record["index"]), record["direction"], np.zeros(3),
                           np.array(record["normal"], float), float(record["tilt"]))
+
+
+def rebuild(explorer, optimised_at=None):
+    """T and the model of a restored state, refitted at its hyperparameters (a scalable
+    model with the size of T its hyperparameters were last optimised on, so its schedule
+    goes on as before); the assessment the engine continues from."""
+    from .explore import measure, refit
+
+    e = explorer
+    e.isosurfaces_ = [None] * len(e.iterations_)
+    if e.warm_start_ is None:
+        return
+    T, model = refit(e.observations_, e.settings, e.warm_start_,
+                     steering=e.stop_reason_ is None)
+    if optimised_at is not None and hasattr(model, "optimised_at_"):
+        model.optimised_at_ = int(optimised_at)
+    e.training_set_, e.model_ = T, model
+    if e.stop_reason_ is not None:  # the final estimate, for the Stop
+        e.assessment_ = measure(T, model, e.available_, e.settings)
+        e.isosurfaces_[-1] = e.assessment_.isosurface
+    else:  # the steering estimate, which a wrap that touches nothing keeps
+        e.assessment_ = measure(T, model, e.available_, e.settings, vertex_std=False,
+                                step=e.settings.steering_step)

@@ -140,9 +140,17 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     -------
     str
     """
-    u = np.asarray(final_u, float).copy()
-    u[np.asarray(wrapped, bool) & ~np.isfinite(u)] = 0.0
-    return check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max, unsupported)[1]
+    u, wrapped = np.asarray(final_u, float).copy(), np.asarray(wrapped, bool)
+    u[wrapped & ~np.isfinite(u)] = 0.0
+    reason = check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max, unsupported)[1]
+    if reason.startswith("u / sigma_f of"):  # say which of them more wraps can still reach
+        high = wrapped & (relative_uncertainties(u, sigma_f) >= threshold)
+        n, total = int(high.sum()), int((relative_uncertainties(u, sigma_f) >= threshold).sum())
+        if n == total:
+            reason += "; all of them wrapped already"
+        elif n:
+            reason += f"; {n} of them wrapped already"
+    return reason
 
 
 def reads_wrapped_u(final_u, wrapped, grid_mean, rule=DEFAULT_STOP, sigma_f=None,

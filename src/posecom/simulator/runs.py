@@ -200,8 +200,9 @@ def finish(writer, assessment, stop_reason, out, settings):
     if isosurface.empty:
         writer.fail("the region holds no surface: the estimate's mean has no zero crossing "
                     "near the contacts")
-        raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/); widen "
-                           "the region or check the data")
+        raise PosecomError(f"the region holds no surface of the estimate (wrote {out}/): too "
+                           "few contacts to enclose a shape (more wraps), or contacts the "
+                           "region does not hold (check the data's units and --region)")
     return reason
 
 

@@ -9,7 +9,7 @@ simulated session and a real robot's recorded one take one path.
 import numpy as np
 
 from ..budget import check_training_points, settings_region_points, training_points
-from ..errors import MeshError
+from ..errors import ConfigError, DataError, MeshError
 from ..io.wraps import observation_from_record
 from ..region import WORKSPACE_REGION, region_name
 from ..scene.placement import applied_scale, scale_hint
@@ -112,7 +112,7 @@ def uses_recorded_wrap_set(document, recorded=True):
     return bool(recorded and document.get("turntable") is None and document.get("wrap_set"))
 
 
-def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
+def wrap_set_candidates(document, planes, source="wraps.json", recorded=True, region=None):
     """The candidates of recorded wraps: the document's ``wrap_set`` if it has one (and
     ``recorded``), else ``planes``; with the document's ``turntable``, every plane of ``planes``
     at every table angle (:mod:`posecom.simulator.turntable`; the wraps are then in the object
@@ -126,6 +126,8 @@ def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
         The robot's wrap set as the options give it.
     recorded : bool
         Take the document's own wrap set where it has one (False: the user chose ``planes``).
+    region : array-like, shape (3, 2), optional
+        The query region (m): a turntable's axis must stand on its floor.
     """
     from ..io.wraps import recorded_wrap_set
 
@@ -143,8 +145,13 @@ def wrap_set_candidates(document, planes, source="wraps.json", recorded=True):
                       stacklevel=2)
     from .turntable import Turntable
 
-    return run_candidates(planes, Turntable.from_dict(document["turntable"],
-                                                      f"{source}: turntable"))
+    table = Turntable.from_dict(document["turntable"], f"{source}: turntable")
+    if region is not None:
+        try:
+            table.check_region(region)
+        except ConfigError as err:  # the file's axis, not an option: say where it is
+            raise DataError(f"{source}: turntable.axis: {err} (is it in metres?)") from None
+    return run_candidates(planes, table)
 
 
 def simulated_session(obj, spec, settings, planes=None, on_wrap=None, on_iteration=None,

@@ -105,12 +105,18 @@ class Turntable:
     def from_dict(cls, d, source="turntable"):
         """Inverse of :meth:`to_dict`; a one-line ConfigError on a malformed entry."""
         try:
-            return cls(tuple(d["axis"]), tuple(d["angles"]))
+            table = cls(tuple(d["axis"]), tuple(d["angles"]))
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, ConfigError):
                 raise ConfigError(f"{source}: {err}") from None
             raise ConfigError(f"{source}: needs 'axis' [x, y] (m) and 'angles' [rad, ...] "
                               f"({type(err).__name__}: {err})") from None
+        beyond = [a for a in table.angles if abs(a) > 2 * math.pi + ANGLE_TOLERANCE]
+        if beyond:  # the file's angles are radians; the command line's degrees
+            raise ConfigError(f"{source}: angle {beyond[0]:g} is beyond 2 pi: the angles are "
+                              f"in radians ({beyond[0]:g} deg is "
+                              f"{math.radians(beyond[0]):.4g} rad)")
+        return table
 
 
 def parse_turntable(angles_deg, axis=None, default_axis=None, region=None):

@@ -1,0 +1,183 @@
+"""Physical checks of the wraps the estimator is given, recorded or told one at a time.
+
+The same rules for ``posecom estimate``'s reader (:mod:`posecom.io.recorded`) and for
+:meth:`posecom.session.engine.Explorer.tell`: a bad reading is refused, with the wrap and the
+field named, before it enters T (docs/reliability.md).
+"""
+
+import warnings
+
+import numpy as np
+
+from ..errors import DataError, DataWarning
+
+#: Contact normals point out of the object: a contact's normal points away from the centre of
+#: its wrap's contacts for at least this share of all decided contacts, or the normals are
+#: refused as pointing inward (:func:`check_outward_normals`; on the simulated wraps of the 6
+#: built-in and 24 generality objects the share was 0.87-1.00 a session; flipped, it is
+#: 0.00-0.13). Wraps of fewer than 3 contacts, and sets of fewer than
+#: :data:`MIN_OUTWARD_CONTACTS` decided contacts, are not judged.
+OUTWARD_SHARE = 0.5
+MIN_OUTWARD_CONTACTS = 10
+#: The same of one wrap's own contacts, about their median (:func:`check_outward_wrap`): a
+#: wrap across a concave side has fewer outward, and on the 1,217 simulated wraps of 10 or more
+#: decided contacts of 42 objects (the built-ins on both regions, the generality set, held-out
+#: draw 1) the lowest share was 0.20 (pb_rand_827), the next 0.25 and 0.26: half of the
+#: lowest. A wrap that points mostly outward, flipped, falls below it.
+OUTWARD_WRAP_SHARE = 0.1
+#: A contact's normal decides its side where its component along the contact's offset from
+#: the wrap's centre exceeds this share of the wrap's RMS spread (m / m).
+OUTWARD_TOLERANCE = 1e-3
+
+#: A wrap's contacts lie on its plane, within the arm's radius (the backbone is on the plane,
+#: the surface it touches a radius away); a median distance beyond this (m) says the plane
+#: recorded is not the one the wrap was made on. On the simulated wraps above the largest
+#: median was 3.0 mm; a real arm also bends out of its plane under load.
+MAX_OFF_PLANE = 0.03
+
+#: Tolerance on the norm of a unit vector (the reader's and ``tell``'s).
+UNIT_TOLERANCE = 1e-3
+#: Angle (deg) between a wrap's plane normal and that of the candidate (or the wrap set's
+#: plane) it is given as, above which a warning says it may be another plane's wrap.
+PLANE_ANGLE_TOLERANCE = 1.0
+
+
+def plane_angle(normal, other):
+    """Angle (deg) between two planes of unit normals ``normal`` and ``other`` (0-90)."""
+    cos = abs(float(np.dot(normal, other)))
+    return float(np.degrees(np.arccos(min(1.0, cos))))
+
+
+def warn_other_plane(candidate, observation):
+    """A DataWarning if ``observation``'s plane is more than PLANE_ANGLE_TOLERANCE from that of
+    the candidate it is told as (its points are used as they are; its label may be wrong)."""
+    angle = plane_angle(candidate.normal, observation.plane_normal)
+    if angle > PLANE_ANGLE_TOLERANCE:
+        warnings.warn(f"the wrap told as plane {candidate.key}: its plane is {angle:.1f} deg "
+                      f"from that candidate's; tell it as the plane it was made on",
+                      DataWarning, stacklevel=4)
+
+
+def _outward(points, normals, centre=np.mean):
+    """(outward, decided) contacts of one wrap (0, 0 when it cannot be judged), about the
+    ``centre`` of its contacts (the mean, or the median: one stray point cannot move it)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) < 3:
+        return 0, 0
+    offset = p - centre(p, axis=0)
+    spread = float(np.sqrt((offset ** 2).sum(axis=1).mean()))
+    if spread < 1e-6:  # every contact at one point (m): no side to take
+        return 0, 0
+    along = np.einsum("ij,ij->i", np.asarray(normals, float).reshape(-1, 3), offset)
+    decided = np.abs(along) > OUTWARD_TOLERANCE * spread
+    return int((along[decided] > 0).sum()), int(decided.sum())
+
+
+def check_outward_normals(wraps, source="the recorded wraps"):
+    """Refuse contact normals that point into the object (:data:`OUTWARD_SHARE` of all).
+
+    A whole-arm wrap surrounds the object's cross-section, so an outward normal points away
+    from the centre of its wrap's contacts except where the section is concave; flipped
+    normals put the points "above" the surface inside the object and the estimate inside out.
+
+    Parameters
+    ----------
+    wraps : iterable of (points, normals)
+        Each wrap's contact points and unit normals, array-likes of shape (k, 3) (m).
+    source : str
+        What the wraps are, for the message.
+
+    Raises
+    ------
+    DataError
+        When fewer than :data:`OUTWARD_SHARE` of the decided contacts point away from their
+        wrap's centre (with :data:`MIN_OUTWARD_CONTACTS` or more decided in all). A contact
+        is decided where its normal's component along the offset from the centre exceeds
+        :data:`OUTWARD_TOLERANCE` of the wrap's spread: contacts on one flat face (a partial
+        wrap across a box top) or at one point say nothing.
+    """
+    counts = [_outward(p, n) for p, n in wraps]
+    outward, total = sum(c[0] for c in counts), sum(c[1] for c in counts)
+    if total >= MIN_OUTWARD_CONTACTS and outward < OUTWARD_SHARE * total:
+        raise DataError(f"{source}: {total - outward} of {total} contact normals point into "
+                        f"the object (toward the middle of their wrap's contacts): {_FLIP}")
+
+
+def check_outward_wrap(points, normals, name):
+    """Refuse one wrap whose normals point into the object: of its contacts decided about
+    their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS` or more, fewer
+    than :data:`OUTWARD_WRAP_SHARE` outward."""
+    out, decided = _outward(points, normals, np.median)
+    if decided >= MIN_OUTWARD_CONTACTS and out < OUTWARD_WRAP_SHARE * decided:
+        raise DataError(f"{name}: {decided - out} of its {decided} contact normals point into "
+                        f"the object (toward the middle of its contacts): {_FLIP} in that wrap")
+
+
+_FLIP = "a normal must point out of the object, toward the arm; flip their sign"
+
+
+def check_on_plane(points, plane_point, plane_normal, name):
+    """Refuse a wrap whose contacts lie off its plane (median distance > MAX_OFF_PLANE)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if not len(p):
+        return
+    off = float(np.median(np.abs((p - np.asarray(plane_point, float))
+                                 @ np.asarray(plane_normal, float))))
+    if off > MAX_OFF_PLANE:
+        raise DataError(f"{name}: its contacts lie {off * 100:.1f} cm from its plane (median; "
+                        f"at most {MAX_OFF_PLANE * 100:g} cm, the arm lies on the plane): the "
+                        f"plane's point and normal are not those of the wrap; record the plane "
+                        f"the wrap was made on (m, unit normal)")
+
+
+def first_bad_row(rows, unit):
+    """(index, problem) of the first row (k, 3) not finite (or, if ``unit``, not unit);
+    (None, None) if every row is good."""
+    try:
+        rows = np.asarray(rows, dtype=float).reshape(-1, 3)
+    except OverflowError:  # an integer beyond float64 (JSON allows any)
+        rows = np.array([[float(v) if abs(v) < 1e308 else np.inf for v in r] for r in rows])
+    finite = np.isfinite(rows).all(axis=1)
+    norm = np.linalg.norm(np.where(finite[:, None], rows, 0.0), axis=1)
+    bad = ~finite | (unit & (np.abs(norm - 1.0) > UNIT_TOLERANCE))
+    if not bad.any():
+        return None, None
+    i = int(np.argmax(bad))
+    if not finite[i]:
+        v = rows[i][~np.isfinite(rows[i])][0]
+        return i, "NaN" if np.isnan(v) else ("inf" if v > 0 else "-inf")
+    return i, "zero vector" if norm[i] < 1e-12 else f"not a unit vector (norm {norm[i]:.4g})"
+
+
+def check_observation(observation, source="the wrap told"):
+    """Refuse a :class:`~posecom.gpis.data.WrapObservation` that is not a physical wrap.
+
+    Shapes, finite values, unit normals, contacts on the wrap's plane and normals that point
+    out of the object; the message names the field and the row.
+
+    Raises
+    ------
+    DataError
+    """
+    fields = (("plane_point", False), ("plane_normal", True), ("contact_points", False),
+              ("contact_normals", True), ("arm_points", False), ("swept_points", False))
+    for field, unit in fields:
+        value = np.asarray(getattr(observation, field), dtype=float)
+        if value.ndim not in (1, 2) or value.shape[-1] != 3 or (
+                field.startswith("plane") and value.shape != (3,)):
+            raise DataError(f"{source}: {field} has shape {value.shape}; expected "
+                            f"{'(3,)' if field.startswith('plane') else '(k, 3)'} (m)")
+        i, problem = first_bad_row(value, unit)
+        if problem:
+            row = "" if field.startswith("plane") else f"[{i}]"
+            raise DataError(f"{source}: {field}{row}: {problem}; a wrap's points are finite "
+                            f"(m) and its normals unit vectors")
+    k = (len(np.reshape(observation.contact_points, (-1, 3))),
+         len(np.reshape(observation.contact_normals, (-1, 3))))
+    if k[0] != k[1]:
+        raise DataError(f"{source}: {k[0]} contact points but {k[1]} contact normals; give "
+                        f"one normal per contact")
+    check_on_plane(observation.contact_points, observation.plane_point,
+                   observation.plane_normal, f"{source} (plane {observation.key})")
+    check_outward_wrap(observation.contact_points, observation.contact_normals,
+                       f"{source} (plane {observation.key})")
