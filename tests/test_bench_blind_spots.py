@@ -3,23 +3,14 @@
 ``benchmarks/`` is not a package: the modules are loaded from their files.
 """
 
-import importlib.util
 import math
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
-ROOT = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from benchmark_module import load_benchmark as _load
 
 
 @pytest.mark.parametrize("mesh, length", [

@@ -2,19 +2,13 @@
 value or member name is one line before any session runs (the module is loaded from its
 file: ``benchmarks/`` is not a package)."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_generality.py"
+from benchmark_module import load_benchmark
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_generality", PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("bench_generality")
 
 
 def test_a_setting_value_is_typed():

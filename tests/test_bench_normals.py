@@ -3,23 +3,16 @@
 ``benchmarks/`` is not a package: the module is loaded from its file.
 """
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from benchmark_module import load_benchmark
 from posecom.gpis.prior import HullMean, SphereMean, ZeroMean
-
-PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "_derivative_gp.py"
 
 
 @pytest.fixture()
 def dgp():
-    spec = importlib.util.spec_from_file_location("_derivative_gp", PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("_derivative_gp")
 
 
 @pytest.mark.parametrize("prior", [ZeroMean, SphereMean, lambda: HullMean(table=0.0)])

@@ -3,24 +3,9 @@
 ``benchmarks/`` is not a package: the module is loaded from its file.
 """
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _load(name):
-    sys.path.insert(0, str(ROOT))  # it imports bench_gpis beside it
-    try:
-        spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT))
-    return module
+from benchmark_module import load_benchmark as _load
 
 
 def test_a_line_reports_the_precision_the_fit_ended_in():

@@ -1,17 +1,11 @@
 """benchmarks/bench_turntable.py's summary: a session the turntable refused is counted apart,
 not scored as F5 0 (the module is loaded from its file: ``benchmarks/`` is not a package)."""
 
-import importlib.util
-from pathlib import Path
-
-PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_turntable.py"
+from benchmark_module import load_benchmark
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_turntable", PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("bench_turntable")
 
 
 def _row(f5, stop="max wraps", wraps=32, time_s=10.0):
