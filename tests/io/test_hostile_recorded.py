@@ -104,8 +104,6 @@ C3 = ("wraps", 0, "contacts", 3)
                                                           "wrong units")),
     (_scale_points(1000.0), ("millimetres?", "divide by 1000")),
     (_flip_normals, ("contact normals point into the object", "flip their sign")),
-    (_flip_first_wrap, ("wraps[0] (plane 2ccw)", "of its 16 contact normals point into the "
-                        "object", "flip their sign in that wrap")),
     (_set(("wrap_set",), [{"index": 0, "direction": "ccw", "normal": [0, 0, 2]}]),
      ("wrap_set[0].normal: not a unit vector",)),
     (_set(("wrap_set",), [{"index": 0, "direction": "ccw", "normal": [0, 0, 1]}] * 2),
@@ -180,6 +178,8 @@ def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
     (lambda d: d["wraps"].append(dict(d["wraps"][0], contacts=d["wraps"][0]["contacts"][:-1])),
      "wraps[3] wraps plane 2 ccw again (first in wraps[0])"),
     (_tilt_first_plane(2.0), "wraps[0].plane.normal is 2.0 deg from plane 2"),
+    (_flip_first_wrap, "wraps[0] (plane 2ccw): 16 of its 16 contact normals point into the "
+                       "object"),
     (_set((*C3, "point"), lambda p: [p[0], p[1], -0.01]), "lie outside the query region"),
 ])
 def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):

@@ -13,7 +13,7 @@ from posecom.robot.spec import PLAUSIBLE, PRESETS, RobotSpec, get_preset, load_s
     ("s_max = 15.0\n", ("s_max 15 m", "plausible 0.01 to 1 m", "centimetres (0.15 m)")),
     ("arm_point_spacing = 20\n", ("arm_point_spacing 20 m", "plausible 0.001 to 0.2 m",
                                   "millimetres (0.02 m)")),
-    ("kappa_max = 100000\n", ("kappa_max 100000 1/m", "plausible 0.1 to 2000 1/m",
+    ("kappa_max = 100000\n", ("kappa_max 100000 1/m", "plausible 0.1 to 1000 1/m",
                               "bends of 0.01 mm radius", "1 cm^-1 = 100 1/m")),
     ("kappa_max = 0.01\n", ("kappa_max 0.01 1/m", "bends of 100 m radius")),
     ("radius = 0.0002\ncontact_tolerance = 0.0001\n", ("radius 0.0002 m",
@@ -42,8 +42,10 @@ def test_a_robot_file_in_millimetres_names_every_field():
 def test_the_bounds_themselves_are_accepted(key):
     low, high = PLAUSIBLE[key][:2]
     # Neighbours that keep the other rules (s_min < s_max, tolerance < radius) at each bound.
-    fit = {"radius": {"contact_tolerance": 1e-4}, "s_max": {"s_min": 0.005},
-           "s_min": {"s_max": 1.0}}.get(key, {})
+    # (and kappa_max * radius < 1 at the largest radius and the largest kappa_max)
+    fit = {"radius": {"contact_tolerance": 1e-4, "kappa_max": 10.0}, "s_max": {"s_min": 0.005},
+           "s_min": {"s_max": 1.0},
+           "kappa_max": {"radius": 5e-4, "contact_tolerance": 1e-4}}.get(key, {})
     for value in (low, high if key != "s_min" else 0.99):
         spec = get_preset("default").replace(**fit, **{key: value})
         assert getattr(spec, key) == value
@@ -58,3 +60,13 @@ def test_presets_sit_well_inside_the_ranges():
         for key, (low, high, *_) in PLAUSIBLE.items():
             value = getattr(preset, key)
             assert 2 * low <= value <= high / 2, (preset.name, key, value)
+
+
+def test_a_bend_tighter_than_the_arm_is_thick_is_refused():
+    from posecom.errors import ConfigError
+    from posecom.robot.spec import RobotSpec
+
+    with pytest.raises(ConfigError, match=r"kappa_max 500 1/m bends the arm to a radius of 2 mm, "
+                                          r"within its own radius 2.5 mm"):
+        RobotSpec(radius=0.0025, kappa_max=500.0)
+    assert RobotSpec(radius=0.0025, kappa_max=390.0).kappa_max == 390.0

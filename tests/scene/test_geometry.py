@@ -193,3 +193,25 @@ def test_revolve_closed_and_outward():
     assert len(v) == 2 + 3 * 48 and len(f) == 2 * 48 + 2 * 2 * 48
     exact = np.pi * 2.0 + np.pi * 0.5 * (1 + 0.5 + 0.25) / 3  # cylinder + frustum
     assert m.volume == pytest.approx(exact, rel=5e-3)
+
+
+@pytest.mark.parametrize("mesh", [
+    trimesh.creation.icosphere(subdivisions=2, radius=0.03),
+    trimesh.creation.box(extents=(0.04, 0.02, 0.06)),
+    "hemisphere",  # open: fractional winding numbers near its rim
+])
+def test_the_inside_test_skips_points_outside_the_box_and_agrees_with_the_sum(mesh):
+    """contains() leaves out the points outside the bounding box (their winding number is
+    <= 0.5, the surface all on one side of a plane); its answers are those of the full sum."""
+    if mesh == "hemisphere":
+        sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+        keep = sphere.vertices[sphere.faces].mean(axis=1)[:, 2] > 0
+        mesh = trimesh.Trimesh(sphere.vertices, sphere.faces[keep])
+    sd = SurfaceDistance(mesh.vertices, mesh.faces)
+    points = np.random.default_rng(0).uniform(-0.06, 0.06, size=(2000, 3))
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    outside = ~np.all((points >= lo) & (points <= hi), axis=1)
+    assert 500 < outside.sum() < 1990  # both kinds of point are tried
+    full = sd.winding_number(points)
+    assert full[outside].max() <= 0.5 + 1e-9
+    np.testing.assert_array_equal(sd.contains(points), full > 0.5)

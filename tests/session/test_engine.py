@@ -543,7 +543,6 @@ def _state(explorer):
                                            np.nan, o.contact_points)},
      "contact_points[0]: NaN"),
     (lambda o: {"contact_normals": 2.0 * o.contact_normals}, "not a unit vector"),
-    (lambda o: {"contact_normals": -o.contact_normals}, "point into the object"),
     (lambda o: {"plane_point": o.plane_point + 0.05 * o.plane_normal}, "from its plane"),
     (lambda o: {"arm_points": np.zeros((4, 2))}, "arm_points has shape (4, 2)"),
 ])
@@ -584,6 +583,24 @@ def test_a_tell_interrupted_in_its_fit_leaves_the_engine_as_it_was(sphere, monke
     assert _state(explorer)[:3] == before[:3]
     monkeypatch.setattr(engine, "assess", real)
     assert explorer.tell(good).plane.key == good.key
+
+
+def test_a_wrap_told_with_its_normals_flipped_is_warned_of(sphere):
+    """One wrap's normals all toward the middle of its contacts: a DataWarning naming its plane
+    (not an error: a wrap that touched only a concave side has its true normals so)."""
+    import dataclasses
+
+    from posecom.errors import DataWarning
+
+    records, candidates = sphere
+    explorer = Explorer(candidates, SessionSettings(seed=0, max_wraps=5, **SETTINGS))
+    drive(explorer, records, stop_after=2)
+    good = observation_from_record(records[explorer.ask().plane.key])
+    flipped = dataclasses.replace(good, contact_normals=-good.contact_normals)
+    with pytest.warns(DataWarning, match=rf"\(plane {good.key}\): (\d+) of its \1 contact "
+                                         r"normals point into the object"):
+        explorer.tell(flipped)
+    assert [o.key for o in explorer.observations_][-1] == good.key
 
 
 def test_a_wrap_told_as_another_plane_is_warned_of_and_bad_times_refused(sphere):

@@ -316,7 +316,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
     from ..budget import check_recorded, fit_seconds, human_seconds
-    from ..io.recorded import check_planes, check_recorded_wraps
+    from ..io.recorded import check_in_region, check_planes
     from ..io.rundir import RunFolder, check_data_outside
     from ..io.session import SessionWriter
     from ..io.wraps import read_wraps
@@ -332,7 +332,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     settings, planes = session_setup(spec, pop_session_options(options))
     candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen,
                                      region=settings.region)
-    check_recorded_wraps(observations, settings.region, str(data), reach=spec.reach)
+    check_in_region(observations, settings.region, str(data), reach=spec.reach)
     check_planes(observations, candidates, str(data),
                  recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
     m = check_recorded(observations, settings)
@@ -347,7 +347,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
         click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
                    f"(about {human_seconds(fit_seconds(m, settings.gpis))})...")
         try:
-            r = estimate_recorded(observations, candidates, settings)
+            r = estimate_recorded(observations, candidates, settings, source=str(data))
         except PosecomError as err:
             writer.fail(str(err))
             raise

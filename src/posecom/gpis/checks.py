@@ -19,7 +19,7 @@ from ..errors import DataError, DataWarning
 #: :data:`MIN_OUTWARD_CONTACTS` decided contacts, are not judged.
 OUTWARD_SHARE = 0.5
 MIN_OUTWARD_CONTACTS = 10
-#: The same of one wrap's own contacts, about their median (:func:`check_outward_wrap`): a
+#: The same of one wrap's own contacts, about their median (:func:`warn_inward_wrap`): a
 #: wrap across a concave side has fewer outward, and on the 1,217 simulated wraps of 10 or more
 #: decided contacts of 42 objects (the built-ins on both regions, the generality set, held-out
 #: draw 1) the lowest share was 0.20 (pb_rand_827), the next 0.25 and 0.26: half of the
@@ -103,14 +103,17 @@ def check_outward_normals(wraps, source="the recorded wraps"):
                         f"the object (toward the middle of their wrap's contacts): {_FLIP}")
 
 
-def check_outward_wrap(points, normals, name):
-    """Refuse one wrap whose normals point into the object: of its contacts decided about
-    their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS` or more, fewer
-    than :data:`OUTWARD_WRAP_SHARE` outward."""
+def warn_inward_wrap(points, normals, name):
+    """A DataWarning for one wrap whose normals seem to point into the object: of its contacts
+    decided about their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS`
+    or more, fewer than :data:`OUTWARD_WRAP_SHARE` outward. A warning, not an error: a wrap
+    that touched only a concave side (the inside of a ring) has its true normals so."""
     out, decided = _outward(points, normals, np.median)
     if decided >= MIN_OUTWARD_CONTACTS and out < OUTWARD_WRAP_SHARE * decided:
-        raise DataError(f"{name}: {decided - out} of its {decided} contact normals point into "
-                        f"the object (toward the middle of its contacts): {_FLIP} in that wrap")
+        warnings.warn(f"{name}: {decided - out} of its {decided} contact normals point into "
+                      f"the object (toward the middle of its contacts): if the wrap did not "
+                      f"touch only a concave side, {_FLIP} in that wrap", DataWarning,
+                      stacklevel=4)
 
 
 _FLIP = "a normal must point out of the object, toward the arm; flip their sign"
@@ -152,8 +155,9 @@ def first_bad_row(rows, unit):
 def check_observation(observation, source="the wrap told"):
     """Refuse a :class:`~posecom.gpis.data.WrapObservation` that is not a physical wrap.
 
-    Shapes, finite values, unit normals, contacts on the wrap's plane and normals that point
-    out of the object; the message names the field and the row.
+    Shapes, finite values, unit normals and contacts on the wrap's plane (a DataError naming
+    the field and the row); normals that point into the object (a DataWarning,
+    :func:`warn_inward_wrap`).
 
     Raises
     ------
@@ -179,5 +183,5 @@ def check_observation(observation, source="the wrap told"):
                         f"one normal per contact")
     check_on_plane(observation.contact_points, observation.plane_point,
                    observation.plane_normal, f"{source} (plane {observation.key})")
-    check_outward_wrap(observation.contact_points, observation.contact_normals,
-                       f"{source} (plane {observation.key})")
+    warn_inward_wrap(observation.contact_points, observation.contact_normals,
+                     f"{source} (plane {observation.key})")

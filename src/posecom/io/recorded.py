@@ -29,7 +29,6 @@ from ..errors import DataError, DataWarning, ResourceError
 from ..gpis.checks import (
     PLANE_ANGLE_TOLERANCE,
     UNIT_TOLERANCE,
-    check_observation,
     check_outward_normals,
     first_bad_row,
     plane_angle,
@@ -299,15 +298,6 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
                             f"{dist:.3g} m outside the query region "
                             f"{np.asarray(region).tolist()}: wrong units?{hint}; give the data "
                             f"in metres, or the --region that holds the object")
-
-
-def check_recorded_wraps(observations, region, source="wraps.json", reach=None):
-    """:func:`check_in_region` (wrong units first), then each wrap's physical checks
-    (:func:`posecom.gpis.checks.check_observation`: contacts on the wrap's plane, one wrap's
-    normals out of the object), the wrap named as in the file."""
-    check_in_region(observations, region, source, reach)
-    for i, obs in enumerate(observations):
-        check_observation(obs, f"{source}: wraps[{i}]")
 
 
 def check_planes(observations, candidates, source="wraps.json", recorded_set=False):

@@ -56,7 +56,7 @@ PLAUSIBLE = {
     "radius": (5e-4, 0.05, "m", "0.5 mm to 5 cm"),
     "s_min": (1e-3, 1.0, "m", "1 mm to 1 m"),
     "s_max": (0.01, 1.0, "m", "1 cm to 1 m"),
-    "kappa_max": (0.1, 2000.0, "1/m", "tightest bend radii 10 m to 0.5 mm"),
+    "kappa_max": (0.1, 1000.0, "1/m", "tightest bend radii 10 m to 1 mm"),
     "arm_point_spacing": (1e-3, 0.2, "m", "1 mm to 20 cm"),
 }
 
@@ -121,7 +121,8 @@ class RobotSpec:
         ``contact_tolerance < radius``), the sizes must be plausible for a tabletop continuum
         arm (:data:`PLAUSIBLE`), so that a file in millimetres or centimetres is refused:
         radius 0.5 mm to 5 cm, s_min 1 mm to 1 m, s_max 1 cm to 1 m, kappa_max 0.1 to
-        2000 1/m (tightest bend radii 10 m to 0.5 mm), arm_point_spacing 1 mm to 20 cm.
+        1000 1/m (tightest bend radii 10 m to 1 mm) and below 1 / radius, arm_point_spacing
+        1 mm to 20 cm.
         taxel_spacing is bounded above by ``2 * radius + 0.01`` and below by the training-point
         budget (:func:`posecom.budget.check_taxels`).
     """
@@ -156,11 +157,16 @@ class RobotSpec:
         if problems:
             raise ConfigError("; ".join(problems))
         problems = _implausible(self)
+        plausible = not problems  # then a bend within the arm is its own error, not units
         if self.s_min >= self.s_max:
             problems.append(f"s_min ({self.s_min}) must be below s_max ({self.s_max})")
         if self.contact_tolerance >= self.radius:
             problems.append(f"contact_tolerance ({self.contact_tolerance}) must be below the "
                             f"radius ({self.radius})")
+        if plausible and self.kappa_max * self.radius >= 1.0:  # its inner side would fold
+            problems.append(f"kappa_max {self.kappa_max:g} 1/m bends the arm to a radius of "
+                            f"{1e3 / self.kappa_max:.3g} mm, within its own radius "
+                            f"{1e3 * self.radius:.3g} mm; give kappa_max below 1 / radius")
         if not -math.pi <= self.phi_min < self.phi_max <= math.pi:
             problems.append("phi bounds must satisfy -pi <= phi_min < phi_max <= pi")
         if self.taxel_spacing > 2 * self.radius + 0.01:

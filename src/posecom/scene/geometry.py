@@ -198,9 +198,18 @@ class SurfaceDistance:
         """Whether each point (m, 3) is inside the surface: winding number > 0.5, shape (m,) bool.
 
         Unlike ``trimesh.Trimesh.contains`` this needs no ``rtree``; on a closed mesh it is the
-        exact inside test, on an open mesh a robust generalisation of it.
+        exact inside test, on an open mesh a robust generalisation of it. A point outside the
+        mesh's bounding box sees the whole surface on one side of a plane, a solid angle of at
+        most 2 pi, so its winding number is at most 0.5: it is outside without the O(F) sum
+        (the robot's base beside a large mesh: 9.5 s a test at 1.3 M faces).
         """
-        return self.winding_number(points) > 0.5
+        p = self._points(points)
+        lo, hi = self._v.min(axis=0), self._v.max(axis=0)
+        inside_box = np.all((p >= lo) & (p <= hi), axis=1)
+        out = np.zeros(len(p), dtype=bool)
+        if inside_box.any():
+            out[inside_box] = self.winding_number(p[inside_box]) > 0.5
+        return out
 
     def ray_first_hit(self, origins, directions):
         """First intersection of rays with the surface.

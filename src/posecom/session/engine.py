@@ -158,10 +158,11 @@ class Explorer:
         self._next = Step(self.initial_[0], "initial") if self.initial_ else None
 
     @classmethod
-    def from_recorded(cls, observations, candidates, settings=None, strategy=None):
+    def from_recorded(cls, observations, candidates, settings=None, strategy=None,
+                      source="the recorded wraps"):
         """An explorer that has been told recorded wraps (:meth:`tell_recorded`)."""
         explorer = cls(candidates, settings, strategy, _draw_initial=False)
-        explorer.tell_recorded(observations)
+        explorer.tell_recorded(observations, source)
         return explorer
 
     @property
@@ -315,7 +316,7 @@ class Explorer:
         at = getattr(a.model, "optimised_at_", None)
         return a.model.optimize if at is None else at == len(a.training_set)
 
-    def tell_recorded(self, observations):
+    def tell_recorded(self, observations, source="the recorded wraps"):
         """Add wraps made before (recorded data) and assess them with one cold fit.
 
         The estimate is the one a session on these wraps ends with (a fit on T alone,
@@ -331,9 +332,10 @@ class Explorer:
         observations = list(observations)
         if not observations:
             raise DataError("the recorded data hold no wraps")
-        check_outward_normals((o.contact_points, o.contact_normals) for o in observations)
+        check_outward_normals(((o.contact_points, o.contact_normals) for o in observations),
+                              source)
         for i, o in enumerate(observations):  # then each wrap: all flipped is said as such
-            check_observation(o, f"the recorded wraps[{i}]")
+            check_observation(o, f"{source}: wraps[{i}]")
         keys = {c.key for c in self.available_}
         for o in observations:
             if o.key in keys:

@@ -432,7 +432,8 @@ class RecordedEstimate:
     outside: int
 
 
-def estimate_recorded(observations, candidates, settings, strategy="active"):
+def estimate_recorded(observations, candidates, settings, strategy="active",
+                      source="the recorded wraps"):
     """The estimate of a set of recorded wraps, as a session's final estimate would be.
 
     One cold fit on T (:meth:`posecom.session.engine.Explorer.tell_recorded`), so a session's wraps
@@ -448,6 +449,8 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
         The robot's wrap set; those already wrapped (by key) are left out.
     settings : SessionSettings
     strategy : str or Strategy
+    source : str
+        What the wraps are (a file's name), for the messages of their checks.
 
     Returns
     -------
@@ -459,7 +462,7 @@ def estimate_recorded(observations, candidates, settings, strategy="active"):
 
     if not observations:
         raise DataError("the recorded data hold no wraps")
-    explorer = Explorer.from_recorded(observations, candidates, settings, strategy)
+    explorer = Explorer.from_recorded(observations, candidates, settings, strategy, source)
     a, record, step = explorer.assessment_, explorer.iterations_[-1], explorer.ask()
     region = np.asarray(settings.region)
     X = a.training_set.X[a.training_set.kind == "contact"]  # on the object, which it holds
