@@ -6,9 +6,10 @@ time budget, with the estimated memory and time and a fix in a one-line
 
 - training points m (points in T): the exact GPIS holds about :data:`FIT_MATRICES` m x m
   float64 matrices (kernel, Cholesky factor, derivatives) and one fit costs about
-  :data:`FIT_SECONDS_PER_M3` m^3 seconds; above :data:`posecom.session.settings.EXACT_MAX_ROWS` (the
-  ``auto`` model) the local experts cost about :data:`LOCAL_BYTES_PER_ROW` bytes and
-  :data:`LOCAL_SECONDS_PER_ROW` seconds a row, and above
+  :data:`FIT_FIXED_SECONDS` + :data:`FIT_SECONDS_PER_M3` m^3 seconds; above
+  :data:`posecom.session.settings.EXACT_MAX_ROWS` (the ``auto`` model) the local experts
+  cost about :data:`LOCAL_BYTES_PER_ROW` bytes and :data:`LOCAL_SECONDS_PER_ROW` seconds a
+  row, and above
   :data:`posecom.session.settings.LOCAL_MAX_ROWS` the sparse GPIS a fixed part (its inducing
   points, at most ``MAX_INDUCING``) and :data:`SPARSE_BYTES_PER_ROW` bytes and
   :data:`SPARSE_SECONDS_PER_ROW` seconds a row (docs/scale.md);
@@ -43,6 +44,10 @@ from .errors import ConfigError, ResourceError
 #: (docs/scale.md), 5e-11 and 1.5e-11; twice the larger, for the slower machines of this class.
 #: (The paper's method optimises on all rows, a Cholesky per step: slower, and not forecast.)
 FIT_SECONDS_PER_M3 = 1e-10
+#: ...plus a part that does not grow with m: the restarts and the optimisation on at most
+#: 1,200 rows, the prior. A cold fit took 0.55, 0.92 and 1.2 s at m = 389, 872 and 1,608 on
+#: 2026-12-25 (where m^3 alone forecast 0.01-0.4 s), 2.4 s at 3,985.
+FIT_FIXED_SECONDS = 1.0
 #: m x m float64 matrices alive at the peak of a fit: 0.61 GB peak at m = 3000, 0.31 GB at 1500.
 FIT_MATRICES = 8
 #: Seconds per (grid point x training point) of one isosurface: 14.6 s for 187,500 grid points
@@ -144,7 +149,7 @@ def fit_seconds(m, model="auto"):
     """Seconds of one cold GPIS fit on m training points (this machine class)."""
     name = _model(m, model)
     if name == "exact":
-        return FIT_SECONDS_PER_M3 * float(m) ** 3
+        return FIT_FIXED_SECONDS + FIT_SECONDS_PER_M3 * float(m) ** 3
     if name == "sparse":
         return SPARSE_FIXED_SECONDS + SPARSE_SECONDS_PER_ROW * float(m)
     return LOCAL_SECONDS_PER_ROW * float(m)
@@ -159,7 +164,7 @@ def _limit(name):
         return int(max(0.0, min((memory - _sparse_fixed_bytes()) / SPARSE_BYTES_PER_ROW,
                                 (seconds - SPARSE_FIXED_SECONDS) / SPARSE_SECONDS_PER_ROW)))
     by_memory = math.sqrt(memory / (FIT_MATRICES * 8.0))
-    by_time = (seconds / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
+    by_time = (max(0.0, seconds - FIT_FIXED_SECONDS) / FIT_SECONDS_PER_M3) ** (1.0 / 3.0)
     return int(min(by_memory, by_time))
 
 
