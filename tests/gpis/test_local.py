@@ -8,8 +8,9 @@ from posecom.errors import ConfigError
 from posecom.evaluation.metrics import mesh_f_score
 from posecom.gpis.cells import expert_rows, merge_rows
 from posecom.gpis.data import KINDS, TrainingSet, thin, voxel_groups
-from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS
+from posecom.gpis.local import LocalGPIS
 from posecom.gpis.model import GPIS, NotFittedError
+from posecom.gpis.schedule import REOPTIMISE_GROWTH
 from posecom.gpis.surface import extract_isosurface
 from posecom.session.settings import EXACT_MAX_ROWS, SessionSettings
 

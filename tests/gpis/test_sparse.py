@@ -9,8 +9,9 @@ from posecom import budget
 from posecom.errors import PosecomWarning
 from posecom.evaluation.metrics import mesh_f_score
 from posecom.gpis.gridsum import grid_point_array
-from posecom.gpis.local import REOPTIMISE_GROWTH, LocalGPIS
+from posecom.gpis.local import LocalGPIS
 from posecom.gpis.model import GPIS, NotFittedError
+from posecom.gpis.schedule import REOPTIMISE_GROWTH
 from posecom.gpis.sparse import (
     SparseGPIS,
     dense_sigma,

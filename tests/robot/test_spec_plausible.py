@@ -70,3 +70,15 @@ def test_a_bend_tighter_than_the_arm_is_thick_is_refused():
                                           r"within its own radius 2.5 mm"):
         RobotSpec(radius=0.0025, kappa_max=500.0)
     assert RobotSpec(radius=0.0025, kappa_max=390.0).kappa_max == 390.0
+
+
+def test_phi_bounds_the_planner_does_not_enforce_are_said_so():
+    import warnings
+
+    from posecom.errors import PosecomWarning
+
+    with pytest.warns(PosecomWarning, match="not enforced by the wrap planner"):
+        RobotSpec(phi_min=-0.1, phi_max=0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PosecomWarning)
+        RobotSpec()  # the paper's [-pi, pi]: no warning

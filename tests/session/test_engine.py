@@ -253,7 +253,7 @@ def test_a_scalable_model_goes_on_from_the_previous_one(sphere):
     """With local experts the next fit starts from the fitted model, not only its
     hyperparameters: they stay until T has grown by 25 % (the model's schedule), also across a
     saved state."""
-    from posecom.gpis.local import REOPTIMISE_GROWTH
+    from posecom.gpis.schedule import REOPTIMISE_GROWTH
 
     records, candidates = sphere
     settings = SessionSettings(seed=0, max_wraps=7, gpis="local", **SETTINGS)
@@ -278,7 +278,7 @@ def test_steering_fits_keep_their_hyperparameters_until_t_grows(sphere, monkeypa
     since they were optimised; an optimisation is warm on the final fit's rows and finds
     the cold fit's optimum on that T (one objective: a stop the steering fit makes, the final
     fit confirms). The schedule survives a saved state."""
-    from posecom.gpis.local import REOPTIMISE_GROWTH
+    from posecom.gpis.schedule import REOPTIMISE_GROWTH
     from posecom.session import explore
     from posecom.session.explore import assess
 

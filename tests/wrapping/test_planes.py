@@ -146,3 +146,25 @@ def test_workspace_planes_cover_a_tall_cylinder(default_spec):
 def test_bad_regions_raise(default_spec, region, spacing, message):
     with pytest.raises(ConfigError, match=message):
         planes_for_region(default_spec, region, spacing)
+
+
+def test_a_plane_of_another_robot_or_an_unknown_direction_is_refused(default_spec):
+    """A plane made for one base pose and planned with another would put the arm points (in
+    the spec's frame) centimetres from the contacts (in the plane's): refused, as is a plane
+    of an unknown direction or tilt."""
+    import math
+
+    from posecom.errors import ConfigError
+    from posecom.scene import builtin_object
+    from posecom.wrapping import WrapPlane, plan_wrap, wrapping_planes
+
+    sphere = builtin_object("sphere")
+    plane = wrapping_planes(default_spec)[4]
+    turned = default_spec.replace(base_tangent=(0.0, 1.0, 0.0))
+    with pytest.raises(ConfigError, match="of a robot with another base pose"):
+        plan_wrap(sphere.distance, turned, plane)
+    assert plan_wrap(sphere.distance, default_spec, plane).status == "complete"
+    with pytest.raises(ValueError, match="Expected a direction among"):
+        WrapPlane(0, 0.5, "up", default_spec.base)
+    with pytest.raises(ValueError, match="Expected a tilt from the table in radians"):
+        WrapPlane(0, math.nan, "ccw", default_spec.base)

@@ -163,6 +163,16 @@ def check_observation(observation, source="the wrap told"):
     ------
     DataError
     """
+    check_fields(observation, source)
+    check_on_plane(observation.contact_points, observation.plane_point,
+                   observation.plane_normal, f"{source} (plane {observation.key})")
+    warn_inward_wrap(observation.contact_points, observation.contact_normals,
+                     f"{source} (plane {observation.key})")
+
+
+def check_fields(observation, source="the wrap"):
+    """Refuse a WrapObservation's arrays of the wrong shape, not finite, or normals not of unit
+    length, and contact points without one normal each (a DataError naming the field)."""
     fields = (("plane_point", False), ("plane_normal", True), ("contact_points", False),
               ("contact_normals", True), ("arm_points", False), ("swept_points", False))
     for field, unit in fields:
@@ -181,7 +191,3 @@ def check_observation(observation, source="the wrap told"):
     if k[0] != k[1]:
         raise DataError(f"{source}: {k[0]} contact points but {k[1]} contact normals; give "
                         f"one normal per contact")
-    check_on_plane(observation.contact_points, observation.plane_point,
-                   observation.plane_normal, f"{source} (plane {observation.key})")
-    warn_inward_wrap(observation.contact_points, observation.contact_normals,
-                     f"{source} (plane {observation.key})")

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..region import check_region
+from .checks import check_fields
 
 KINDS = ("contact", "arm", "above", "below", "region", "free")
 KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0, "region": 1.0,
@@ -365,6 +366,7 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
         raise DataError(f"the generated-point offset must be positive (m), got {offset}")
     X, kind, wrap = [], [], []
     for i, obs in enumerate(observations):
+        check_fields(obs, f"wrap {i} (plane {obs.key})")  # a (3, k) array is no (k, 3) one
         p = np.asarray(obs.contact_points, float).reshape(-1, 3)
         n = _check_unit(np.asarray(obs.contact_normals, float).reshape(-1, 3),
                         f"wrap {obs.key}")

@@ -28,8 +28,9 @@ documented error at a cost linear in m, from three observations:
    so below that size this model and the exact one share their hyperparameters exactly.
 
 Incremental updates (:meth:`LocalGPIS.fit` with ``warm_start`` a fitted LocalGPIS): the
-hyperparameters are kept unless T has grown by :data:`REOPTIMISE_GROWTH` since they were last
-optimised (then one warm optimisation); with them kept, an expert whose rows are unchanged
+hyperparameters are kept unless T has grown by ``REOPTIMISE_GROWTH`` since they were last
+optimised or is not the previous rows and more (:func:`posecom.gpis.schedule.kept_schedule`;
+then one warm optimisation); with them kept, an expert whose rows are unchanged
 keeps its Cholesky factor, one whose old rows are the first rows of its new ones extends it by
 a block (O(n_old^2 k) for k new rows, not O(n^3)), and only the others are factorised afresh.
 Every expert's alpha is recomputed, since the prior (the hull of the contacts) moves with T.
@@ -59,6 +60,7 @@ from posecom.gpis.cells import (
 from posecom.gpis.gridsum import cell_ranges, check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
 from posecom.gpis.prior import make_prior
+from posecom.gpis.schedule import kept_schedule
 
 #: An expert holds the rows within this many length scales of its cell, to start with: the
 #: margin doubles (up to :data:`MAX_OVERLAP`) while neighbouring experts disagree.
@@ -73,9 +75,6 @@ AGREEMENT = 0.05
 MAX_CHECK_BYTES = 3e9
 #: Rows an expert should hold at most: merging coarsens until the largest fits (if it can).
 MAX_EXPERT_ROWS = 1500
-#: A warm fit re-optimises the hyperparameters once T has grown by this factor since they were
-#: last optimised (doubling would leave them stale on a T that grows a few percent a wrap).
-REOPTIMISE_GROWTH = 1.25
 
 _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_restarts",
                 "random_state", "optimizer", "prior", "restart_subsample", "fit_subsample",
@@ -196,15 +195,14 @@ class LocalGPIS(Params):
         prior = make_prior(self.prior).fit(X, y)
         r = y - prior(X)  # for the hyperparameters; the experts' residuals are on merged rows
         with _one_blas_thread():
-            keep = previous is not None and len(X) < REOPTIMISE_GROWTH * previous.optimised_at_
-            if keep:
-                theta, lml = previous.theta_, previous.log_marginal_likelihood_value_
+            if kept_schedule(previous, X):
+                theta = previous.theta_
                 self.optimised_at_ = previous.optimised_at_
                 hyper.n_iter_ = hyper.n_fev_ = hyper.n_hev_ = 0
             else:
                 theta = hyper._optimised_theta(X, r, theta0, warm_start is not None)
-                lml = self._subsample_lml(hyper, X, r, theta)
                 self.optimised_at_ = len(X)
+            lml = self._subsample_lml(hyper, X, r, theta)  # of these rows, kept theta or not
             self.X_train_, self.y_train_, self.prior_ = X, y, prior
             self.theta_ = np.asarray(theta, dtype=np.float64).copy()
             self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))
@@ -285,12 +283,12 @@ class LocalGPIS(Params):
                 self.__dict__.update(here)  # h was enough: keep its (smaller) experts
                 self.__dict__.pop("_tree", None)
                 break
-        if self.disagreement_ > AGREEMENT:
+        if self.disagreement_ > AGREEMENT and not self._whole():  # whole: the exact GP
             warnings.warn(f"the local GPIS moved by {self.disagreement_:.2g} (y units, 99th "
                           f"percentile near the data) when its experts' margins doubled to "
                           f"{self.overlap_:g} length scales: the estimate may differ from the "
-                          f"exact GPIS by as much; use --gpis exact if it fits",
-                          PosecomWarning, stacklevel=3)
+                          f"exact GPIS by as much; use the exact one (GPIS, --gpis exact) if "
+                          f"it fits", PosecomWarning, stacklevel=3)
 
     def _whole(self):
         """Whether every expert holds every merged row: 2 h then adds none, and gives each probe

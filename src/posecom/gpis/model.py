@@ -12,13 +12,14 @@ with the analytic gradient); see :mod:`posecom.gpis.likelihood` and
 returns ``self``, the fitted state ends in ``_``.
 """
 
+import warnings
 
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.spatial.distance import cdist
 from threadpoolctl import threadpool_limits
 
-from posecom.errors import PosecomError
+from posecom.errors import PosecomError, PosecomWarning
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.likelihood import LogMarginalLikelihood, cholesky_state
 from posecom.gpis.optimize import maximize_lbfgsb, maximize_newton, round_trip
@@ -27,6 +28,10 @@ from posecom.validation import check_array, check_points
 
 #: Default bounds (SI units) of (sigma_f, length_scale, sigma_n); see :class:`GPIS`.
 DEFAULT_BOUNDS = ((0.05, 10.0), (0.003, 0.2), (1e-3, 1.0))
+
+#: A fit warns when X spans more than this many of the largest length scale allowed (a
+#: tabletop object spans 1-3 of the default bounds' 0.2 m; millimetres read as metres, 500).
+MAX_SPAN_LENGTH_SCALES = 100
 
 #: The hyperparameter optimizers of :class:`GPIS`, by name.
 OPTIMIZERS = {"newton": maximize_newton, "L-BFGS-B": maximize_lbfgsb}
@@ -131,10 +136,10 @@ class GPIS(Params):
         ``"newton"``: projected Newton ascent with the analytic Hessian
         (:func:`posecom.gpis.optimize.maximize_newton`), 2-3 likelihood evaluations from a warm
         start; ``"L-BFGS-B"``: scipy's, with the analytic gradient, as scikit-learn does.
-    prior : {"zero", "sphere"} or prior object, default="zero"
-        Prior mean m(x) (:mod:`posecom.gpis.prior`): ``"zero"`` is the paper's; ``"sphere"``
-        a clipped signed distance to a sphere fitted to the y = 0 points. The GP is fitted to
-        y - m(X) and ``predict`` adds m back; the std does not depend on it.
+    prior : {"zero", "sphere", "ellipsoid", "hull", "sections"} or prior object, default="zero"
+        Prior mean m(x) (:mod:`posecom.gpis.prior`, ``PRIORS``): ``"zero"`` is the paper's;
+        the others a clipped signed distance to a shape fitted to the y = 0 points. The GP is
+        fitted to y - m(X) and ``predict`` adds m back; the std does not depend on it.
     restart_subsample : int, optional
         Cold fits with restarts on more points than this run every start on a subsample of
         this many rows (evenly spaced in lexicographic order of X, so it does not depend on the
@@ -271,6 +276,7 @@ class GPIS(Params):
         if y.shape[0] != X.shape[0]:
             raise ValueError(f"Expected y of length {X.shape[0]} (one value per row of X), "
                              f"got {y.shape[0]}")
+        self._warn_span(X)
         if hasattr(warm_start, "sigma_f_") or isinstance(warm_start, GPIS):
             warm_start._check_fitted()
             warm_start = (warm_start.sigma_f_, warm_start.length_scale_, warm_start.sigma_n_)
@@ -287,6 +293,18 @@ class GPIS(Params):
             raise ValueError(f"Expected optimizer among {sorted(OPTIMIZERS)}, "
                              f"got {self.optimizer!r}")
         return X, y, theta0
+
+    def _warn_span(self, X):
+        """A warning when X spans more than :data:`MAX_SPAN_LENGTH_SCALES` of the largest
+        length scale the bounds allow: coordinates in millimetres, most likely (the fit would
+        sit at its bound and the mean be the prior's nearly everywhere)."""
+        l_max = (float(np.exp(self._log_bounds()[1, 1])) if self.optimize
+                 else float(self.length_scale))
+        span = float(np.ptp(X, axis=0).max())
+        if span > MAX_SPAN_LENGTH_SCALES * l_max:
+            warnings.warn(f"X spans {span:.3g} m, {span / l_max:.0f} times the largest length "
+                          f"scale {l_max:g} m: are the coordinates in millimetres? posecom "
+                          f"works in metres", PosecomWarning, stacklevel=4)
 
     def _optimised_theta(self, X, r, theta0, warm, lik=None):
         """The log-hyperparameters of a fit on residuals ``r`` from ``theta0``: the best
@@ -404,9 +422,10 @@ class GPIS(Params):
         X = check_points(X, "X")
         if not (np.isfinite(atol) and atol > 0):
             raise ValueError(f"Expected atol > 0, got {atol}")
-        if not hasattr(self, "_tree"):
-            self._tree = cKDTree(self.X_train_)
-        near = np.isfinite(self._tree.query(X, distance_upper_bound=self.mean_cutoff(atol))[0])
+        cached = getattr(self, "_tree", None)  # (the rows it is of, the tree): a refit's own
+        if cached is None or cached[0] is not self.X_train_:
+            self._tree = cached = (self.X_train_, cKDTree(self.X_train_))
+        near = np.isfinite(cached[1].query(X, distance_upper_bound=self.mean_cutoff(atol))[0])
         mean = self.prior_(X)
         if np.any(near):
             mean[near] = self.predict(X[near])

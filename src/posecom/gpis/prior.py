@@ -107,7 +107,11 @@ class SphereMean:
     def fit(self, X, y):
         """Fit the sphere to the rows of ``X`` with ``y == 0`` (the contacts); returns self."""
         X = check_points(X, "X")
-        surface = X[np.asarray(y) == 0]
+        y = np.asarray(y)
+        if y.shape != (len(X),):
+            raise ValueError(f"Expected y of shape ({len(X)},) (one value per row of X), got "
+                             f"{y.shape}")
+        surface = X[y == 0]
         if len(surface) == 0:
             raise ValueError("Expected contact points (y = 0) to fit the prior mean, got none")
         if not (np.isfinite(self.width) and self.width > 0):
@@ -120,7 +124,7 @@ class SphereMean:
         return np.linalg.norm(np.asarray(X, float) - self.centre_, axis=1) - self.radius_
 
     def __call__(self, X):
-        return np.clip(self.signed_distance(X) / self.width, -1.0, 1.0)
+        return np.clip(self.signed_distance(check_points(X, "X")) / self.width, -1.0, 1.0)
 
     def to_dict(self):
         return {"name": self.name, "width": self.width, "centre": self.centre_.tolist(),
@@ -285,7 +289,7 @@ class HullMean(SphereMean):
         """
         if self.equations_ is None:
             return super().__call__(X)
-        X = np.asarray(X, float).reshape(-1, 3)
+        X = check_points(X, "X")
         out = np.empty(len(X))
         rows = np.arange(len(X))
         for side in HULL_CELLS:

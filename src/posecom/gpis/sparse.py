@@ -31,7 +31,7 @@ then M^2 look-ups. Exact, no truncation, no merging of rows.
 
 **Hyperparameters** are those of the exact GPIS on its ``fit_subsample`` rows (as the local
 experts). A warm fit from a fitted SparseGPIS keeps them until T has grown by
-:data:`posecom.gpis.local.REOPTIMISE_GROWTH` since they were optimised, and keeps its lattice
+:data:`posecom.gpis.schedule.REOPTIMISE_GROWTH` since they were optimised, and keeps its lattice
 side; everything else is rebuilt (seconds). The errors against the exact GPIS are measured by
 ``benchmarks/bench_scale.py`` (docs/scale.md) and bounded in ``tests/gpis/test_sparse.py``.
 """
@@ -41,7 +41,7 @@ import warnings
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
 
-from posecom.errors import PosecomWarning
+from posecom.errors import PosecomWarning, ResourceError
 from posecom.gpis.cells import kernel
 from posecom.gpis.gridsum import check_axes, grid_kernel_sum, grid_prior
 from posecom.gpis.model import NotFittedError, Params, _one_blas_thread, hyperparameter_estimator
@@ -69,6 +69,11 @@ _PARAM_NAMES = ("sigma_f", "length_scale", "sigma_n", "optimize", "bounds", "n_r
                 "spacing", "reach", "max_inducing", "inducing", "jitter")
 
 
+#: Cells of the bounding lattice :func:`lattice_nodes` may allocate (one byte each): a region
+#: of 2 m at 5 mm holds 6.4e7.
+MAX_LATTICE_CELLS = 1e8
+
+
 def lattice_nodes(X, side, reach):
     """Integer indices of the lattice nodes (side ``side``, m) within ``reach`` (m) of X.
 
@@ -89,6 +94,12 @@ def lattice_nodes(X, side, reach):
     k = int(np.ceil(reach / side))
     lo = np.floor(X.min(axis=0) / side).astype(np.int64) - k
     hi = np.floor(X.max(axis=0) / side).astype(np.int64) + k + 1
+    cells = float(np.prod((hi - lo + 1).astype(float)))
+    if cells > MAX_LATTICE_CELLS:  # before the allocation (millimetres read as metres: 269 GB)
+        span = float(np.ptp(X, axis=0).max())
+        raise ResourceError(f"the data span {span:.3g} m: a lattice of {cells:.3g} cells of "
+                            f"{side:.3g} m, above {MAX_LATTICE_CELLS:.0e}; are the coordinates "
+                            f"in millimetres? posecom works in metres")
     occupied = np.zeros(tuple(hi - lo + 1), dtype=bool)
     cells = np.floor(X / side).astype(np.int64) - lo
     occupied[cells[:, 0], cells[:, 1], cells[:, 2]] = True
@@ -306,7 +317,7 @@ class SparseGPIS(Params):
         -------
         self : SparseGPIS
         """
-        from posecom.gpis.local import REOPTIMISE_GROWTH
+        from posecom.gpis.schedule import kept_schedule
 
         self._check_own()
         hyper = self._hyper_estimator()
@@ -316,14 +327,14 @@ class SparseGPIS(Params):
         prior = make_prior(self.prior).fit(X, y)
         r = y - prior(X)
         with _one_blas_thread():
-            if previous is not None and len(X) < REOPTIMISE_GROWTH * previous.optimised_at_:
-                theta, lml = previous.theta_, previous.log_marginal_likelihood_value_
+            if kept_schedule(previous, X):
+                theta = previous.theta_
                 self.optimised_at_ = previous.optimised_at_
                 hyper.n_iter_ = hyper.n_fev_ = hyper.n_hev_ = 0
             else:
                 theta = hyper._optimised_theta(X, r, theta0, warm_start is not None)
-                lml = self._subsample_lml(hyper, X, r, theta)
                 self.optimised_at_ = len(X)
+            lml = self._subsample_lml(hyper, X, r, theta)  # of these rows, kept theta or not
             self.X_train_, self.y_train_, self.prior_ = X, y, prior
             self.theta_ = np.asarray(theta, dtype=np.float64).copy()
             self.sigma_f_, self.length_scale_, self.sigma_n_ = (float(v) for v in np.exp(theta))

@@ -129,7 +129,8 @@ def grid_axes(region=DEFAULT_REGION, step=DEFAULT_GRID_STEP):
     step = _check_step(step)
     extent = region[:, 1] - region[:, 0]
     # The small slack keeps e.g. 0.1 / 0.004 = 25.000000000000004 from becoming 27 points.
-    counts = np.ceil(extent / step - 1e-9).astype(np.int64) + 1
+    # (two points at least: marching cubes needs a cube, whose side is then the extent)
+    counts = np.maximum(np.ceil(extent / step - 1e-9).astype(np.int64) + 1, 2)
     total = int(np.prod(counts))
     if total > MAX_GRID_POINTS:
         raise ValueError(f"Expected at most {MAX_GRID_POINTS} grid points, got {total} "
@@ -274,7 +275,8 @@ def extract_isosurface(estimator, region=DEFAULT_REGION, step=DEFAULT_GRID_STEP,
     faces = faces.astype(np.int64)
     if support is not None:
         radius = 2.0 * float(spacing.max()) if support_radius is None else float(support_radius)
-        _, vertices, faces = supported_components(vertices, faces, np.asarray(support), radius)
+        _, vertices, faces = supported_components(vertices, faces,
+                                                  check_points(support, "support"), radius)
         if len(vertices) == 0:
             return Isosurface.without_surface(grid_mean, region, step)
     if vertex_std:

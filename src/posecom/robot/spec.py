@@ -10,11 +10,12 @@ close a wrap around them; ``default`` raises kappa_max to 1 cm^-1 and adds a fou
 import dataclasses
 import math
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, PosecomWarning
 
 
 def base_pose(tangent=(1.0, 0.0, 0.0), origin=(0.0, 0.0, 0.0)):
@@ -101,7 +102,9 @@ class RobotSpec:
     kappa_max : float
         Upper bound on curvature (1/m); the lower bound is 0.
     phi_min, phi_max : float
-        Bounds on orientation (rad), the paper's [-pi, pi].
+        Bounds on orientation (rad), the paper's [-pi, pi]. The wrap planner does not enforce
+        narrower ones (each section bends where its wrapping plane needs); giving them is a
+        warning.
     taxel_spacing : float
         Distance between taxels along the backbone (m).
     contact_tolerance : float
@@ -169,6 +172,10 @@ class RobotSpec:
                             f"{1e3 * self.radius:.3g} mm; give kappa_max below 1 / radius")
         if not -math.pi <= self.phi_min < self.phi_max <= math.pi:
             problems.append("phi bounds must satisfy -pi <= phi_min < phi_max <= pi")
+        elif (self.phi_min, self.phi_max) != (-math.pi, math.pi):
+            warnings.warn(f"phi_min {self.phi_min:g} and phi_max {self.phi_max:g} rad are not "
+                          f"enforced by the wrap planner: its wraps bend each section where the "
+                          f"plane needs (-pi to pi)", PosecomWarning, stacklevel=3)
         if self.taxel_spacing > 2 * self.radius + 0.01:
             problems.append(f"taxel_spacing ({self.taxel_spacing} m) is too coarse to sense "
                             "contacts reliably; use at most 2 * radius + 0.01")

@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..gpis.checks import check_observation, check_outward_normals, warn_other_plane
 from ..gpis.data import SWEEPING_DIRECTIONS
-from ..gpis.local import REOPTIMISE_GROWTH
+from ..gpis.schedule import REOPTIMISE_GROWTH
 from .explore import (
     Assessment,
     assess,

@@ -198,7 +198,7 @@ class SessionSettings:
     subsample_fits : bool
         Optimise the hyperparameters on at most :data:`FIT_ROWS` rows, then factorise all of
         T once; between wraps, re-optimise only once T has grown by
-        :data:`posecom.gpis.local.REOPTIMISE_GROWTH` since the last optimisation (or a stop is
+        :data:`posecom.gpis.schedule.REOPTIMISE_GROWTH` since the last optimisation (or a stop is
         claimed), else keep them. False optimises on all of T after every wrap (the paper's
         tables).
     single_steering : bool

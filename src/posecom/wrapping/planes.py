@@ -78,6 +78,14 @@ class WrapPlane:
     direction: str
     base: np.ndarray = dataclasses.field(repr=False, compare=False)
 
+    def __post_init__(self):
+        if self.direction not in ALL_DIRECTIONS:
+            raise ValueError(f"Expected a direction among {ALL_DIRECTIONS}, got "
+                             f"{self.direction!r}")
+        if not (np.isfinite(self.tilt) and -1e-9 <= self.tilt <= np.pi / 2 + 1e-9):
+            raise ValueError(f"Expected a tilt from the table in radians, 0 to pi/2, got "
+                             f"{self.tilt!r}")
+
     @property
     def origin(self):
         """Base point, shape (3,)."""

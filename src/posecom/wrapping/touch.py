@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..sensing.skin import row_norms
 from ..tolerances import TABLE_SLACK
 from . import planar
@@ -128,6 +129,10 @@ class TouchSensor:
     """
 
     def __init__(self, surface, spec, plane):
+        if not np.allclose(plane.base, spec.base, atol=1e-9):  # contacts in one frame, the arm
+            raise ConfigError(f"{plane.name} is of a robot with another base pose than "
+                              f"this one's (base_tangent {tuple(spec.base_tangent)}); make the "
+                              f"planes from this spec (posecom.wrapping.wrapping_planes(spec))")
         self.spec, self.plane = spec, plane
         self.r, self.tol = spec.radius, spec.contact_tolerance
         self.clear, self.touch = self.r - self.tol, self.r + self.tol
