@@ -203,6 +203,9 @@ def test_an_address_nothing_answers_at_is_refused_at_once(run, tmp_path):
     assert result.exit_code == 2, result.output
     assert f"error: no Ray cluster answers at 127.0.0.1:{port}" in result.output
     assert "ray start --head" in result.output
+    # before the bench opens its folder: the same command with the right address is not
+    # refused as "an unfinished bench" (a run log of 0 runs was left before)
+    assert not (tmp_path / "out").exists()
 
 
 def test_cluster_docs_use_options_bench_has():

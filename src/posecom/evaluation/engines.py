@@ -32,12 +32,14 @@ _START_HINT = "start its head with `ray start --head` (docs/cluster.md), or chec
 
 
 def check_engine(engine, address=None):
-    """Refuse an unknown engine, an ``address`` without ``ray``, or ``ray`` not installed.
+    """Refuse an unknown engine, an ``address`` without ``ray``, ``ray`` not installed, or an
+    address nothing answers at.
 
     Raises
     ------
     ConfigError
-        For an engine not in :data:`ENGINES`, or an address given to the local engine.
+        For an engine not in :data:`ENGINES`, an address given to the local engine, or one
+        where no Ray cluster answers.
     MissingDependencyError
         For ``engine="ray"`` where Ray is not installed; the message names the extra.
     """
@@ -48,6 +50,8 @@ def check_engine(engine, address=None):
                           "--engine ray, or drop it")
     if engine == "ray":
         _import_ray()
+        if address is not None:  # before a bench opens its folder: a refusal leaves nothing
+            _check_reachable(address)
 
 
 def _import_ray():
