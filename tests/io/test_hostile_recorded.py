@@ -180,6 +180,7 @@ def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
     (_tilt_first_plane(2.0), "wraps[0].plane.normal is 2.0 deg from plane 2"),
     (_flip_first_wrap, "wraps[0] (plane 2ccw): 16 of its 16 contact normals point into the "
                        "object"),
+    (lambda d: d.pop("robot"), "names no robot (no 'robot' block): the default preset's arm"),
     (_set((*C3, "point"), lambda p: [p[0], p[1], -0.01]), "lie outside the query region"),
 ])
 def test_estimate_warns_and_goes_on(run, tmp_path, wraps_doc, mutate, warning):

@@ -328,6 +328,10 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     document, observations = read_wraps(data)
     robot = document.get("robot")
     spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
+    if not robot:
+        click.echo(f"warning: {data} names no robot (no 'robot' block): the default preset's "
+                   f"arm is assumed (its reach and wrap set); record the robot's in the file "
+                   f"(docs/wraps-json.md)", err=True)
     chosen = options["plane_count"] is not None or options["directions"] is not None
     settings, planes = session_setup(spec, pop_session_options(options))
     candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen,
