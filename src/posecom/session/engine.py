@@ -198,8 +198,9 @@ class Explorer:
         Raises
         ------
         DataError
-            If the plane is not an available candidate, or no wrap has touched anything and
-            none is left to try (:meth:`_search`).
+            If the wrap is not physical (:func:`posecom.gpis.checks.check_observation`) or its
+            plane not available, or nothing touched and no plane is left (:meth:`_search`;
+            that wrap kept). Any other failure, or a Ctrl-C, leaves the engine as it was.
         ConfigError
             If the session has stopped.
         """
