@@ -154,7 +154,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_other(tmp_path, monkeypatch, 
     def disk_full(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(objects.os, "replace", disk_full)
+    monkeypatch.setattr(os, "replace", disk_full)  # (the module that writes uses os.replace)
     with pytest.raises(MeshError, match=r"cannot write .*vase.stl \(No space left on device\)"):
         export_object(vase, path)
     assert os.listdir(tmp_path) == ["vase.stl"] and path.read_text() == "old"

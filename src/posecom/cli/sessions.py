@@ -47,12 +47,13 @@ def _wait_for_figures(writer, complete):
                    + ("; the run itself is complete" if complete else ""), err=True)
 
 
-def _session_header(obj, spec, settings, n_candidates, out):
-    """The lines above a session's rows: what runs, the columns and their legend."""
+def _session_header(obj, spec, settings, n_candidates, out, relative):
+    """The lines above a session's rows: what runs, the columns and their legend (u / sigma_f
+    if ``relative``)."""
     click.echo(f"object {obj.name}, robot {spec.name}, strategy {settings.strategy}, seed "
                f"{settings.seed}, prior {settings.prior}, stop {settings.stop}, "
                f"{n_candidates} candidate wraps -> {out}/")
-    u = "u/sf" if settings.stop == "coverage" else "u"
+    u = "u/sf" if relative else "u"
     click.echo(f"{'wrap':>7} {'plane':>8} {'why':<10} {'status':<8} {'points':>5} "
                f"{'(by kind)':<31} {'max ' + u:>6} {'fit s':>6}")
     click.echo("  kinds: c contacts, a arm points, +/- points at +-d along the normals, r region "
@@ -74,14 +75,15 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
 
     n_candidates = len(run_candidates(planes, recorder.turntable))
     bar = Progress("wraps", total=n_candidates, echo=click.echo)
+    relative = settings.stop == "coverage"  # its threshold is on u / sigma_f, the paper's on u
 
     def progress(record, session):
-        bar.step(summary_line(record, len(session.candidates), settings.stop == "coverage"))
+        bar.step(summary_line(record, len(session.candidates), relative))
         writer.iteration(record, session.training_set_, session.isosurfaces_[-1],
                          settings.n_initial, model=session.model_)
         save_state(out, session.explorer_, recorder, plane_count, writer.save_iterations)
 
-    _session_header(obj, spec, settings, n_candidates, out)
+    _session_header(obj, spec, settings, n_candidates, out, relative)
     start = time.perf_counter()
     try:
         with bar:

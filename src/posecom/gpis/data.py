@@ -125,14 +125,6 @@ class TrainingSet:
         return {k: int(np.count_nonzero(self.kind == k)) for k in KINDS}
 
 
-def _check_unit(normals, what):
-    norm = np.linalg.norm(normals, axis=1)
-    if np.any(np.abs(norm - 1.0) > 1e-3):
-        raise DataError(f"{what}: contact normals must be unit vectors (norms from "
-                        f"{norm.min():.3g} to {norm.max():.3g})")
-    return normals / norm[:, None]
-
-
 def region_points(region, spacing=REGION_POINT_SPACING):
     """Points on the faces of a query region except its floor, about ``spacing`` apart.
 
@@ -368,8 +360,8 @@ def training_set(observations, offset=DEFAULT_OFFSET, use_arm_points=True, regio
     for i, obs in enumerate(observations):
         check_fields(obs, f"wrap {i} (plane {obs.key})")  # a (3, k) array is no (k, 3) one
         p = np.asarray(obs.contact_points, float).reshape(-1, 3)
-        n = _check_unit(np.asarray(obs.contact_normals, float).reshape(-1, 3),
-                        f"wrap {obs.key}")
+        n = np.asarray(obs.contact_normals, float).reshape(-1, 3)
+        n = n / np.linalg.norm(n, axis=1)[:, None]  # unit within 1e-3 (check_fields): exactly
         up, down = _off_surface(p, n, offset)
         parts = [("contact", p), ("above", up)]
         if below:

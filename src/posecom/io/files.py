@@ -6,8 +6,25 @@ import uuid
 from pathlib import Path
 
 
+def write_atomic(path, data):
+    """Write ``data`` (str or bytes) to ``path`` through a temporary file beside it, then a
+    rename: a crash or an error never leaves half a file, and an existing file stays as it was
+    until the new one is whole."""
+    path = Path(path)
+    # Opened with mode "x", not tempfile.mkstemp: the file's mode follows the umask (mkstemp
+    # makes 0600), like every other output.
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "xb" if isinstance(data, bytes) else "x") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:  # an interrupt too: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_json(path, document, indent=1):
-    """Write JSON atomically (temporary file, then rename): a crash never leaves half a file.
+    """Write JSON atomically (:func:`write_atomic`): a crash never leaves half a file.
 
     ``indent=None`` writes one line with json's C encoder, 3x faster than an indented file
     (which json encodes in Python): for the files rewritten after every wrap whose arrays
@@ -15,16 +32,7 @@ def write_json(path, document, indent=1):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Opened with mode "x", not tempfile.mkstemp: the file's mode follows the umask (mkstemp
-    # makes 0600), like every other output.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "x") as f:
-            f.write(json.dumps(document, indent=indent))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_atomic(path, json.dumps(document, indent=indent))
 
 
 def write_points_npz(path, training_set):

@@ -11,8 +11,6 @@ robot can work on an object, and ``export_object`` writes the placed mesh.
 
 import dataclasses
 import math
-import os
-import uuid
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -24,6 +22,7 @@ from scipy.interpolate import PchipInterpolator
 
 from posecom.budget import check_mesh_faces, file_face_count
 from posecom.errors import ConfigError, MeshError, MissingDependencyError
+from posecom.io.files import write_atomic
 from posecom.region import DEFAULT_REGION, check_region
 from posecom.scene.geometry import SurfaceDistance, profile_arc, profile_line, revolve
 from posecom.scene.meshcheck import check_solid
@@ -470,15 +469,8 @@ def export_object(obj, path):
     file_type = path.suffix.lstrip(".").lower()
     options = {"digits": 15} if file_type == "obj" else {}  # OBJ is text: keep float64 digits
     data = obj.mesh.export(file_type=file_type, **options)
-    data = data.encode() if isinstance(data, str) else data
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        with open(tmp, "xb") as f:  # mode x, not mkstemp: the file's mode follows the umask
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException as exc:  # an interrupt too: no temporary file left behind
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise MeshError(f"cannot write {path} ({exc.strerror or exc}); choose a writable "
-                            f"folder that exists") from exc
-        raise
+        write_atomic(path, data.encode() if isinstance(data, str) else data)
+    except OSError as exc:
+        raise MeshError(f"cannot write {path} ({exc.strerror or exc}); choose a writable "
+                        f"folder that exists") from exc
