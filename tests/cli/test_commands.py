@@ -305,3 +305,24 @@ def test_a_run_on_a_relative_mesh_path_finds_its_truth_from_another_folder(run, 
     assert run("report", "work/r").exit_code == 0
     page = (tmp_path / "work" / "r" / "report.html").read_text()
     assert "the true object is not shown: its mesh file" in page
+
+
+def test_evaluate_scores_an_estimate_of_wraps_with_only_the_required_fields(run, tmp_path):
+    """Recorded wraps hold no arm configurations (docs/wraps-json.md): the truth's wraps are
+    then the simulated robot's, made on the true mesh, and the estimate is scored."""
+    import trimesh
+
+    trimesh.creation.box(extents=(0.05, 0.04, 0.06)).export(tmp_path / "box.stl")
+    assert run("run", "--mesh", tmp_path / "box.stl", "--max-wraps", 4, "--no-figures",
+               "--out", tmp_path / "r").exit_code == 0
+    doc = json.loads((tmp_path / "r" / "wraps.json").read_text())
+    required = ("plane", "direction", "status", "contacts", "arm_points", "swept_points")
+    doc["wraps"] = [{k: w[k] for k in required} for w in doc["wraps"]]
+    (tmp_path / "minimal.json").write_text(json.dumps(doc))
+    assert run("estimate", "--data", tmp_path / "minimal.json", "--no-figures", "--out",
+               tmp_path / "e").exit_code == 0
+    full, minimal = run("evaluate", tmp_path / "r"), run("evaluate", tmp_path / "e")
+    assert minimal.exit_code == 0, minimal.output
+    assert json.loads((tmp_path / "e" / "metrics.json").read_text())["f5"] == \
+        json.loads((tmp_path / "r" / "metrics.json").read_text())["f5"], (full.output,
+                                                                        minimal.output)

@@ -62,3 +62,35 @@ def test_the_truth_takes_the_wraps_a_run_made_instead_of_planning_them(scene_obj
     np.testing.assert_array_equal(truth.samples_reachable, sphere_truth.samples_reachable)
     for a, b in zip(truth.wraps, sphere_truth.wraps, strict=True):
         np.testing.assert_array_equal(a.final_config, b.final_config)
+
+
+def test_the_truth_plans_again_a_recorded_wrap_that_is_not_the_simulators(scene_objects,
+                                                                          default_spec,
+                                                                          sphere_truth,
+                                                                          monkeypatch):
+    """A record with only the fields recorded data need (no configurations: a real robot's)
+    and one whose contacts are off the true surface (noisy or real data) are not taken as the
+    truth's wraps: both are planned again on the true mesh, and the truth is the same."""
+    import json
+
+    import posecom.evaluation.evaluate as evaluate
+    from posecom.wrapping.planner import plan_wrap
+
+    records = [json.loads(json.dumps(w.to_dict())) for w in sphere_truth.wraps]
+    with_contacts = [i for i, w in enumerate(sphere_truth.wraps) if len(w.contacts.point)]
+    minimal, noisy = with_contacts[0], with_contacts[1]
+    for key in ("initial_config", "final_config", "trajectory", "reason", "queries"):
+        records[minimal].pop(key)
+    for c in records[noisy]["contacts"]:
+        c["point"][2] += 1e-4  # 0.1 mm off the surface
+    planned = []
+
+    def counting(*args):
+        planned.append(args[2])
+        return plan_wrap(*args)
+
+    monkeypatch.setattr(evaluate, "plan_wrap", counting)
+    truth = GroundTruth.of(scene_objects("sphere"), default_spec, samples=4000, made=records)
+    assert [(p.index, p.direction) for p in planned] == [
+        (sphere_truth.planes[i].index, sphere_truth.planes[i].direction) for i in (minimal, noisy)]
+    np.testing.assert_array_equal(truth.contacts, sphere_truth.contacts)

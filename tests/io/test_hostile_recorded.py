@@ -69,6 +69,29 @@ def _tilt_first_plane(deg):
     return mutate
 
 
+def _shift_first_plane(cm):
+    """wraps[0]'s plane and every point of it moved ``cm`` along its normal: the data
+    consistent, in a frame that is not the base's (the plane off the wrap set's)."""
+    def mutate(doc):
+        w = doc["wraps"][0]
+        shift = np.asarray(w["plane"]["normal"]) * cm / 100
+        w["plane"]["point"] = (np.asarray(w["plane"].get("point", [0, 0, 0])) + shift).tolist()
+        for c in w["contacts"]:
+            c["point"] = (np.asarray(c["point"]) + shift).tolist()
+        for key in ("arm_points", "swept_points"):
+            w[key] = (np.asarray(w.get(key, [])).reshape(-1, 3) + shift).tolist()
+    return mutate
+
+
+def _dense_arm_points(doc):
+    """Every wrap's arm points resampled 10 times as densely (a shape sensor's)."""
+    for w in doc["wraps"]:
+        a = np.asarray(w["arm_points"]).reshape(-1, 3)
+        t = np.linspace(0, len(a) - 1, 10 * len(a))
+        w["arm_points"] = np.column_stack([np.interp(t, np.arange(len(a)), a[:, k])
+                                           for k in range(3)]).tolist()
+
+
 def _many_contacts(count, wraps=1):
     def mutate(doc):
         for w in doc["wraps"][:wraps]:
@@ -178,6 +201,8 @@ def test_estimate_refuses_options(run, tmp_path, wraps_doc, args, fragments):
     (lambda d: d["wraps"].append(dict(d["wraps"][0], contacts=d["wraps"][0]["contacts"][:-1])),
      "wraps[3] wraps plane 2 ccw again (first in wraps[0])"),
     (_tilt_first_plane(2.0), "wraps[0].plane.normal is 2.0 deg from plane 2"),
+    (_shift_first_plane(1.0), "wraps[0].plane.point is 1.0 cm from plane 2 of the wrap set"),
+    (_dense_arm_points, "times denser than the robot's arm_point_spacing 0.02 m"),
     (_flip_first_wrap, "wraps[0] (plane 2ccw): 16 of its 16 contact normals point into the "
                        "object"),
     (lambda d: d.pop("robot"), "names no robot (no 'robot' block): the default preset's arm"),
@@ -282,3 +307,54 @@ def test_estimate_with_every_plane_wrapped_says_whether_it_is_known(run, tmp_pat
             if line.startswith(("the estimate is known", "warning: the estimate is not known"))]
     assert len(said) == 1, result.output
     assert said[0].endswith("all of them wrapped already") or "known:" in said[0]
+
+
+def _mirror_z(wraps):
+    """The wraps' points and normals with z negated (a frame with z down)."""
+    def mutate(doc):
+        flip = np.array([1.0, 1.0, -1.0])
+        for w in (doc["wraps"][i] for i in wraps):
+            w["plane"]["normal"] = (np.asarray(w["plane"]["normal"]) * flip).tolist()
+            w["plane"].pop("tilt", None)
+            for c in w["contacts"]:
+                c["point"] = (np.asarray(c["point"]) * flip).tolist()
+                c["normal"] = (np.asarray(c["normal"]) * flip).tolist()
+                c.pop("tangent", None)
+            for key in ("arm_points", "swept_points"):
+                w[key] = (np.asarray(w.get(key, [])).reshape(-1, 3) * flip).tolist()
+    return mutate
+
+
+@pytest.mark.parametrize(("mutate", "cause"), [
+    (_mirror_z((0, 1, 2)), "in wraps[0], wraps[1], wraps[2] (kept as data; every contact is "
+                           "below the table: is the data's z axis up?)"),
+    (_mirror_z((1,)), "in wraps[1] (kept as data; are those wraps in the frame of the others"),
+    (_set((*C3, "point"), lambda p: [p[0], p[1], -0.01]),
+     "1 recorded contacts lie outside the query region [[0.0, 0.2], [0.0, 0.2], [0.0, 0.3]], "
+     "in wraps[0] (kept as data; wrong units, or a wrong --region?)"),
+])
+def test_contacts_outside_the_region_are_said_with_their_wraps_and_likely_cause(
+        run, tmp_path, wraps_doc, mutate, cause):
+    doc = copy.deepcopy(wraps_doc)
+    mutate(doc)
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps(doc))
+    result = run("estimate", "--data", path, "--out", tmp_path / "e", "--no-figures")
+    assert "Traceback" not in result.output
+    warnings = [line for line in result.output.splitlines() if "outside the query" in line]
+    assert len(warnings) == 1 and cause in warnings[0], result.output
+
+
+@pytest.mark.parametrize("encode", [
+    lambda text: b"\xef\xbb\xbf" + text.encode(),           # UTF-8 with a BOM (Notepad)
+    lambda text: text.encode("utf-16"),                     # PowerShell's `>`
+    lambda text: text.replace("\n", "\r\n").encode(),       # Windows line ends
+])
+def test_a_file_in_another_unicode_encoding_is_read(wraps_doc, tmp_path, encode):
+    from posecom.io import read_wraps
+
+    text = json.dumps(wraps_doc, indent=1)
+    (tmp_path / "plain.json").write_text(text)
+    (tmp_path / "data.json").write_bytes(encode(text))
+    document, observations = read_wraps(tmp_path / "data.json")
+    assert document == read_wraps(tmp_path / "plain.json")[0] and len(observations) == 3

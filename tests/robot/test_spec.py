@@ -67,3 +67,35 @@ def test_presets_are_valid():
     assert get_preset("dense").taxel_spacing == 0.001
     assert get_preset("dense").replace(taxel_spacing=0.002, name="default") == get_preset("default")
     assert get_preset("default").reach == pytest.approx(4 * 0.15)
+
+
+def test_a_data_files_robot_block_may_hold_keys_of_its_own():
+    """A config file refuses a key that is no field (a misspelling); a wraps.json robot block
+    keeps the fields and warns of the rest (docs/wraps-json.md)."""
+    from posecom.errors import PosecomWarning
+    from posecom.robot.spec import spec_from_dict
+
+    d = {**get_preset("default").to_dict(), "serial": "A-17"}
+    with pytest.raises(ConfigError, match="unknown key.*serial; valid keys: preset, base, "):
+        spec_from_dict(d, source="robot.toml")
+    with pytest.warns(PosecomWarning, match="data.json: robot: serial: not a field"):
+        spec = spec_from_dict(d, source="data.json: robot", extra_keys="warn")
+    assert spec == get_preset("default")
+
+
+@pytest.mark.parametrize("change", ["moved", "turned", "shape"])
+def test_a_recorded_base_that_is_not_the_tangents_is_refused(change):
+    """to_dict writes the base pose, which base_tangent fixes at the world origin: a base
+    elsewhere says the data are in another frame, and is refused, not ignored."""
+    from posecom.robot.spec import spec_from_dict
+
+    d = get_preset("default").to_dict()
+    assert spec_from_dict(d) == get_preset("default")  # its own base: the round trip
+    base = np.array(d["base"])
+    if change == "moved":
+        base[0, 3] = 0.3
+    elif change == "turned":
+        base[:3, :3] = base_pose((0.0, 1.0, 0.0))[:3, :3]
+    d["base"] = base.tolist() if change != "shape" else [1, 0, 0]
+    with pytest.raises(ConfigError, match="base is not the pose base_tangent"):
+        spec_from_dict(d, source="data.json: robot")

@@ -203,6 +203,8 @@ def test_a_session_that_never_touches_says_so(sphere):
     assert len(explorer.observations_) == 6 and explorer.model_ is None
 
 
+# a faked empty wrap on a plane through the sphere: the engine says it contradicts the others
+@pytest.mark.filterwarnings("ignore:the wraps told. the wrap of plane .* touched nothing, yet")
 def test_a_wrap_that_adds_no_row_keeps_the_estimate(sphere):
     """A wrap that touches nothing and adds no row leaves T as it was: the engine keeps the
     estimate (no fit) and drops that plane's u, which is what a refit from its optimum gives.
@@ -416,13 +418,44 @@ def test_recorded_wraps_that_touch_nothing_empty_their_plane_too(sphere):
     """The same rule on recorded data: an empty ccw wrap told by tell_recorded drops its
     plane's cw candidate, as tell does, so both give the same planes left."""
     records, candidates = sphere
-    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "5ccw")]
-    empty = missed(records["3ccw"])
+    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "3ccw")]
+    empty = missed(records["5ccw"])
     settings = SessionSettings(**SETTINGS)
     recorded = Explorer.from_recorded(wraps + [empty], candidates, settings)
     left = {c.key for c in recorded.available_}
-    assert not left & {"3ccw", "3cw"}
-    assert left == {c.key for c in candidates} - {"0ccw", "2cw", "5ccw", "3ccw", "3cw"}
+    assert not left & {"5ccw", "5cw"}
+    assert left == {c.key for c in candidates} - {"0ccw", "2cw", "3ccw", "5ccw", "5cw"}
+
+
+@pytest.mark.parametrize("recorded", [True, False])
+def test_an_empty_wrap_between_wraps_that_touched_is_not_free_space(sphere, recorded):
+    """An empty wrap on a plane between two that touched the object contradicts them (the
+    tilts that cut a connected object are an interval): a warning, no free points on its plane,
+    and its plane's other candidate stays, told at once or one at a time."""
+    import dataclasses
+
+    from posecom.errors import DataWarning
+    from posecom.session.explore import session_training_set
+
+    records, candidates = sphere
+    wraps = [observation_from_record(records[k]) for k in ("0ccw", "2cw", "5ccw")]
+    empty = dataclasses.replace(missed(records["3ccw"]), swept_points=np.zeros((0, 3)))
+    settings = SessionSettings(**SETTINGS)
+    with pytest.warns(DataWarning, match="the wrap of plane 3ccw touched nothing, yet wraps on "
+                                         "planes either side of it touched the object"):
+        if recorded:
+            explorer = Explorer.from_recorded(wraps + [empty], candidates, settings)
+        else:
+            explorer = Explorer(candidates, settings)
+            for w in (wraps[0], wraps[2], empty, wraps[1]):  # contradicted when told
+                explorer.tell(w)
+    assert "3cw" in {c.key for c in explorer.available_}
+    T = session_training_set(wraps + [empty], settings)
+    assert np.array_equal(T.X, session_training_set(wraps, settings).X)  # no point of its own
+    beyond = dataclasses.replace(missed(records["5cw"]), swept_points=np.zeros((0, 3)))
+    # an empty plane beyond them: its free points, as before
+    assert len(session_training_set(wraps[:2] + [beyond], settings).X) > len(
+        session_training_set(wraps[:2], settings).X)
 
 
 def test_swept_points_enter_t_as_free_points_unless_switched_off(sphere):
@@ -452,6 +485,8 @@ def test_swept_points_enter_t_as_free_points_unless_switched_off(sphere):
                                   session_training_set(bare, contacts_only).X)
 
 
+# a faked empty wrap on a plane through the sphere: the engine says it contradicts the others
+@pytest.mark.filterwarnings("ignore:the wraps told. the wrap of plane .* touched nothing, yet")
 def test_an_estimate_kept_after_a_withdrawn_claim_is_the_steering_grids(sphere, monkeypatch):
     """After a claim withdrawn on the final grid, a wrap that adds no row to T does not reuse
     that final-grid estimate: it is measured on the steering grid, as a resumed session

@@ -33,6 +33,29 @@ def test_recorded_wraps_with_inward_normals_are_refused(sphere):
     Explorer.from_recorded(wraps, candidates, SessionSettings(**SETTINGS))
 
 
+def test_a_third_wrap_in_a_row_with_inward_normals_is_refused(sphere):
+    """Told one at a time, a wrap with its normals inward is a warning (a concave side has
+    them so); the third such wrap in a row is refused and changes nothing (before: 28
+    warnings and a session that ran on to an estimate with F5 0.50, unflagged)."""
+    from posecom.errors import DataWarning
+
+    records, candidates = sphere
+    explorer = Explorer(candidates, SessionSettings(seed=0, max_wraps=6, **SETTINGS))
+    for _ in range(2):
+        wrap = observation_from_record(records[explorer.ask().plane.key])
+        with pytest.warns(DataWarning, match="contact normals point into the object"):
+            explorer.tell(dataclasses.replace(wrap, contact_normals=-wrap.contact_normals))
+    before = _state(explorer)
+    wrap = observation_from_record(records[before[3].plane.key])
+    told = ", ".join(o.key for o in (*explorer.observations_, wrap))
+    with pytest.raises(DataError, match=f"the wraps of planes {told}: in each, most contact "
+                                        f"normals point into the object.*from_recorded"):
+        explorer.tell(dataclasses.replace(wrap, contact_normals=-wrap.contact_normals))
+    assert _state(explorer)[:3] == before[:3]
+    explorer.tell(wrap)  # the same wrap, its normals outward
+    assert len(explorer.observations_) == 3
+
+
 def _state(explorer):
     return ([c.key for c in explorer.available_], [o.key for o in explorer.observations_],
             len(explorer.iterations_), explorer.ask())
@@ -114,6 +137,12 @@ def test_a_wrap_told_as_another_plane_is_warned_of_and_bad_times_refused(sphere)
         explorer.tell(wrap, wrap_time_ms=float("nan"))
     with pytest.warns(DataWarning, match=f"told as plane {asked}: its plane is .* deg from"):
         explorer.tell(wrap)
+    # the right plane's normal, in a frame 1 cm off the base's: the plane is not the candidate's
+    nxt = explorer.ask().plane
+    same = observation_from_record(records[nxt.key])
+    shifted = dataclasses.replace(same, plane_point=same.plane_point + 0.01 * same.plane_normal)
+    with pytest.warns(DataWarning, match=f"told as plane {nxt.key}: its plane is 1.0 cm from"):
+        explorer.tell(shifted)
 
 
 def test_a_runs_state_file_given_as_an_engine_state_is_told_where_the_engine_is(sphere):

@@ -20,7 +20,7 @@ from .options import (
     session_setup,
     turntable_options,
 )
-from .sessions import drive_session, report_estimate, run_session, write_report
+from .sessions import drive_session, report_estimate, run_session, wraps, write_report
 
 _TABLE = "{:>5} {:>6} {:>9} {:<8} {:>8} {:>5} {:>5} {:>8}"
 
@@ -296,7 +296,7 @@ def _resume(out, overwrite, figures, save_iterations):
         done = len(r.explorer.observations_)
         again = (f" (wrap {done + 1}, made but not yet estimated when the run stopped, is made "
                  f"again: the same wrap)" if r.made_again else "")
-        click.echo(f"resuming the run in {out}/ after {done} wraps{again}")
+        click.echo(f"resuming the run in {out}/ after {wraps(done)}{again}")
         drive_session(r.obj, r.spec, r.settings, r.planes, out, r.writer, r.recorder,
                       r.plane_count, r.explorer)
 
@@ -316,7 +316,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     (docs/reliability.md). OUT must not hold another run, unless --overwrite.
     """
     from ..budget import check_recorded, fit_seconds, human_seconds
-    from ..io.recorded import check_in_region, check_planes
+    from ..io.recorded import check_in_region, check_planes, warn_dense_arm_points
     from ..io.rundir import RunFolder, check_data_outside
     from ..io.session import SessionWriter
     from ..io.wraps import read_wraps
@@ -327,7 +327,8 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
 
     document, observations = read_wraps(data)
     robot = document.get("robot")
-    spec = spec_from_dict(robot, source=str(data)) if robot else get_preset("default")
+    spec = (spec_from_dict(robot, source=f"{data}: robot", extra_keys="warn") if robot
+            else get_preset("default"))
     if not robot:
         click.echo(f"warning: {data} names no robot (no 'robot' block): the default preset's "
                    f"arm is assumed (its reach and wrap set); record the robot's in the file "
@@ -337,6 +338,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     candidates = wrap_set_candidates(document, planes, str(data), recorded=not chosen,
                                      region=settings.region)
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
+    warn_dense_arm_points(observations, spec.arm_point_spacing, str(data))
     check_planes(observations, candidates, str(data),
                  recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
     m = check_recorded(observations, settings)
@@ -348,7 +350,7 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
                   "robot": spec.to_dict(), "settings": settings.to_dict(), "data": source},
             figures=renderer_queue(not no_figures),
             save_iterations=save_iterations) as writer:
-        click.echo(f"{len(observations)} wraps, {m:,} training points: fitting the GPIS "
+        click.echo(f"{wraps(len(observations))}, {m:,} training points: fitting the GPIS "
                    f"(about {human_seconds(fit_seconds(m, settings.gpis))})...")
         try:
             r = estimate_recorded(observations, candidates, settings, source=str(data))
@@ -394,7 +396,7 @@ def evaluate(run_dir):
 
     with Progress("evaluate", echo=click.echo) as bar:
         r = evaluate_directory(run_dir, step=bar.status)
-    click.echo(f"{r['object']}: {r['wraps']} wraps")
+    click.echo(f"{r['object']}: {wraps(r['wraps'])}")
     click.echo(f"  Chamfer {r['chamfer_mm']:.2f} mm, F-score @2/5/10 mm {r['f2']:.3f} / "
                f"{r['f5']:.3f} / {r['f10']:.3f}, IoU {r['iou']:.3f}")
     click.echo(f"  reachable part: Chamfer {r['reach_chamfer_mm']:.2f} mm, F-score @2/5/10 mm "

@@ -11,6 +11,11 @@ import click
 from ..errors import PosecomError
 
 
+def wraps(n):
+    """``n`` wraps in words: "1 wrap", "2 wraps"."""
+    return f"{n} wrap{'' if n == 1 else 's'}"
+
+
 def run_session(obj, spec, settings, planes, out, skin_noise, figures, save_iterations,
                 plane_count, turntable=None):
     """``posecom run`` in its locked folder: a new session's writer, recorder and engine, and
@@ -103,7 +108,7 @@ def drive_session(obj, spec, settings, planes, out, writer, recorder, plane_coun
         writer.close()
         raise
     low = finish(writer, session.explorer_.assessment_, session.stop_reason_, out, settings)
-    click.echo(f"stopped: {session.stop_reason_} after {len(session.iterations)} wraps, "
+    click.echo(f"stopped: {session.stop_reason_} after {wraps(len(session.iterations))}, "
                f"{len(session.training_set_)} points, {time.perf_counter() - start:.1f} s")
     if session.stop_reason_ != "threshold":
         _say_known(session.continue_reason_)
@@ -125,18 +130,17 @@ def _say_known(why_not):
 
 def report_estimate(r, writer, observations, settings, out):
     """Write and print the estimate of recorded wraps and its recommendation."""
+    from ..io.recorded import outside_region
     from ..io.session import points_by_kind
     from ..simulator.runs import finish
 
     if r.outside:
-        click.echo(f"warning: {r.outside} recorded contacts lie outside the query region "
-                   f"{settings.region} (kept as data; wrong units, or a wrong --region?)",
-                   err=True)
+        click.echo(f"warning: {outside_region(observations, settings.region)}", err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
     low = finish(writer, r.assessment, r.stop, out, settings)
     write_report(out)
     a = r.assessment
-    click.echo(f"{len(observations)} wraps, {len(a.training_set)} points "
+    click.echo(f"{wraps(len(observations))}, {len(a.training_set)} points "
                f"{points_by_kind(a.training_set.counts())}; {a.model.summary()}; fit "
                f"{a.fit_time_s:.2f} s; wrote {out}/")
     if r.next_plane is None:

@@ -57,7 +57,8 @@ class GroundTruth:
         the bit, takes it instead of planning it again (the simulator is deterministic).
         """
         planes = planes_for(spec, resolve_region(region))
-        wraps = [_made_on(p, made) or plan_wrap(obj.distance, spec, p) for p in planes]
+        wraps = [_made_on(p, made, obj.distance) or plan_wrap(obj.distance, spec, p)
+                 for p in planes]
         contacts = np.concatenate([w.contacts.point for w in wraps] + [np.zeros((0, 3))])
         points = metrics.outer_surface_samples(obj.vertices, obj.faces, samples,
                                                np.random.default_rng(seed))
@@ -68,17 +69,49 @@ class GroundTruth:
         return metrics.reachable_mask(points, self.contacts)
 
 
-def _made_on(plane, records):
+#: Largest distance (m) of a recorded wrap's contacts from the true surface for the wrap to be
+#: taken as the simulated robot's own on it (the simulator's contacts are closest points:
+#: 2e-17 m on the apple's run). Real or noisy data are made again on the truth.
+MADE_ON_TRUTH = 1e-9
+
+
+def _made_on(plane, records, distance=None):
     """The WrapResult of the record made on ``plane`` (index, direction, tilt, normal and
-    point equal to the bit; not on a turntable), or None."""
+    point equal to the bit; not on a turntable), or None.
+
+    Only a simulated wrap's complete record (every field of :meth:`WrapResult.to_dict`) whose
+    contacts lie on the true surface (``distance``, a SurfaceDistance; within
+    :data:`MADE_ON_TRUTH`) is taken: the truth's wraps are the simulated robot's on the true
+    mesh, never a recording's.
+    """
     for r in records:
         p = r.get("plane", {})
         if (p.get("index"), r.get("direction"), p.get("tilt")) == \
                 (plane.index, plane.direction, plane.tilt) and "turn" not in p and \
                 p.get("normal") == plane.normal.tolist() and \
                 p.get("point") == plane.origin.tolist():
-            return WrapResult.from_dict(r, plane)
+            return _simulated_record(r, plane, distance)
     return None
+
+
+def _simulated_record(record, plane, distance):
+    """The WrapResult of ``record`` if it is a simulated wrap's on the truth, else None."""
+    if not set(record) >= _SIMULATED_FIELDS:
+        return None
+    try:
+        wrap = WrapResult.from_dict(record, plane)
+    except (TypeError, ValueError, KeyError):
+        return None
+    points = wrap.contacts.point
+    if distance is not None and len(points) and distance.query(points)[0].max() > MADE_ON_TRUTH:
+        return None
+    return wrap
+
+
+#: The fields of a simulated wrap's record (WrapResult.to_dict; swept_points optional).
+_SIMULATED_FIELDS = frozenset({"plane", "direction", "status", "reason", "initial_config",
+                               "final_config", "trajectory", "contacts", "arm_points",
+                               "enclosing_steps", "advancing_steps", "queries", "time_ms"})
 
 
 def surface_scores(isosurface, truth, count=None, seed=0):

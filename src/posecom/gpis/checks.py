@@ -25,6 +25,10 @@ MIN_OUTWARD_CONTACTS = 10
 #: draw 1) the lowest share was 0.20 (pb_rand_827), the next 0.25 and 0.26: half of the
 #: lowest. A wrap that points mostly outward, flipped, falls below it.
 OUTWARD_WRAP_SHARE = 0.1
+#: Judged wraps in a row, each with its normals inward by that rule, that ``tell`` refuses
+#: the last of (:func:`check_inward_run`). One simulated wrap since had them so, alone among
+#: wraps 0.80-1.00 outward (pb_rand_916's 5cw-low, held-out draw 12); flipped, all are.
+INWARD_RUN = 3
 #: A contact's normal decides its side where its component along the contact's offset from
 #: the wrap's centre exceeds this share of the wrap's RMS spread (m / m).
 OUTWARD_TOLERANCE = 1e-3
@@ -40,6 +44,10 @@ UNIT_TOLERANCE = 1e-3
 #: Angle (deg) between a wrap's plane normal and that of the candidate (or the wrap set's
 #: plane) it is given as, above which a warning says it may be another plane's wrap.
 PLANE_ANGLE_TOLERANCE = 1.0
+#: Distance (m) of a wrap's plane from the plane of the candidate it is given as (both through
+#: the base point on a fixed base), above which the same warning says so: what a 1 deg turn
+#: moves a point 10 cm out, 1.7 mm, rounded up.
+PLANE_OFFSET_TOLERANCE = 0.002
 
 
 def plane_angle(normal, other):
@@ -48,14 +56,26 @@ def plane_angle(normal, other):
     return float(np.degrees(np.arccos(min(1.0, cos))))
 
 
-def warn_other_plane(candidate, observation):
-    """A DataWarning if ``observation``'s plane is more than PLANE_ANGLE_TOLERANCE from that of
-    the candidate it is told as (its points are used as they are; its label may be wrong)."""
-    angle = plane_angle(candidate.normal, observation.plane_normal)
+def plane_mismatch(candidate, normal, point):
+    """How a wrap's plane (unit ``normal``, a ``point`` on it, m) differs from that of
+    ``candidate`` (a CandidatePlane): ``"12.0 deg"`` or ``"14.1 cm"`` (its point's distance
+    from the candidate's plane), or ``""`` within :data:`PLANE_ANGLE_TOLERANCE` and
+    :data:`PLANE_OFFSET_TOLERANCE`."""
+    angle = plane_angle(candidate.normal, normal)
     if angle > PLANE_ANGLE_TOLERANCE:
-        warnings.warn(f"the wrap told as plane {candidate.key}: its plane is {angle:.1f} deg "
-                      f"from that candidate's; tell it as the plane it was made on",
-                      DataWarning, stacklevel=4)
+        return f"{angle:.1f} deg"
+    offset = abs(float(np.dot(candidate.normal, np.subtract(point, candidate.point))))
+    return f"{100 * offset:.1f} cm" if offset > PLANE_OFFSET_TOLERANCE else ""
+
+
+def warn_other_plane(candidate, observation):
+    """A DataWarning if ``observation``'s plane is not that of the candidate it is told as
+    (:func:`plane_mismatch`; its points are used as they are; its label may be wrong)."""
+    off = plane_mismatch(candidate, observation.plane_normal, observation.plane_point)
+    if off:
+        warnings.warn(f"the wrap told as plane {candidate.key}: its plane is {off} from that "
+                      f"candidate's; tell it as the plane it was made on", DataWarning,
+                      stacklevel=4)
 
 
 def _outward(points, normals, centre=np.mean):
@@ -103,17 +123,46 @@ def check_outward_normals(wraps, source="the recorded wraps"):
                         f"the object (toward the middle of their wrap's contacts): {_FLIP}")
 
 
-def warn_inward_wrap(points, normals, name):
-    """A DataWarning for one wrap whose normals seem to point into the object: of its contacts
-    decided about their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS`
-    or more, fewer than :data:`OUTWARD_WRAP_SHARE` outward. A warning, not an error: a wrap
-    that touched only a concave side (the inside of a ring) has its true normals so."""
+def inward_wrap(points, normals):
+    """Whether one wrap's normals seem to point into the object: of its contacts decided about
+    their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS` or more, fewer
+    than :data:`OUTWARD_WRAP_SHARE` outward."""
     out, decided = _outward(points, normals, np.median)
-    if decided >= MIN_OUTWARD_CONTACTS and out < OUTWARD_WRAP_SHARE * decided:
+    return decided >= MIN_OUTWARD_CONTACTS and out < OUTWARD_WRAP_SHARE * decided
+
+
+def warn_inward_wrap(points, normals, name):
+    """A DataWarning for one wrap whose normals seem to point into the object
+    (:func:`inward_wrap`). A warning, not an error: a wrap that touched only a concave side
+    (the inside of a ring) has its true normals so."""
+    if inward_wrap(points, normals):
+        out, decided = _outward(points, normals, np.median)
         warnings.warn(f"{name}: {decided - out} of its {decided} contact normals point into "
                       f"the object (toward the middle of its contacts): if the wrap did not "
                       f"touch only a concave side, {_FLIP} in that wrap", DataWarning,
                       stacklevel=4)
+
+
+def check_inward_run(told, observation):
+    """Refuse ``observation`` if it and the :data:`INWARD_RUN` - 1 wraps with contacts told
+    before it (``told``, WrapObservations; those judged by :func:`inward_wrap`) all have their
+    normals pointing inward: the normals are flipped, not the sides concave.
+
+    Raises
+    ------
+    DataError
+        Naming the wraps, what to do, and how to start again from the corrected wraps.
+    """
+    judged = [o for o in (*told, observation)
+              if _outward(o.contact_points, o.contact_normals, np.median)[1]
+              >= MIN_OUTWARD_CONTACTS][-INWARD_RUN:]
+    if len(judged) == INWARD_RUN and judged[-1] is observation and all(
+            inward_wrap(o.contact_points, o.contact_normals) for o in judged):
+        planes = ", ".join(o.key for o in judged)
+        raise DataError(f"the wraps of planes {planes}: in each, most contact normals point "
+                        f"into the object: {_FLIP}; this wrap is not taken, and the wraps "
+                        f"told before stay: start again from the corrected wraps "
+                        f"(Explorer.from_recorded)")
 
 
 _FLIP = "a normal must point out of the object, toward the arm; flip their sign"
@@ -152,12 +201,13 @@ def first_bad_row(rows, unit):
     return i, "zero vector" if norm[i] < 1e-12 else f"not a unit vector (norm {norm[i]:.4g})"
 
 
-def check_observation(observation, source="the wrap told"):
+def check_observation(observation, source="the wrap told", told=()):
     """Refuse a :class:`~posecom.gpis.data.WrapObservation` that is not a physical wrap.
 
     Shapes, finite values, unit normals and contacts on the wrap's plane (a DataError naming
     the field and the row); normals that point into the object (a DataWarning,
-    :func:`warn_inward_wrap`).
+    :func:`warn_inward_wrap`; a DataError for the third wrap in a row so, with the wraps
+    ``told`` before it: :func:`check_inward_run`).
 
     Raises
     ------
@@ -166,6 +216,7 @@ def check_observation(observation, source="the wrap told"):
     check_fields(observation, source)
     check_on_plane(observation.contact_points, observation.plane_point,
                    observation.plane_normal, f"{source} (plane {observation.key})")
+    check_inward_run(told, observation)
     warn_inward_wrap(observation.contact_points, observation.contact_normals,
                      f"{source} (plane {observation.key})")
 

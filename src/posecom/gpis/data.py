@@ -23,17 +23,12 @@ import numpy as np
 from ..errors import DataError
 from ..region import check_region
 from .checks import check_fields
+from .empty import contradicted, empty_sweeps
 
 KINDS = ("contact", "arm", "above", "below", "region", "free")
 KIND_VALUE = {"contact": 0.0, "arm": 1.0, "above": 1.0, "below": -1.0, "region": 1.0,
               "free": 1.0}
 
-#: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
-#: curvature bounds, so that the object does not cut the plane within the arm's reach: of the
-#: 94 planes of the 24 generality objects where a ccw or cw wrap touched nothing, no wrap of
-#: the other two directions touched (a cw-low wrap, aimed past its riser, can miss an object
-#: the others touch: 34 planes). docs/estimation.md, "A third initial configuration".
-SWEEPING_DIRECTIONS = ("ccw", "cw")
 
 #: Free-space points (kind ``free``, y = +1) on the plane of a sweeping wrap that touched
 #: nothing: a lattice of this spacing (m), the length-scale floor of a session, so the GP sees
@@ -300,8 +295,8 @@ def free_points(observations, contacts, offset, region=None, spacing=FREE_POINT_
 def _empty_plane_points(observations, contacts, region, spacing, reach):
     """Per sweeping wrap that touched nothing, the lattice nodes near its plane projected on
     it, in the box of the contacts grown by ``reach`` (and cut to ``region``)."""
-    empty = [o for o in observations
-             if o.direction in SWEEPING_DIRECTIONS and not len(o.contact_points)]
+    skipped = set(contradicted(observations))  # an empty plane between touched ones: a dropout
+    empty = [observations[i] for i in empty_sweeps(observations) if i not in skipped]
     if not empty:
         return []
     lo, hi = contacts.min(axis=0) - reach, contacts.max(axis=0) + reach

@@ -12,8 +12,8 @@ farther outside the query region than the region's largest side (wrong units), a
 the robot's wrap set does not have, contact normals that point into the object
 (:func:`posecom.gpis.checks.check_outward_normals`). Warnings
 (:class:`~posecom.errors.DataWarning`): a plane wrapped twice with different contacts (both
-are used), a recorded plane normal more than :data:`PLANE_ANGLE_TOLERANCE` from the wrap
-set's plane of the same index.
+are used), a recorded plane off the wrap set's plane of the same index (its normal more than
+1 deg from it, or its point more than 2 mm: :func:`posecom.gpis.checks.plane_mismatch`).
 """
 
 import functools
@@ -27,11 +27,10 @@ import numpy as np
 
 from ..errors import DataError, DataWarning, ResourceError
 from ..gpis.checks import (
-    PLANE_ANGLE_TOLERANCE,
     UNIT_TOLERANCE,
     check_outward_normals,
     first_bad_row,
-    plane_angle,
+    plane_mismatch,
 )
 from .wraps import WRAPS_FORMAT
 
@@ -300,6 +299,54 @@ def check_in_region(observations, region, source="wraps.json", reach=None):
                             f"in metres, or the --region that holds the object")
 
 
+def outside_region(observations, region):
+    """What a warning says of recorded contacts outside the query region: how many, in which
+    wraps, and the likely cause ("" if none is). All contacts below the region's floor say
+    the data's z axis points down (the world frame is z up, the table the floor:
+    docs/wraps-json.md); most of a few wraps' contacts outside, that those wraps are in
+    another frame."""
+    region = np.asarray(region, float)
+    rows = []  # (wrap, contacts outside, of them below the floor, contacts)
+    for i, obs in enumerate(observations):
+        p = np.asarray(obs.contact_points, float).reshape(-1, 3)
+        out = np.any((p < region[:, 0]) | (p > region[:, 1]), axis=1)
+        rows.append((i, int(out.sum()), int((p[out, 2] < region[2, 0]).sum()), len(p)))
+    hit = [r for r in rows if r[1]]
+    if not hit:
+        return ""
+    total, touched = sum(r[1] for r in hit), sum(1 for r in rows if r[3])
+    where = ", ".join(f"wraps[{r[0]}]" for r in hit[:3]) + (
+        f" and {len(hit) - 3} more" if len(hit) > 3 else "")
+    if total == sum(r[2] for r in rows) == sum(r[3] for r in rows):
+        cause = "every contact is below the table: is the data's z axis up?"
+    elif len(hit) < touched / 2 and all(2 * r[1] > r[3] for r in hit):
+        cause = "are those wraps in the frame of the others, the robot base's?"
+    else:
+        cause = "wrong units, or a wrong --region?"
+    return (f"{total} recorded contacts lie outside the query region {region.tolist()}, in "
+            f"{where} (kept as data; {cause})")
+
+
+#: Recorded arm points this many times denser than the robot's ``arm_point_spacing`` (median
+#: spacing between a wrap's consecutive points) get a warning: each is a row of T.
+DENSE_ARM_FACTOR = 4
+
+
+def warn_dense_arm_points(observations, spacing, source="wraps.json"):
+    """A DataWarning when the wraps' arm points are much denser than ``spacing`` (m, the
+    robot's ``arm_point_spacing``): every arm point is a row of T, so a shape sensor's dense
+    samples make the fit slower (and may switch it to local experts) for little gain."""
+    gaps = [np.linalg.norm(np.diff(np.asarray(o.arm_points, float).reshape(-1, 3), axis=0),
+                           axis=1) for o in observations]
+    gaps = np.concatenate([g for g in gaps if len(g)] + [np.zeros(0)])
+    if len(gaps) and np.median(gaps) * DENSE_ARM_FACTOR < spacing:
+        warnings.warn(f"{source}: the arm points are {1e3 * np.median(gaps):.2g} mm apart "
+                      f"(median), {spacing / np.median(gaps):.0f} times denser than the "
+                      f"robot's arm_point_spacing {spacing:g} m: each is a row of T (slower "
+                      f"fits); resample them every arm_point_spacing along the arm",
+                      DataWarning, stacklevel=2)
+
+
 def check_planes(observations, candidates, source="wraps.json", recorded_set=False):
     """Refuse plane indices the wrap set does not have; warn on a plane that is not the set's.
 
@@ -317,7 +364,7 @@ def check_planes(observations, candidates, source="wraps.json", recorded_set=Fal
         by_index.setdefault(c.index, c)
     if not by_index:
         return
-    off = []  # (wrap, angle deg, plane index) of the wraps off their set plane
+    off = []  # (wrap, how far, plane index) of the wraps off their set plane
     for i, obs in enumerate(observations):
         plane = by_index.get(obs.plane_index)
         if plane is None:
@@ -326,15 +373,17 @@ def check_planes(observations, candidates, source="wraps.json", recorded_set=Fal
                             f" for this region); record the index of the robot's plane (and "
                             f"list it in wrap_set), or give --planes/--region of the robot's "
                             f"wrap set")
-        angle = plane_angle(plane.normal, obs.plane_normal)
-        if angle > PLANE_ANGLE_TOLERANCE:
-            off.append((i, angle, obs.plane_index))
+        how = plane_mismatch(plane, obs.plane_normal, obs.plane_point)
+        if how:
+            off.append((i, how, obs.plane_index))
     if off:  # one warning for all of them: a wrong --planes puts most wraps off their plane
-        i, angle, index = max(off, key=lambda w: w[1])
+        i, how, index = off[0]
+        field = "normal" if how.endswith("deg") else "point"
         more = f" (and {len(off) - 1} more wraps off their plane)" if len(off) > 1 else ""
-        warnings.warn(f"{source}: wraps[{i}].plane.normal is {angle:.1f} deg from plane "
+        warnings.warn(f"{source}: wraps[{i}].plane.{field} is {how} from plane "
                       f"{index} of the wrap set{more}: the recommendation assumes the set's "
-                      f"planes; " + ("fix the wrap's plane or the file's wrap_set"
+                      f"planes; " + ("fix the wrap's plane or the file's wrap_set (or the "
+                                     "data's frame: the robot base's)"
                                      if recorded_set else
                                      "give --planes/--region of the robot's wrap set"),
                       DataWarning, stacklevel=2)

@@ -136,8 +136,8 @@ def read_wraps(path):
     path = Path(path)
     if not path.is_file():
         raise DataError(f"data file not found: {path}")
-    try:
-        document = json.loads(path.read_text())
+    try:  # bytes: json detects UTF-8 (with or without a BOM), UTF-16 and UTF-32 (RFC 8259)
+        document = json.loads(path.read_bytes())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise DataError(f"{path}: not valid JSON ({err}); fix the file (docs/wraps-json.md)") \
             from None

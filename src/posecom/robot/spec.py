@@ -231,28 +231,59 @@ def get_preset(name):
 _FIELDS = {f.name for f in dataclasses.fields(RobotSpec)}
 
 
-def spec_from_dict(values, source="robot spec"):
+def spec_from_dict(values, source="robot spec", extra_keys="refuse"):
     """Build a RobotSpec from a mapping: an optional ``preset`` key, then overrides.
+
+    ``extra_keys`` is what a key that is not a field does: ``"refuse"`` (a config file: a
+    misspelt field), or ``"warn"`` (a data file's ``robot`` block, where a robot may record
+    its own keys: docs/wraps-json.md). A ``base`` (to_dict writes it) must be the pose that
+    ``base_tangent`` gives, at the world origin: data in another frame would otherwise be
+    read as in the base's.
 
     Raises
     ------
     ConfigError
-        On an unknown key or a value out of range; the message names the key and the source.
+        On an unknown key (``extra_keys="refuse"``), a base elsewhere or a value out of range;
+        the message names the key and the source.
     """
     values = dict(values)
-    values.pop("base", None)  # written by to_dict; derived from base_tangent
+    base = values.pop("base", None)  # written by to_dict; derived from base_tangent
     preset = values.pop("preset", "default")
     unknown = sorted(set(values) - _FIELDS)
-    if unknown:
+    if unknown and extra_keys == "refuse":
         raise ConfigError(f"{source}: unknown key(s) {', '.join(unknown)}; valid keys: "
-                          f"preset, {', '.join(sorted(_FIELDS))}")
+                          f"preset, base, {', '.join(sorted(_FIELDS))}")
+    if unknown:
+        warnings.warn(f"{source}: {', '.join(unknown)}: not a field posecom reads; "
+                      f"ignored", PosecomWarning, stacklevel=2)
+    values = {k: v for k, v in values.items() if k in _FIELDS}
     values.setdefault("name", "custom" if values else preset)
     try:
-        return get_preset(preset).replace(**values)
-    except ConfigError as err:
+        spec = get_preset(preset).replace(**values)
+    except (ConfigError, TypeError) as err:
         raise ConfigError(f"{source}: {err}") from None
-    except TypeError as err:
-        raise ConfigError(f"{source}: {err}") from None
+    _check_base(base, spec, source)
+    return spec
+
+
+def _check_base(base, spec, source):
+    """Refuse a recorded ``base`` that is not the spec's (the world origin, ``base_tangent``)."""
+    if base is None:
+        return
+    try:
+        given = np.asarray(base, dtype=np.float64)
+    except (TypeError, ValueError):
+        given = np.zeros(0)
+    if given.shape != (4, 4) or not np.allclose(given, spec.base, atol=BASE_TOLERANCE):
+        raise ConfigError(
+            f"{source}: base is not the pose base_tangent {list(spec.base_tangent)} gives: the "
+            f"robot's base is the world origin (docs/wraps-json.md); express the data in the "
+            f"base's frame (points x' = R^T (x - t) with the base's R, t) and drop 'base' or "
+            f"write the one posecom wrote")
+
+
+#: How far (m, and in each rotation entry) a recorded base may be from the spec's.
+BASE_TOLERANCE = 1e-6
 
 
 def load_spec(path_or_preset):

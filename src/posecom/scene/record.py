@@ -19,8 +19,8 @@ def object_from_record(record, data=None):
     a ``posecom estimate`` read, or a JSON source) and a mesh file that is gone.
     """
     source = record.get("source", "") if isinstance(record, dict) else ""
-    if source.startswith("builtin:"):
-        return builtin_object(source.split(":", 1)[1])
+    if source.startswith("builtin:"):  # placed as recorded (a user may have moved it)
+        return _placed(builtin_object(source.split(":", 1)[1]), record.get("transform"))
     if not source:
         raise DataError("the run does not record its object's source; cannot evaluate it")
     if Path(source).suffix.lower() == ".json" or source == data:
@@ -35,8 +35,22 @@ def object_from_record(record, data=None):
                         f"is the run's ground truth (and, for --resume, the simulated object): "
                         f"put it back")
     loaded = load_mesh(source)
-    transform = np.asarray(record.get("transform", np.eye(4)), float)
-    mesh = loaded.mesh.copy()
-    mesh.apply_transform(transform @ np.linalg.inv(loaded.transform))
-    return SceneObject(record.get("name", loaded.name), source, mesh, transform,
-                       loaded.description)
+    return _placed(SceneObject(record.get("name", loaded.name), source, loaded.mesh,
+                               loaded.transform, loaded.description),
+                   record.get("transform", np.eye(4)))
+
+
+def _placed(obj, transform):
+    """``obj`` moved to ``transform`` (4x4, from its source mesh's coordinates to the world;
+    None keeps it where it is)."""
+    if transform is None:
+        return obj
+    transform = np.asarray(transform, float)
+    if transform.shape != (4, 4) or not np.all(np.isfinite(transform)):
+        raise DataError(f"the run's object transform is not a finite 4x4 matrix: "
+                        f"{transform.tolist()}")
+    if np.array_equal(transform, obj.transform):
+        return obj
+    mesh = obj.mesh.copy()
+    mesh.apply_transform(transform @ np.linalg.inv(obj.transform))
+    return SceneObject(obj.name, obj.source, mesh, transform, obj.description)

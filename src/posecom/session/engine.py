@@ -10,22 +10,19 @@ left and decides the next step. The rules, in the order they are applied after e
 1. the first ``n_initial`` planes are drawn at random (``numpy.random.default_rng(seed)``);
    while no wrap has touched the object there is nothing to fit, and after the initial planes
    the plane left of least tilt is wrapped (``search``) until one does;
-2. a wrap of the paper's two directions (ccw, cw) that touched nothing swept its plane to the
-   arm's bounds: the plane's other candidates are dropped (:data:`SWEEPING_DIRECTIONS`);
-   no plane left: stop, ``planes exhausted``;
+2. a wrap of the paper's two directions that touched nothing swept its plane to the arm's
+   bounds: the plane's other candidates are dropped, unless wraps on planes either side
+   touched the object (:mod:`posecom.gpis.empty`); no plane left: ``planes exhausted``;
 3. ``max_wraps`` made: stop, ``max wraps``;
 4. the stopping rule (:mod:`posecom.session.stopping`) holds: stop, ``threshold``;
 5. else the strategy (:mod:`posecom.session.strategies`) picks the next plane.
 
-A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T,
-``final_fit="cold"``): a ``threshold`` stop the final estimate does not pass is withdrawn, and
-the session goes on from the final estimate (docs/estimation.md, "Stopping"). Before the cold
-fit is paid for, the claim is checked on the final grid at the steering fit; a claim withdrawn
-there goes on from that estimate (:meth:`Explorer._claim`). The steering fits
-optimise the final fit's objective (the same rows of T), on a schedule: once T has grown by
-``REOPTIMISE_GROWTH`` since the last optimisation, and before a stop claimed on kept
-hyperparameters is confirmed (docs/estimation.md, "One objective for the steering and the final
-fits").
+A stop is made on the steering fit and confirmed on the final one (a cold fit on the final T):
+a ``threshold`` stop the final estimate does not pass is withdrawn, and the session goes on
+from the estimate that withdrew it (:meth:`Explorer._claim`; docs/estimation.md, "Stopping").
+The steering fits optimise the final fit's objective, once T has grown by ``REOPTIMISE_GROWTH``
+since the last optimisation and before a claim on kept hyperparameters is confirmed
+(docs/estimation.md, "One objective for the steering and the final fits").
 
 The state serialises to JSON (:meth:`Explorer.state_dict`) and loads back
 (:meth:`Explorer.from_state`): the same seed and wraps continue exactly as an uninterrupted
@@ -38,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigError, DataError
 from ..gpis.checks import check_observation, check_outward_normals, warn_other_plane
-from ..gpis.data import SWEEPING_DIRECTIONS
+from ..gpis.empty import contradicted, empty_sweeps, warn_contradicted
 from ..gpis.schedule import REOPTIMISE_GROWTH
 from .explore import (
     Assessment,
@@ -198,16 +195,17 @@ class Explorer:
         Raises
         ------
         DataError
-            If the wrap is not physical (:func:`posecom.gpis.checks.check_observation`) or its
-            plane not available, or nothing touched and no plane is left (:meth:`_search`;
-            that wrap kept). Any other failure, or a Ctrl-C, leaves the engine as it was.
+            If the wrap is not physical (:func:`posecom.gpis.checks.check_observation`; the
+            third in a row with its normals inward too) or its plane not available, or nothing
+            touched and no plane is left (:meth:`_search`; that wrap kept). Any other failure,
+            or a Ctrl-C, leaves the engine as it was.
         ConfigError
             If the session has stopped.
         """
         if self.stop_reason_ is not None:
             raise ConfigError(f"the session has stopped ({self.stop_reason_}); start a new "
                               f"Explorer to wrap more")
-        check_observation(observation)
+        check_observation(observation, told=self.observations_)
         if not (isinstance(wrap_time_ms, int | float) and np.isfinite(wrap_time_ms)
                 and wrap_time_ms >= 0):
             raise DataError(f"wrap_time_ms must be a finite time >= 0 (ms), got "
@@ -226,7 +224,9 @@ class Explorer:
         """:meth:`tell` after its checks (the state restored by the caller if this raises)."""
         plane = self._take(observation.key if plane is None else plane.key)
         warn_other_plane(plane, observation)
-        self._drop_if_swept(observation, plane)
+        told = [*self.observations_, observation]
+        warn_contradicted(told, "the wraps told", contradicted(self.observations_))
+        self._drop_if_swept(observation, plane, told)
         nxt = self._next
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
         self.observations_.append(observation)
@@ -337,10 +337,11 @@ class Explorer:
                               source)
         for i, o in enumerate(observations):  # then each wrap: all flipped is said as such
             check_observation(o, f"{source}: wraps[{i}]")
-        keys = {c.key for c in self.available_}
+        keys, told = {c.key for c in self.available_}, [*self.observations_, *observations]
+        warn_contradicted(told, source, contradicted(self.observations_))
         for o in observations:
             if o.key in keys:
-                self._drop_if_swept(o, self._take(o.key))
+                self._drop_if_swept(o, self._take(o.key), told)
                 keys = {c.key for c in self.available_}
         self.observations_.extend(observations)
         self.initial_ = []
@@ -353,10 +354,11 @@ class Explorer:
                                last.plane_normal, last.tilt)
         return self._record(plane, "recorded", last, a, nxt, chosen, stop, 0.0)
 
-    def _drop_if_swept(self, observation, plane):
-        """Drop the other candidates of ``plane`` if its wrap swept it and touched nothing
-        (:data:`SWEEPING_DIRECTIONS`)."""
-        if observation.direction in SWEEPING_DIRECTIONS and not len(observation.contact_points):
+    def _drop_if_swept(self, observation, plane, told):
+        """Drop the other candidates of ``plane`` if its wrap swept it and touched nothing,
+        unless the wraps ``told`` (it among them) contradict that (module docstring, 2)."""
+        i = next(j for j, o in enumerate(told) if o is observation)
+        if i in empty_sweeps(told) and i not in contradicted(told):
             self.available_ = [c for c in self.available_ if c.index != plane.index]
 
     def _take(self, key):
@@ -461,8 +463,6 @@ class Explorer:
         self.iterations_.append(record)
         self.stop_reason_, self._next = stop, nxt
         return record
-
-    # -- state ---------------------------------------------------------------------------
 
     def state_dict(self):
         """The engine's state as a JSON-able dict (:meth:`from_state` loads it back;
