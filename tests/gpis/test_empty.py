@@ -23,23 +23,19 @@ def _wrap(tilt, direction="ccw", touched=True, turn=0.0, axis=(0.1, 0.1)):
 
 
 @pytest.mark.parametrize("turn", [0.0, 1.0, -2.5])
-def test_a_planes_angle_in_its_pencil_is_its_tilt(turn):
-    keys, angles = set(), []
+def test_a_planes_pencil_is_its_trace_and_its_angle_its_tilt(turn):
+    keys = set()
     tilts = np.radians([3.0, 20.0, 45.0, 80.0, 90.0])
     for tilt in tilts:
         w = _wrap(tilt, turn=turn)
-        key, angle = _pencil(w.plane_normal, w.plane_point)
-        keys.add(key)
-        angles.append(angle)
+        for normal in (w.plane_normal, -w.plane_normal):  # a plane's normal has two signs
+            key, angle = _pencil(normal, w.plane_point)
+            keys.add(key)
+            assert angle == pytest.approx(tilt, abs=1e-9)
     assert len(keys) == 1  # one pencil: one trace on the table
-    # the tilt, up to one sign for the whole pencil (the trace's direction), so in tilt order
-    sign = np.sign(angles[0])
-    np.testing.assert_allclose(sign * np.array(angles), tilts, atol=1e-9)
-    if turn == 0:
-        assert sign == 1
     assert _pencil((0.0, 0.0, 1.0), (0.0, 0.0, 0.0)) is None  # the table is in every pencil
-    assert _pencil(_wrap(0.3).plane_normal, (0.0, 0.0, 0.0))[0] != _pencil(
-        _wrap(0.3, turn=1.0).plane_normal, _wrap(0.3, turn=1.0).plane_point)[0]
+    turned = _wrap(0.3, turn=turn + 1.0)
+    assert _pencil(turned.plane_normal, turned.plane_point)[0] not in keys
 
 
 def test_only_an_empty_sweep_between_touched_planes_of_its_pencil_is_contradicted():

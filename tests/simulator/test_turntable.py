@@ -196,6 +196,24 @@ def test_run_with_a_turntable_then_estimate_on_its_wraps(run, tmp_path):
     ran = session["iterations"][-1]
     redone = json.loads((est / "session.json").read_text())["iterations"][-1]
     assert ran["hyperparameters"] == pytest.approx(redone["hyperparameters"], rel=1e-6)
+    # a turntable's wraps left in the robot's frame (not turned back by R(-angle)): the
+    # warning says how to map them, not to give other --planes
+    axis = np.array([*wraps["turntable"]["axis"], 0.0])
+    for w in wraps["wraps"]:
+        c, s_ = math.cos(w["plane"]["turn"]["angle"]), math.sin(w["plane"]["turn"]["angle"])
+        R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1.0]])
+        w["plane"]["normal"] = (R @ w["plane"]["normal"]).tolist()
+        w["plane"]["point"] = (R @ (np.asarray(w["plane"]["point"]) - axis) + axis).tolist()
+        for contact in w["contacts"]:
+            contact["point"] = (R @ (np.asarray(contact["point"]) - axis) + axis).tolist()
+            contact["normal"] = (R @ contact["normal"]).tolist()
+            contact.pop("tangent", None)
+        for key in ("arm_points", "swept_points"):
+            w[key] = ((np.asarray(w[key]).reshape(-1, 3) - axis) @ R.T + axis).tolist()
+    (tmp_path / "robot_frame.json").write_text(json.dumps(wraps))
+    result = run("estimate", "--data", tmp_path / "robot_frame.json", "--no-figures", "--out",
+                 tmp_path / "est2")
+    assert "map each wrap into the table's angle-0 frame" in result.output, result.output
 
 
 def test_placed_for_the_turntable_the_bar_is_clear_at_every_angle(default_spec, planes):

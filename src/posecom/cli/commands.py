@@ -340,7 +340,8 @@ def estimate(data, out, no_figures, save_iterations, overwrite, **options):
     check_in_region(observations, settings.region, str(data), reach=spec.reach)
     warn_dense_arm_points(observations, spec.arm_point_spacing, str(data))
     check_planes(observations, candidates, str(data),
-                 recorded_set=uses_recorded_wrap_set(document, recorded=not chosen))
+                 recorded_set=uses_recorded_wrap_set(document, recorded=not chosen),
+                 turntable=bool(document.get("turntable")))
     m = check_recorded(observations, settings)
     check_data_outside(data, out, overwrite)
     _warn_other_settings(data, settings)

@@ -40,10 +40,11 @@ def empty_sweeps(observations):
 
 
 def _pencil(normal, point):
-    """(key of the plane's pencil: its trace on the table z = 0, angle (rad) of the plane about
-    that trace), or None for a plane parallel to the table (in every pencil)."""
+    """(key of the plane's pencil: its trace on the table z = 0, the plane's tilt (rad) from
+    the table), or None for a plane parallel to the table (in every pencil). A wrapping
+    plane's tilt is in [0, pi/2] (:class:`~posecom.wrapping.planes.WrapPlane`), so within a
+    pencil the tilt alone orders its planes."""
     n = np.asarray(normal, float)
-    n = -n if n[2] < 0 else n
     a = np.cross(n, (0.0, 0.0, 1.0))
     if np.linalg.norm(a) < 1e-6:
         return None
@@ -51,11 +52,10 @@ def _pencil(normal, point):
     if a[np.argmax(np.abs(a) > 1e-9)] < 0:  # one sign for one line
         a = -a
     b = np.cross(a, (0.0, 0.0, 1.0))
-    p = np.asarray(point, float)
     # the trace's point closest to the origin: on the table, in the plane, orthogonal to a
-    foot = b * (n @ p) / (n @ b)
+    foot = b * (n @ np.asarray(point, float)) / (n @ b)
     key = tuple(np.round(np.concatenate([a, foot]), _TRACE_DECIMALS) + 0.0)
-    return key, float(np.arctan2(n @ b, n[2]))
+    return key, float(np.arccos(min(1.0, abs(n[2]))))
 
 
 def contradicted(observations):

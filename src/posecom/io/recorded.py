@@ -347,7 +347,8 @@ def warn_dense_arm_points(observations, spacing, source="wraps.json"):
                       DataWarning, stacklevel=2)
 
 
-def check_planes(observations, candidates, source="wraps.json", recorded_set=False):
+def check_planes(observations, candidates, source="wraps.json", recorded_set=False,
+                 turntable=False):
     """Refuse plane indices the wrap set does not have; warn on a plane that is not the set's.
 
     Parameters
@@ -358,6 +359,8 @@ def check_planes(observations, candidates, source="wraps.json", recorded_set=Fal
     recorded_set : bool
         Whether the set is the file's own ``wrap_set`` (the advice is then to fix the file,
         not to give ``--planes``/``--region``).
+    turntable : bool
+        Whether the wraps were made on a turntable (the advice is then its frame).
     """
     by_index = {}
     for c in candidates:
@@ -382,9 +385,16 @@ def check_planes(observations, candidates, source="wraps.json", recorded_set=Fal
         more = f" (and {len(off) - 1} more wraps off their plane)" if len(off) > 1 else ""
         warnings.warn(f"{source}: wraps[{i}].plane.{field} is {how} from plane "
                       f"{index} of the wrap set{more}: the recommendation assumes the set's "
-                      f"planes; " + ("fix the wrap's plane or the file's wrap_set (or the "
-                                     "data's frame: the robot base's)"
-                                     if recorded_set else
-                                     "give --planes/--region of the robot's wrap set"),
-                      DataWarning, stacklevel=2)
+                      f"planes; {_plane_advice(recorded_set, turntable)}", DataWarning,
+                      stacklevel=2)
+
+
+def _plane_advice(recorded_set, turntable):
+    """What to do about wraps off their wrap set's planes."""
+    if turntable:
+        return ("map each wrap into the table's angle-0 frame, its points by R(-angle) about "
+                "the turntable axis (docs/wraps-json.md, \"Wraps made on a turntable\")")
+    if recorded_set:
+        return "fix the wrap's plane or the file's wrap_set (or the data's frame: the robot base's)"
+    return "give --planes/--region of the robot's wrap set"
 
