@@ -27,7 +27,10 @@ GRID = ("bench", "--quick", "--objects", "sphere", "--strategies", "active",
         "--noise-object", "sphere", "--jobs", 2)
 TABLES = ("table1", "table2", "accuracy", "noise")
 #: Wall-clock columns of the tables and keys of runs.json: the only things allowed to differ.
-TIMING_COLUMNS = {"T_wrap ms"}
+#: The timing columns: the Markdown's "T_wrap ms", the CSV's mean and sd of it (one seed: an
+#: empty sd, whose column goes too).
+TIMING_COLUMNS = {"T_wrap ms", "T_wrap ms mean", "T_wrap ms sd"}
+CSV_TIMING_COLUMNS = 2
 TIMING_KEYS = {"t_wrap_ms", "time_s"}
 #: Sessions of the generality set made small: 4 wraps on a coarse grid (a few seconds each).
 SMALL = {"region": ((0.0, 0.2), (0.0, 0.2), (0.0, 0.3)), "max_wraps": 4, "grid_step": 0.01}
@@ -82,7 +85,7 @@ def _assert_same_tables(a, b):
         assert _markdown_without_timing(a / f"{name}.md") == \
             _markdown_without_timing(b / f"{name}.md"), name
         stripped += n
-    assert stripped == len(TIMING_COLUMNS)  # the timing column was there, and only it went
+    assert stripped == CSV_TIMING_COLUMNS  # the timing columns were there, and only they went
     runs = _runs_without_timing(a / "runs.json")
     assert len(runs) == 5 and len({(r["arm_points"], tuple(r["noise"])) for r in runs}) == 5
     assert _runs_without_timing(b / "runs.json") == runs  # every score, to the last bit
@@ -289,3 +292,30 @@ def test_a_users_thread_limit_is_kept(monkeypatch):
     assert engines.worker_blas_threads(1) == 1
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "not a number")
     assert engines.worker_blas_threads(1) >= 1
+
+
+def _warns(x):
+    """A run that warns (module level, so worker processes can run it)."""
+    import warnings
+
+    from posecom.errors import PosecomWarning
+
+    for _ in range(3):
+        warnings.warn(f"something about run {x}", PosecomWarning, stacklevel=2)
+    return x
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_runs_warnings_are_said_with_its_name(jobs):
+    """In a sweep runs end in any order and in other processes: each warning says its run's
+    name, once (before: 'warning: ...' between the runs' lines, of no one)."""
+    from posecom.errors import PosecomWarning
+    from posecom.evaluation.engines import map_jobs
+
+    results = []
+    with pytest.warns(PosecomWarning) as caught:
+        map_jobs(_warns, [(1,), (2,)], jobs, lambda i, r: results.append(r),
+                 names=["can/seed 0", "mug/seed 0"])
+    assert sorted(results) == [1, 2]
+    assert sorted(str(w.message) for w in caught) == ["can/seed 0: something about run 1",
+                                                      "mug/seed 0: something about run 2"]

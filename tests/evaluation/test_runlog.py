@@ -124,6 +124,7 @@ def test_an_interrupted_bench_of_the_generality_set_resumes_from_the_cli(run, tm
                  "--resume")
     assert second.exit_code == 0, second.output
     assert "3 sessions kept from" in second.output
+    assert "48 sessions (3 kept from the log, 45 run now) in" in second.output
     names = generality_set()
     assert sorted(calls) == sorted((n, s) for n in names for s in range(2))  # each once
     assert calls[:3] == done
@@ -161,6 +162,38 @@ def test_a_finished_bench_is_not_written_over_and_overwrite_leaves_nothing_stale
     assert run("bench", "--set", "generality", "--jobs", 1, "--objects", "can", "--out", other,
                "--overwrite").exit_code == 0
     assert (other / "report.html").read_text() == "a run's report"
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (("--jobs", "0"), "--jobs 0: give 1 or more worker processes"),
+    (("--noise-object", "nosuch"), "unknown object(s): nosuch"),
+    (("--strategies", "active,active"), "--strategies active,active: give each once"),
+    (("--objects", "sphere,sphere"), "--objects sphere,sphere: give each once"),
+])
+def test_the_paper_set_refuses_before_any_run(run, tmp_path, args, fragment, monkeypatch):
+    """A bad --noise-object was found ~160 runs in; a strategy given twice ran twice."""
+    import posecom.evaluation.bench as bench
+
+    monkeypatch.setattr(bench, "run_grid", lambda *a, **k: pytest.fail("a run was made"))
+    result = run("bench", "--quick", *args, "--out", tmp_path / "b")
+    assert result.exit_code == 2, result.output
+    assert fragment in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_quick_takes_the_seeds_given(run, tmp_path, monkeypatch):
+    """--quick means one seed unless --seeds says otherwise (before: --seeds 2 ran 1)."""
+    import posecom.evaluation.bench as bench
+
+    seen = []
+
+    def grid(names, methods, seeds, *args, **kwargs):
+        seen.append(seeds)
+        raise KeyboardInterrupt  # the seeds are all this test needs
+
+    monkeypatch.setattr(bench, "run_grid", grid)
+    result = run("bench", "--quick", "--objects", "sphere", "--seeds", 2, "--out",
+                 tmp_path / "b")
+    assert result.exit_code == 130 and seen == [[0, 1]], result.output
 
 
 @pytest.mark.parametrize(("args", "fragment"), [

@@ -36,7 +36,8 @@ _STRATEGIES = ("active", "random", "sequential", "probe")
                    "--set generality, any of active, random, sequential to compare.")
 @click.option("--noise-object", default="sphere", show_default=True,
               help="Object of the skin-noise robustness curve ('' to skip).")
-@click.option("--quick", is_flag=True, help="One seed, coarse grid, fewer samples (CI).")
+@click.option("--quick", is_flag=True,
+              help="Coarse grid, fewer samples, one seed unless --seeds is given (CI).")
 @click.option("--jobs", type=int, default=2, show_default=True,
               help="Worker processes; with --engine ray and no --address, the CPUs of the "
                    "local Ray instance.")
@@ -77,6 +78,8 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
     check_engine(engine, address)
     if seeds is not None and seeds < 1:
         raise PosecomError(f"--seeds {seeds}: give 1 or more")
+    if jobs < 1:
+        raise PosecomError(f"--jobs {jobs}: give 1 or more worker processes")
     if resume and overwrite:
         raise PosecomError("--resume keeps the runs in --out, --overwrite drops them: give one")
     if test_set == "generality":
@@ -96,23 +99,24 @@ def bench(objects, seeds, strategies, noise_object, quick, jobs, engine, address
         _write_bench_report(out)
         click.echo(f"wrote {out}/ from {from_runs}")
         return
-    names, methods = _grid_choice(objects, strategies)
-    seeds = 1 if quick else 5 if seeds is None else seeds
+    names, methods = _grid_choice(objects, strategies, noise_object)
+    seeds = (1 if quick else 5) if seeds is None else seeds
     log = open_run_log(out, {"set": "paper", "objects": names, "methods": methods,
                              "seeds": seeds, "quick": quick, "noise_object": noise_object},
                        resume, overwrite)
-    if log.done:
-        click.echo(f"{len(log.done)} finished runs kept from {log.path}")
+    kept = len(log.done)
+    if kept:
+        click.echo(f"{kept} finished runs kept from {log.path}")
     start = time.perf_counter()
     with _kept_on_interrupt(log), Progress("bench runs", echo=click.echo) as bar:
         scores = run_grid(names, methods, list(range(seeds)), get_preset("default"),
                           quick=quick, noise_object=noise_object or None, echo=bar.step,
-                          jobs=max(jobs, 1), engine=engine, address=address, log=log)
+                          jobs=jobs, engine=engine, address=address, log=log)
     write_reports(scores, out, get_preset("default"))
     log.remove()
     _write_bench_report(out)
-    click.echo(f"{len(scores)} runs in {time.perf_counter() - start:.1f} s "
-               f"({_where(engine, address, jobs)}); wrote {out}/")
+    click.echo(f"{_runs_line(len(scores), kept, 'runs')} in {time.perf_counter() - start:.1f} "
+               f"s ({_where(engine, address, jobs)}); wrote {out}/")
 
 
 def _given(**values):
@@ -141,12 +145,13 @@ def _generality_choice(objects, given, held_out=None):
     return check_members(None if objects is None else [o for o in objects.split(",") if o])
 
 
-def _grid_choice(objects, strategies):
-    """The objects and methods of ``--objects`` and ``--strategies``, checked."""
+def _grid_choice(objects, strategies, noise_object=""):
+    """The objects and methods of ``--objects`` and ``--strategies``, checked (each once), and
+    ``--noise-object`` before any run is made."""
     from ..scene.objects import BUILTIN_OBJECTS
 
     names = [o for o in objects.split(",") if o]
-    bad = [o for o in names if o not in BUILTIN_OBJECTS]
+    bad = [o for o in [*names, noise_object] if o and o not in BUILTIN_OBJECTS]
     methods = [m for m in strategies.split(",") if m]
     wrong = [m for m in methods if m not in _STRATEGIES]
     if bad or not names:
@@ -155,7 +160,16 @@ def _grid_choice(objects, strategies):
     if wrong or not methods:
         raise PosecomError(f"unknown strategy(ies): {', '.join(wrong) or '(none)'}; "
                            f"strategies: {', '.join(_STRATEGIES)}")
+    for option, given in (("--objects", names), ("--strategies", methods)):
+        if len(set(given)) < len(given):
+            raise PosecomError(f"{option} {','.join(given)}: give each once")
     return names, methods
+
+
+def _runs_line(total, kept, noun):
+    """"24 sessions", or "24 sessions (6 kept from the log, 18 run now)" after a resume."""
+    return f"{total} {noun}" + (f" ({kept} kept from the log, {total - kept} run now)"
+                                if kept else "")
 
 
 @contextlib.contextmanager
@@ -172,8 +186,8 @@ def _kept_on_interrupt(log):
 def _where(engine, address, jobs):
     """Where the runs went, in words."""
     if engine == "local":
-        return f"{max(jobs, 1)} local jobs"
-    return f"Ray at {address}" if address else f"local Ray instance, {max(jobs, 1)} CPUs"
+        return f"{jobs} local jobs"
+    return f"Ray at {address}" if address else f"local Ray instance, {jobs} CPUs"
 
 
 def _write_bench_report(out):
@@ -199,9 +213,9 @@ def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, name
                + ("" if strategies is None else f" x {len(strategies)} strategies") + ", default "
                f"settings, {_where(engine, address, jobs)}"
                + (f"; {len(log.done)} sessions kept from {log.path}" if log.done else ""))
-    start = time.perf_counter()
+    start, kept = time.perf_counter(), len(log.done)
     with _kept_on_interrupt(log):
-        rows = run_set(names, jobs=max(jobs, 1), echo=click.echo,
+        rows = run_set(names, jobs=jobs, echo=click.echo,
                        seed=0 if seeds == 1 else range(seeds), engine=engine,
                        address=address, log=log, strategies=strategies)
     out = Path(out)
@@ -209,5 +223,5 @@ def _bench_generality(out, jobs, seeds, engine, address, resume, overwrite, name
     log.remove()
     text = write_table(rows, out / "generality.md")
     click.echo(text.strip().splitlines()[-1])
-    click.echo(f"{len(rows)} sessions in {time.perf_counter() - start:.0f} s; wrote "
-               f"{out / 'generality.md'}")
+    click.echo(f"{_runs_line(len(rows), kept, 'sessions')} in "
+               f"{time.perf_counter() - start:.0f} s; wrote {out / 'generality.md'}")

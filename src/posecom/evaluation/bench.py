@@ -14,6 +14,7 @@ writes into the output folder:
 """
 
 import csv
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -48,20 +49,55 @@ def _digits(x, digits):
     return f"{x:.{digits}g}" if abs(x) < 10 ** digits else f"{x:.0f}"
 
 
+@dataclasses.dataclass(frozen=True)
+class _Stat:
+    """The mean and the population standard deviation (ddof 0; None of one value) of a cell:
+    ``8.8 ± 0.98`` in Markdown, two numeric columns in CSV (:func:`write_table`)."""
+
+    mean: float
+    sd: float | None = None
+
+    def __str__(self):
+        return _digits(self.mean, 3) + ("" if self.sd is None else f" ± {_digits(self.sd, 2)}")
+
+
 def _mean_sd(values):
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
     if not len(v):
         return "—"
-    if len(v) == 1:
-        return _digits(v.mean(), 3)
-    return f"{_digits(v.mean(), 3)} ± {_digits(v.std(), 2)}"
+    sd = float(v.std()) if len(v) > 1 else None
+    if sd is not None and sd <= 1e-9 * np.abs(v).max():  # equal values up to rounding
+        sd = 0.0
+    return _Stat(float(v.mean()), sd)
+
+
+def _csv_rows(header, rows):
+    """The CSV of a table: a :class:`_Stat` column as "<name> mean" and "<name> sd", numbers
+    at full precision ("" where a run had none); a repeated name after its column's
+    (each "paper" after its column's: "wraps (paper)")."""
+    stats = {j for row in rows for j, c in enumerate(row) if isinstance(c, _Stat)}
+    names = [f"{header[j - 1]} ({h})" if header.count(h) > 1 and j else h
+             for j, h in enumerate(header)]
+    out = [[x for j, h in enumerate(names) for x in ((f"{h} mean", f"{h} sd") if j in stats
+                                                      else (h,))]]
+    for row in rows:
+        cells = []
+        for j, c in enumerate(row):
+            if j not in stats:
+                cells.append(c)
+            elif isinstance(c, _Stat):
+                cells += [c.mean, "" if c.sd is None else c.sd]
+            else:
+                cells += ["" if c == "—" else c, ""]
+        out.append(cells)
+    return out
 
 
 def write_table(path, header, rows):
-    """Write ``rows`` as ``path``.md (Markdown) and ``path``.csv."""
+    """Write ``rows`` as ``path``.md (Markdown) and ``path``.csv (:func:`_csv_rows`)."""
     path = Path(path)
     with open(path.with_suffix(".csv"), "w", newline="") as f:
-        csv.writer(f).writerows([header] + rows)
+        csv.writer(f).writerows(_csv_rows(header, rows))
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     path.with_suffix(".md").write_text("\n".join(lines) + "\n")
@@ -249,7 +285,7 @@ def _noise_plot(noisy, out):
         x = [1e3 * lv[0] for lv in levels]
         ax.errorbar(x, [np.mean(v) for v in f5], yerr=[np.std(v) for v in f5], marker="o",
                     capsize=3, label=name)
-    ax.set_xlabel("contact position noise std (mm); normal noise 0.1 rad per mm")
+    ax.set_xlabel("contact position noise std (mm)\n(normal noise 0.1 rad per mm)")
     ax.set_ylabel("F-score @ 5 mm (final estimate)")
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=8)

@@ -103,10 +103,31 @@ def map_jobs(fn, args, jobs, report, engine="local", address=None, names=None):
     else:
         for i, a in enumerate(args):
             try:
-                result = fn(*a)
+                result, caught = _named_call(fn, a)
             except Exception as err:
                 raise _run_error(names[i], err) from err
+            _say(names[i], caught)
             report(i, result)
+
+
+def _named_call(fn, args):
+    """(``fn(*args)``, the warnings it gave: (text, category) each, once), so that the sweep's
+    process says them with the run's name (runs end in any order, in other processes: a
+    warning alone does not say whose it is)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = fn(*args)
+    return result, list(dict.fromkeys((str(w.message), w.category) for w in caught))
+
+
+def _say(name, caught):
+    """The warnings of run ``name`` (:func:`_named_call`), each with its name in front."""
+    import warnings
+
+    for text, category in caught:
+        warnings.warn(f"{name}: {text}", category, stacklevel=2)
 
 
 def _run_error(name, err):
@@ -175,13 +196,14 @@ def _map_pool(fn, args, jobs, report, names):
     pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_limit_blas,
                                initargs=(worker_blas_threads(min(jobs, len(args))),))
     try:
-        futures = {pool.submit(fn, *a): i for i, a in enumerate(args)}
+        futures = {pool.submit(_named_call, fn, a): i for i, a in enumerate(args)}
         for future in as_completed(futures):
             i = futures[future]
             try:
-                result = future.result()
+                result, caught = future.result()
             except Exception as err:
                 raise _run_error(names[i], err) from err
+            _say(names[i], caught)
             report(i, result)
     except KeyboardInterrupt:  # the calls in flight are lost either way: stop them now
         _stop_workers(pool)

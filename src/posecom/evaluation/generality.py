@@ -28,7 +28,8 @@ _HEADER = ("object", "extents (cm)", "wraps", "stop reason", "F-score@5 mm", "Ch
            "F-score@5 mm, reachable part", "unsupported %", "time (s)")
 
 
-def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, samples=5000):
+def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, samples=5000,
+                 strategy=None):
     """Run one simulated session on ``obj`` and score its final estimate.
 
     Parameters
@@ -46,6 +47,9 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         query region (m); the default wrap set if omitted.
     samples : int
         Surface samples of the true mesh and of the estimate.
+    strategy : Strategy, optional
+        A strategy object of one's own (:mod:`posecom.session.strategies`) in place of
+        ``settings_kwargs["strategy"]``, the built-in one it names.
 
     Returns
     -------
@@ -73,7 +77,7 @@ def score_object(obj, settings_kwargs, seed=0, spec=None, planes_factory=None, s
         settings = SessionSettings(seed=seed, **settings_kwargs)
         planes = None if planes_factory is None else planes_factory(spec, np.asarray(
             settings.region, dtype=np.float64))
-        session, _ = simulated_session(obj, spec, settings, planes=planes)
+        session, _ = simulated_session(obj, spec, settings, planes=planes, strategy=strategy)
         row["time_s"] = time.perf_counter() - start
         row["wraps"], row["stop_reason"] = len(session.iterations), session.stop_reason_
         row["unsupported"] = session.unsupported_share_  # the low-confidence flag's share
