@@ -39,5 +39,6 @@ def test_a_file_object_is_where_its_record_places_it(tmp_path):
     # (an STL holds float32 coordinates)
     np.testing.assert_allclose(obj.mesh.bounds, [[0.08, 0.055, 0.0], [0.12, 0.105, 0.06]],
                                atol=1e-8)
-    with pytest.raises(DataError, match="not a finite 4x4 matrix"):
-        object_from_record({"source": "builtin:apple", "transform": [[1, 0], [0, 1]]})
+    for bad in ([[1, 0], [0, 1]], [[1, 0, 0], [0, 1]], "eye"):
+        with pytest.raises(DataError, match="not a finite 4x4 matrix"):
+            object_from_record({"source": "builtin:apple", "transform": bad})

@@ -45,7 +45,10 @@ def _placed(obj, transform):
     None keeps it where it is)."""
     if transform is None:
         return obj
-    transform = np.asarray(transform, float)
+    try:
+        transform = np.asarray(transform, float)
+    except (TypeError, ValueError):
+        transform = np.zeros(0)
     if transform.shape != (4, 4) or not np.all(np.isfinite(transform)):
         raise DataError(f"the run's object transform is not a finite 4x4 matrix: "
                         f"{transform.tolist()}")
