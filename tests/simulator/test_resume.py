@@ -70,7 +70,8 @@ def test_kill_9_then_resume_gives_the_uninterrupted_run(uninterrupted, tmp_path,
     assert done in (k - 1, k)  # the state of the last iteration written before the kill
     result = _posecom("run", "--resume", "--out", out)
     assert result.returncode == 0, result.stderr
-    assert f"resuming the run in {out}/ after {done} wraps" in result.stdout
+    assert f"resuming the run in {out}/ after {done} wrap{'' if done == 1 else 's'}" in \
+        result.stdout
     planes, stop = _session(out)
     if "--turntable" not in noise:
         assert (planes, stop) == uninterrupted[noise]

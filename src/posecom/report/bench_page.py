@@ -6,7 +6,6 @@ every run, coloured by method, and F-score@5 mm against skin noise when the grid
 One self-contained page (plotly.js inlined, :mod:`posecom.report.page`).
 """
 
-import csv
 import html
 import json
 from pathlib import Path
@@ -69,12 +68,15 @@ def _noise_chart(runs):
 
 
 def _tables(out):
+    """The bench's tables as its Markdown files show them (``8.8 ± 0.98``; the CSVs hold the
+    mean and the sd apart)."""
     parts = []
     for stem, title in TABLES:
-        path = out / f"{stem}.csv"
+        path = out / f"{stem}.md"
         if path.is_file():
-            with open(path, newline="") as f:
-                rows = list(csv.reader(f))
+            rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+                    for line in path.read_text().splitlines() if line.startswith("|")]
+            rows = [r for r in rows if not all(set(c) <= {"-"} for c in r)]  # the rule line
             parts.append(f"<h2>{html.escape(title)}</h2>" + table(rows[1:], rows[0]))
     return "\n".join(parts)
 
