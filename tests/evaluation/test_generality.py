@@ -150,3 +150,27 @@ def test_run_set_compares_strategies_member_by_member(monkeypatch):
         run_set(["can"], jobs=1, echo=None, strategies=["random", "random"])
     assert [r["strategy"] for r in run_set(["can"], jobs=1, echo=None,
                                            strategies="random")] == ["random"]
+
+
+class First:
+    """Sequential's rule as a strategy of one's own (module level: worker processes load it)."""
+
+    name = "first"
+
+    def choose(self, assessment, available, settings, rng):
+        return 0
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_run_set_compares_a_strategy_of_ones_own(jobs):
+    """An object with ``name`` and ``choose`` runs as the built-ins do: the same rule as
+    ``sequential`` gives its rows to the bit, under its own name."""
+    rows = run_set(["cone"], jobs=jobs, echo=None, strategies=["sequential", First()], **SMALL)
+    assert [r["strategy"] for r in rows] == ["sequential", "first"]
+    same = [{k: v for k, v in r.items() if k not in ("strategy", "time_s")} for r in rows]
+    assert same[0] == same[1] and rows[0]["wraps"] == 4
+    with pytest.raises(ConfigError, match="needs a str `name`"):
+        run_set(["cone"], jobs=1, echo=None, strategies=[object()], **SMALL)
+    with pytest.raises(ConfigError, match="each once"):
+        run_set(["cone"], jobs=1, echo=None, strategies=["active", type("A", (First,), {
+            "name": "active"})()], **SMALL)

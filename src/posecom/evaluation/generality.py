@@ -98,16 +98,19 @@ def _blank_row(name, extents_cm, stop_reason=""):
             "reach_f5": 0.0}
 
 
-def _score_named(name, settings_kwargs, seed, spec, planes_factory):
-    """Build the member ``name`` and score it (module level, so worker processes can run it)."""
+def _score_named(name, settings_kwargs, seed, spec, planes_factory, strategy=None):
+    """Build the member ``name`` and score it (module level, so worker processes can run it);
+    ``strategy`` a strategy object of one's own, if not the settings' built-in one."""
     from ..scene.testset import testset_object
 
-    tag = {"seed": seed, "strategy": settings_kwargs.get("strategy", "active")}
+    tag = {"seed": seed, "strategy": settings_kwargs.get("strategy", "active")
+           if strategy is None else strategy.name}
     try:
         obj = testset_object(name)
     except PosecomError as err:
         return dict(_blank_row(name, (math.nan,) * 3, f"error: {err}"), **tag)
-    return dict(score_object(obj, settings_kwargs, seed, spec, planes_factory), **tag)
+    return dict(score_object(obj, settings_kwargs, seed, spec, planes_factory,
+                             strategy=strategy), **tag)
 
 
 def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, engine="local",
@@ -133,10 +136,12 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     log : RunLog, optional
         Records each row as its session finishes; the rows it holds already are not run again
         (:mod:`posecom.evaluation.runlog`, ``posecom bench --resume``).
-    strategies : sequence of str, optional
+    strategies : sequence of str or Strategy, optional
         Run every member and seed once per strategy (``SessionSettings.strategy``: ``active``,
-        ``random``, ``sequential``) to compare them (:func:`strategy_table`); the settings'
-        strategy if None.
+        ``random``, ``sequential``, or a strategy object of one's own,
+        :mod:`posecom.session.strategies`; with ``jobs > 1`` it must be picklable, an instance
+        of a module-level class) to compare them (:func:`strategy_table`, by ``name``); the
+        settings' strategy if None.
     **settings_kwargs
         Passed to :class:`~posecom.session.explore.SessionSettings` unchanged.
 
@@ -159,7 +164,7 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
     seeds = [seed] if isinstance(seed, int | np.integer) else list(seed)
     kinds = [None] if strategies is None else check_strategies(strategies)
     plan = [(n, s, k) for n in names for s in seeds for k in kinds]
-    runs = [f"{n}/seed {s}" + ("" if k is None else f"/{k}") for n, s, k in plan]
+    runs = [f"{n}/seed {s}" + ("" if k is None else f"/{_name(k)}") for n, s, k in plan]
     done = {} if log is None else log.done
     rows = [dict(done[r], extents_cm=tuple(done[r]["extents_cm"])) if r in done else None
             for r in runs]
@@ -168,7 +173,7 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
 
     def label(name, seed, kind):
         return (name + (f" seed {seed}" if len(seeds) > 1 else "")
-                + (f" {kind}" if len(kinds) > 1 else ""))
+                + (f" {_name(kind)}" if len(kinds) > 1 else ""))
 
     width = max([14] + [len(label(*p)) for p in plan])
 
@@ -184,30 +189,40 @@ def run_set(names, jobs=2, echo=print, seed=0, spec=None, planes_factory=None, e
                  f"{row['stop_reason']:<16} F@5mm {row['f5']:.3f}, {row['time_s']:5.1f} s "
                  f"(total {time.perf_counter() - start:6.1f} s)")
 
-    jobs_args = [(plan[i][0], settings_kwargs if plan[i][2] is None else
-                  dict(settings_kwargs, strategy=plan[i][2]), plan[i][1], spec, planes_factory)
-                 for i in todo]
+    jobs_args = [(n, dict(settings_kwargs, strategy=k), s, spec, planes_factory)
+                 if isinstance(k, str) else (n, settings_kwargs, s, spec, planes_factory)
+                 + (() if k is None else (k,))  # a strategy object of one's own
+                 for n, s, k in (plan[i] for i in todo)]
     map_jobs(_score_named, jobs_args, jobs, report, engine=engine, address=address,
              names=[runs[i] for i in todo])
     return rows
 
 
 def check_strategies(strategies):
-    """The strategies to compare (a name, or a sequence of names), checked against the
-    session's built-ins."""
+    """The strategies to compare (a name, or a sequence of names and strategy objects),
+    checked: names against the session's built-ins, objects against the protocol
+    (:func:`posecom.session.strategies.make_strategy`), and each name once."""
     from ..session.settings import STRATEGIES
+    from ..session.strategies import make_strategy
 
     kinds = [strategies] if isinstance(strategies, str) else list(strategies)
     if "probe" in kinds:
         raise ConfigError("probe is the paper set's point-probe baseline, not a session "
                           f"strategy: --set generality compares {', '.join(STRATEGIES)}")
-    bad = [str(k) for k in kinds if k not in STRATEGIES]
+    bad = [str(k) for k in kinds if isinstance(k, str) and k not in STRATEGIES]
     if bad or not kinds:
         raise ConfigError(f"unknown strategy {', '.join(bad) or '(none given)'}: choose among "
-                          f"{', '.join(STRATEGIES)}")
-    if len(set(kinds)) < len(kinds):
-        raise ConfigError(f"strategies {', '.join(kinds)}: each once")
+                          f"{', '.join(STRATEGIES)}, or give a strategy object")
+    kinds = [k if isinstance(k, str) else make_strategy(k) for k in kinds]
+    names = [_name(k) for k in kinds]
+    if len(set(names)) < len(names):
+        raise ConfigError(f"strategies {', '.join(names)}: each once")
     return kinds
+
+
+def _name(kind):
+    """A strategy's name: a built-in's, or an object's ``name``."""
+    return kind if isinstance(kind, str) else kind.name
 
 
 def _cell(value, digits):
