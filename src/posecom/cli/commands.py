@@ -188,8 +188,7 @@ def _wrap_planes(obj, spec, planes, out, no_figures, wrap_set=None):
     from ..wrapping.planner import plan_wrap
 
     click.echo(f"object {obj.name} ({obj.source}), robot {spec.name}: {spec.n_sections} sections,"
-               f" kappa <= {spec.kappa_max:g} 1/m; {len(planes)} "
-               f"{'wrap' if len(planes) == 1 else 'wraps'} -> {out}/")
+               f" kappa <= {spec.kappa_max:g} 1/m; {wraps(len(planes))} -> {out}/")
     click.echo(_TABLE.format("plane", "dir", "tilt(deg)", "status", "contacts", "arm", "steps",
                              "time(ms)"))
     results = []

@@ -134,8 +134,9 @@ def report_estimate(r, writer, observations, settings, out):
     from ..io.session import points_by_kind
     from ..simulator.runs import finish
 
-    if r.outside:
-        click.echo(f"warning: {outside_region(observations, settings.region)}", err=True)
+    outside = outside_region(observations, settings.region)
+    if outside:
+        click.echo(f"warning: {outside}", err=True)
     writer.iteration(r.record, r.assessment.training_set, r.assessment.isosurface, n_initial=0)
     low = finish(writer, r.assessment, r.stop, out, settings)
     write_report(out)

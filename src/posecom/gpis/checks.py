@@ -56,6 +56,12 @@ def plane_angle(normal, other):
     return float(np.degrees(np.arccos(min(1.0, cos))))
 
 
+def normal_tilt(normal):
+    """A plane's tilt (rad) from the table, 0 to pi/2, from its unit ``normal``: the angle of
+    the normal from the vertical."""
+    return float(np.arccos(min(1.0, abs(float(np.asarray(normal, float)[2])))))
+
+
 def plane_mismatch(candidate, normal, point):
     """How a wrap's plane (unit ``normal``, a ``point`` on it, m) differs from that of
     ``candidate`` (a CandidatePlane): ``"12.0 deg"`` or ``"14.1 cm"`` (its point's distance
@@ -123,20 +129,29 @@ def check_outward_normals(wraps, source="the recorded wraps"):
                         f"the object (toward the middle of their wrap's contacts): {_FLIP}")
 
 
-def inward_wrap(points, normals):
-    """Whether one wrap's normals seem to point into the object: of its contacts decided about
-    their median (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS` or more, fewer
-    than :data:`OUTWARD_WRAP_SHARE` outward."""
+def _inward(points, normals):
+    """(inward, outward, decided) of one wrap about its contacts' median: inward when of its
+    contacts decided (:func:`check_outward_normals`), :data:`MIN_OUTWARD_CONTACTS` or more,
+    fewer than :data:`OUTWARD_WRAP_SHARE` point outward; None for a wrap too small to judge."""
     out, decided = _outward(points, normals, np.median)
-    return decided >= MIN_OUTWARD_CONTACTS and out < OUTWARD_WRAP_SHARE * decided
+    if decided < MIN_OUTWARD_CONTACTS:
+        return None
+    return out < OUTWARD_WRAP_SHARE * decided, out, decided
+
+
+def inward_wrap(points, normals):
+    """Whether one wrap's normals seem to point into the object (:func:`_inward`)."""
+    judged = _inward(points, normals)
+    return judged is not None and judged[0]
 
 
 def warn_inward_wrap(points, normals, name):
     """A DataWarning for one wrap whose normals seem to point into the object
     (:func:`inward_wrap`). A warning, not an error: a wrap that touched only a concave side
     (the inside of a ring) has its true normals so."""
-    if inward_wrap(points, normals):
-        out, decided = _outward(points, normals, np.median)
+    judged = _inward(points, normals)
+    if judged is not None and judged[0]:
+        _, out, decided = judged
         warnings.warn(f"{name}: {decided - out} of its {decided} contact normals point into "
                       f"the object (toward the middle of its contacts): if the wrap did not "
                       f"touch only a concave side, {_FLIP} in that wrap", DataWarning,
@@ -153,12 +168,20 @@ def check_inward_run(told, observation):
     DataError
         Naming the wraps, what to do, and how to start again from the corrected wraps.
     """
-    judged = [o for o in (*told, observation)
-              if _outward(o.contact_points, o.contact_normals, np.median)[1]
-              >= MIN_OUTWARD_CONTACTS][-INWARD_RUN:]
-    if len(judged) == INWARD_RUN and judged[-1] is observation and all(
-            inward_wrap(o.contact_points, o.contact_normals) for o in judged):
-        planes = ", ".join(o.key for o in judged)
+    if not inward_wrap(observation.contact_points, observation.contact_normals):
+        return  # the wrap told is not inward (or not judged): no run ends with it
+    run = [observation]
+    for o in reversed(told):  # back to the last INWARD_RUN - 1 judged wraps
+        if len(run) == INWARD_RUN:
+            break
+        judged = _inward(o.contact_points, o.contact_normals)
+        if judged is None:
+            continue
+        if not judged[0]:
+            return
+        run.insert(0, o)
+    if len(run) == INWARD_RUN:
+        planes = ", ".join(o.key for o in run)
         raise DataError(f"the wraps of planes {planes}: in each, most contact normals point "
                         f"into the object: {_FLIP}; this wrap is not taken, and the wraps "
                         f"told before stay: start again from the corrected wraps "

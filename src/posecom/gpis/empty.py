@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 
 from ..errors import DataWarning
+from .checks import normal_tilt
 
 #: Directions whose wrap, when it touches nothing, has swept its plane to the arm's length and
 #: curvature bounds, so that the object does not cut the plane within the arm's reach: of the
@@ -55,7 +56,7 @@ def _pencil(normal, point):
     # the trace's point closest to the origin: on the table, in the plane, orthogonal to a
     foot = b * (n @ np.asarray(point, float)) / (n @ b)
     key = tuple(np.round(np.concatenate([a, foot]), _TRACE_DECIMALS) + 0.0)
-    return key, float(np.arccos(min(1.0, abs(n[2]))))
+    return key, normal_tilt(n)
 
 
 def contradicted(observations):
@@ -78,8 +79,8 @@ def contradicted(observations):
 def warn_contradicted(observations, source, before=()):
     """A DataWarning naming the empty wraps :func:`contradicted` finds (those not in
     ``before``, indices already said); returns their indices, ``before`` included."""
-    now = contradicted(observations)
-    new = [i for i in now if i not in set(before)]
+    now, before = contradicted(observations), set(before)
+    new = [i for i in now if i not in before]
     if new:
         keys = ", ".join(observations[i].key for i in new)
         warnings.warn(f"{source}: the wrap of plane {keys} touched nothing, yet wraps on planes "

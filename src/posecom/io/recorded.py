@@ -30,6 +30,7 @@ from ..gpis.checks import (
     UNIT_TOLERANCE,
     check_outward_normals,
     first_bad_row,
+    normal_tilt,
     plane_mismatch,
 )
 from .wraps import WRAPS_FORMAT
@@ -176,7 +177,7 @@ def _check_plane(where, plane, source):
         raise DataError(f"{source}: {where}.tilt: {tilt:g} is not a tilt from the table in "
                         f"radians, 0 to pi/2{hint}; fix it or leave the key out")
     if "tilt" in plane and "normal" in plane:  # the tilt is the normal's angle from vertical
-        of_normal = math.acos(min(1.0, abs(float(plane["normal"][2]))))
+        of_normal = normal_tilt(plane["normal"])
         if abs(tilt - of_normal) > TILT_TOLERANCE:
             raise DataError(f"{source}: {where}.tilt: {tilt:g} rad, but its normal is "
                             f"{of_normal:.4g} rad ({math.degrees(of_normal):.1f} deg) from the "

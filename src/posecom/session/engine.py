@@ -225,8 +225,8 @@ class Explorer:
         plane = self._take(observation.key if plane is None else plane.key)
         warn_other_plane(plane, observation)
         told = [*self.observations_, observation]
-        warn_contradicted(told, "the wraps told", contradicted(self.observations_))
-        self._drop_if_swept(observation, plane, told)
+        said = warn_contradicted(told, "the wraps told", contradicted(self.observations_))
+        self._drop_if_swept(observation, plane, len(told) - 1 in said)
         nxt = self._next
         why = nxt.why if nxt is not None and nxt.plane.key == plane.key else "told"
         self.observations_.append(observation)
@@ -338,10 +338,10 @@ class Explorer:
         for i, o in enumerate(observations):  # then each wrap: all flipped is said as such
             check_observation(o, f"{source}: wraps[{i}]")
         keys, told = {c.key for c in self.available_}, [*self.observations_, *observations]
-        warn_contradicted(told, source, contradicted(self.observations_))
-        for o in observations:
+        said = set(warn_contradicted(told, source, contradicted(self.observations_)))
+        for i, o in enumerate(observations, start=len(self.observations_)):
             if o.key in keys:
-                self._drop_if_swept(o, self._take(o.key), told)
+                self._drop_if_swept(o, self._take(o.key), i in said)
                 keys = {c.key for c in self.available_}
         self.observations_.extend(observations)
         self.initial_ = []
@@ -354,11 +354,10 @@ class Explorer:
                                last.plane_normal, last.tilt)
         return self._record(plane, "recorded", last, a, nxt, chosen, stop, 0.0)
 
-    def _drop_if_swept(self, observation, plane, told):
+    def _drop_if_swept(self, observation, plane, contradicted_):
         """Drop the other candidates of ``plane`` if its wrap swept it and touched nothing,
-        unless the wraps ``told`` (it among them) contradict that (module docstring, 2)."""
-        i = next(j for j, o in enumerate(told) if o is observation)
-        if i in empty_sweeps(told) and i not in contradicted(told):
+        unless the other wraps contradict that (``contradicted_``; module docstring, 2)."""
+        if empty_sweeps([observation]) and not contradicted_:
             self.available_ = [c for c in self.available_ if c.index != plane.index]
 
     def _take(self, key):

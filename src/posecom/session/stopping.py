@@ -144,8 +144,8 @@ def why_not_known(final_u, wrapped, sigma_f, grid_mean, threshold, rule=DEFAULT_
     u[wrapped & ~np.isfinite(u)] = 0.0
     reason = check_stop(u, sigma_f, grid_mean, threshold, rule, sigma_f_max, unsupported)[1]
     if reason.startswith("u / sigma_f of"):  # say which of them more wraps can still reach
-        high = wrapped & (relative_uncertainties(u, sigma_f) >= threshold)
-        n, total = int(high.sum()), int((relative_uncertainties(u, sigma_f) >= threshold).sum())
+        high = relative_uncertainties(u, sigma_f) >= threshold
+        n, total = int((wrapped & high).sum()), int(high.sum())
         if n == total:
             reason += "; all of them wrapped already"
         elif n:
